@@ -1,0 +1,77 @@
+"""Fish behaviour by zone around the nearest predator, Algorithm 1, eqs. (8)-(10), Fig. 6."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from swarmd.core.geometry import BoolArray, FloatArray, IntArray, cross2, norm, perp, unit
+
+ZONE_I = 1  # d > 2 r_p (or no predator sensed): forage toward the target
+ZONE_II_III = 2  # r_p < d <= 2 r_p: sidestep the predator's line
+ZONE_IV = 4  # d <= r_p: flee
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class NearestThreat:
+    """Per UAV: nearest sensed predator (index, -1 if none), its offset X - w^p and distance."""
+
+    index: IntArray
+    offset: FloatArray  # (n, 2) X_i - w^p_l
+    dist: FloatArray  # inf where none is sensed
+
+
+def nearest_threat(
+    pos: FloatArray, pred_pos: FloatArray, pred_seen: BoolArray, sensing_range: float
+) -> NearestThreat:
+    """Step 5 of Algorithm 1: the nearest predator, among those the UAV can sense."""
+    n = pos.shape[0]
+    if pred_pos.shape[0] == 0 or not pred_seen.any():
+        return NearestThreat(np.full(n, -1), np.zeros((n, 2)), np.full(n, np.inf))
+    offsets = pos[:, None, :] - pred_pos[None, :, :]  # (n, P, 2)
+    dist = norm(offsets)
+    dist = np.where(pred_seen[None, :], dist, np.inf)
+    idx = np.argmin(dist, axis=1)
+    d = dist[np.arange(n), idx]
+    sensed = d <= sensing_range
+    return NearestThreat(
+        np.where(sensed, idx, -1),
+        np.where(sensed[:, None], offsets[np.arange(n), idx], 0.0),
+        np.where(sensed, d, np.inf),
+    )
+
+
+def zones(threat: NearestThreat, r_p: float) -> IntArray:
+    """Zone of Fig. 6 for each UAV."""
+    return np.where(
+        threat.dist <= r_p, ZONE_IV, np.where(threat.dist <= 2.0 * r_p, ZONE_II_III, ZONE_I)
+    )
+
+
+def fish_velocity(
+    pos: FloatArray,
+    target: FloatArray,
+    threat: NearestThreat,
+    pred_vel: FloatArray,
+    r_p: float,
+) -> FloatArray:
+    """v^a of Algorithm 1 for each UAV.
+
+    Zone I, eq. (8): u(w^f - X). Zones II-III, eq. (9): c1 u((X - w^p)^perp) with
+    c1 = sign((X - w^p) . (w^p_k - w^p_{k-1})^perp), so the UAV slides off the side of the
+    predator's course it is already on (c1 = +1 when the predator is not moving). Zone IV,
+    eq. (10): u(X - w^p)(r_p - d), straight away, harder the closer.
+    """
+    zone = zones(threat, r_p)
+    va = unit(target[None, :] - pos)
+    side = zone == ZONE_II_III
+    if side.any():
+        step = pred_vel[threat.index[side]]
+        c1 = np.sign(cross2(step, threat.offset[side]))
+        c1[c1 == 0] = 1.0
+        va[side] = c1[:, None] * unit(perp(threat.offset[side]))
+    flee = zone == ZONE_IV
+    if flee.any():
+        va[flee] = unit(threat.offset[flee]) * (r_p - threat.dist[flee])[:, None]
+    return va
