@@ -1,0 +1,1 @@
+"""sim-autopilot: simulated MAVLink autopilots flying the unicycle model of swarmd's core."""

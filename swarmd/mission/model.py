@@ -1,0 +1,572 @@
+"""The mission file format: frozen pydantic models, one per JSON object.
+
+Units are SI; angles in the file are degrees (fields end in ``_deg``) and become radians only in
+``convert.py``. Optional fields left ``null`` take defaults that depend on other fields; the rules
+live in the ``resolved_*`` properties so the validators and the conversion share them. Cross-field
+rules raise one error per broken rule, each located at the field it names.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from typing import Annotated, Any, Literal, Self, get_args
+
+import numpy as np
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    StringConstraints,
+    ValidationError,
+    model_validator,
+)
+from pydantic_core import InitErrorDetails, PydanticCustomError
+
+RULE_ERROR = "swarmd_rule"
+"""pydantic error type of the cross-field rules; its message is the whole text after the path."""
+
+Vec2 = tuple[float, float]
+Pose = tuple[float, float, float]
+Matrix2 = tuple[tuple[float, float], tuple[float, float]]
+PositiveOrNull = Annotated[float, Field(gt=0)] | None
+Unit = Annotated[float, Field(ge=0, le=1)]
+
+
+def show(value: object) -> str:
+    """Render a value the way it reads in the JSON file: 'hex', 5.0, null, true, [1, 2]."""
+    if value is None:
+        return "null"
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, str | int | float):
+        text = repr(value)
+    else:
+        try:
+            text = json.dumps(value)
+        except (TypeError, ValueError):
+            text = repr(value)
+    return text if len(text) <= 60 else text[:57] + "..."
+
+
+def _rule(loc: tuple[str | int, ...], text: str, value: object) -> InitErrorDetails:
+    """One broken cross-field rule at ``loc`` (relative to the model that checks it)."""
+    return InitErrorDetails(
+        type=PydanticCustomError(RULE_ERROR, "{text}", {"text": text}), loc=loc, input=value
+    )
+
+
+def _raise_if_any(title: str, errors: list[InitErrorDetails]) -> None:
+    """Raise all broken rules at once; pydantic prefixes each location with the model's own."""
+    if errors:
+        raise ValidationError.from_exception_data(title, errors)
+
+
+class _Model(BaseModel):
+    """Base of every mission object: unknown keys are errors, instances are immutable."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
+
+
+class Origin(_Model):
+    """Geodetic origin of the local frame (x east, y north), for MAVLink."""
+
+    lat: float = Field(
+        default=47.397742, ge=-90, le=90, description="Latitude of the origin, degrees (WGS84)."
+    )
+    lon: float = Field(
+        default=8.545594, ge=-180, le=180, description="Longitude of the origin, degrees (WGS84)."
+    )
+    alt: float = Field(default=488.0, description="Altitude of the origin, m above mean sea level.")
+
+
+_HEADING = "Initial heading θ, degrees counter-clockwise from east (x), eq. (1)."
+_JITTER = (
+    "Maximum uniform offset added to each coordinate of each UAV, m, drawn from numpy "
+    "default_rng(seed); >= 0."
+)
+
+
+class GridLayout(_Model):
+    """fleet.count UAVs on a near-square grid: ceil(sqrt(count)) columns, row-major."""
+
+    kind: Literal["grid"] = Field(description="Layout kind: 'grid'.")
+    center: Vec2 = Field(description="[x, y] centroid of the grid, m (x east, y north).")
+    spacing: float = Field(gt=0, description="Distance between row and column neighbours, m.")
+    heading_deg: float = Field(default=45.0, description=_HEADING)
+    jitter: float = Field(default=0.0, ge=0, description=_JITTER)
+
+
+class Cluster(_Model):
+    """One group of a clusters layout, itself a near-square grid."""
+
+    count: int = Field(ge=1, description="Number of UAVs in this cluster.")
+    center: Vec2 = Field(description="[x, y] centroid of the cluster, m.")
+    spacing: float = Field(gt=0, description="Distance between row and column neighbours, m.")
+
+
+class ClustersLayout(_Model):
+    """Several grids (the split network of Fig. 13); their counts sum to fleet.count."""
+
+    kind: Literal["clusters"] = Field(description="Layout kind: 'clusters'.")
+    clusters: tuple[Cluster, ...] = Field(
+        min_length=1, description="The clusters; their counts must sum to fleet.count."
+    )
+    heading_deg: float = Field(default=45.0, description=_HEADING)
+    jitter: float = Field(default=0.0, ge=0, description=_JITTER)
+
+
+class PosesLayout(_Model):
+    """Explicit initial poses, one per UAV."""
+
+    kind: Literal["poses"] = Field(description="Layout kind: 'poses'.")
+    poses: tuple[Pose, ...] = Field(
+        min_length=1,
+        description=(
+            "[x, y, heading_deg] per UAV: position in m, heading θ in degrees counter-clockwise "
+            "from east; exactly fleet.count entries."
+        ),
+    )
+
+
+Layout = Annotated[GridLayout | ClustersLayout | PosesLayout, Field(discriminator="kind")]
+
+LAYOUT_KINDS: tuple[str, ...] = tuple(
+    get_args(cls.model_fields["kind"].annotation)[0]
+    for cls in (GridLayout, ClustersLayout, PosesLayout)
+)
+"""Tags of the fleet layout union (pydantic puts the tag into error locations)."""
+
+
+class Fleet(_Model):
+    """The prey fleet: N unicycle UAVs, eq. (1)."""
+
+    count: int = Field(ge=1, description="Number of UAVs N.")
+    altitude: float = Field(
+        default=20.0, gt=0, description="Flight altitude above the origin, m (the model is planar)."
+    )
+    layout: Layout = Field(
+        description="Initial poses of the fleet, chosen by 'kind': 'grid', 'clusters' or 'poses'."
+    )
+    v_max: float = Field(
+        default=2.0,
+        gt=0,
+        description="Saturation v_max of the combined velocity, m/s, eq. (18); <= speed_max.",
+    )
+    speed_max: float = Field(
+        default=2.5, gt=0, description="Vehicle limit on the forward speed u1 of eq. (1), m/s."
+    )
+    yaw_rate_max_deg_s: float = Field(
+        default=90.0, gt=0, description="Vehicle limit on the turn rate |u2| of eq. (1), deg/s."
+    )
+
+    @model_validator(mode="after")
+    def _check(self) -> Self:
+        """v_max within the vehicle limit; the layout places exactly count UAVs."""
+        errors: list[InitErrorDetails] = []
+        if self.v_max > self.speed_max:
+            text = f"must be <= fleet.speed_max ({self.speed_max!r}), got {show(self.v_max)}"
+            errors.append(_rule(("v_max",), text, self.v_max))
+        layout = self.layout
+        if isinstance(layout, ClustersLayout):
+            total = sum(c.count for c in layout.clusters)
+            if total != self.count:
+                text = f"cluster counts must sum to fleet.count ({self.count}), got {total}"
+                errors.append(_rule(("layout", "clusters"), text, total))
+        elif isinstance(layout, PosesLayout) and len(layout.poses) != self.count:
+            text = f"must have fleet.count ({self.count}) poses, got {len(layout.poses)}"
+            errors.append(_rule(("layout", "poses"), text, len(layout.poses)))
+        _raise_if_any("Fleet", errors)
+        return self
+
+
+class Spacing(_Model):
+    """Coherent motion and the network: eqs. (15)-(17) and the clustering of Section IV."""
+
+    r: float = Field(
+        default=4.0, gt=0, description="Safe distance r between neighbours, m, eq. (15)."
+    )
+    eps: float = Field(
+        default=0.5,
+        gt=0,
+        description="Tolerance ε of the goal r - ε <= |x_k - x_l| <= r + ε, m, eq. (15); < r.",
+    )
+    social_range: PositiveOrNull = Field(
+        default=None,
+        description=(
+            "Radius of the neighbourhood N_i of the potential δ, m, eq. (16); >= r; null = r + ε "
+            "(a wider one ties each UAV to its lattice diagonals and compresses the lattice)."
+        ),
+    )
+    comm_range: PositiveOrNull = Field(
+        default=None,
+        description=(
+            "Communication range, m: diffusion neighbours (eq. 17) and the DBSCAN eps "
+            "(Section IV); >= social_range; null = 2.5 r."
+        ),
+    )
+    min_samples: int = Field(
+        default=1,
+        ge=1,
+        description="DBSCAN minPts (Section IV); 1 makes clusters the connected components.",
+    )
+    reunion_range: PositiveOrNull = Field(
+        default=None,
+        description=(
+            "How far an edge UAV sees another cluster, m, eqs. (13)-(14); null = unlimited."
+        ),
+    )
+    cohesion: float = Field(
+        default=0.5,
+        gt=0,
+        le=1,
+        description=(
+            "Weight of the attractive half (d > r) of the springs of eq. (16), in (0, 1]; 1 is the "
+            "paper. Below 1, irregular packings (after a merge) settle within r - ε."
+        ),
+    )
+
+    @property
+    def resolved_social_range(self) -> float:
+        """social_range, or r + ε: eq. (16) sees the lattice neighbours, not the diagonals."""
+        return self.social_range if self.social_range is not None else self.r + self.eps
+
+    @property
+    def resolved_comm_range(self) -> float:
+        """comm_range, or 2.5 r."""
+        return self.comm_range if self.comm_range is not None else 2.5 * self.r
+
+    @property
+    def resolved_reunion_range(self) -> float:
+        """reunion_range, or infinity (an edge UAV sees every other cluster)."""
+        return self.reunion_range if self.reunion_range is not None else math.inf
+
+    @model_validator(mode="after")
+    def _check(self) -> Self:
+        """ε < r, r <= social range <= communication range."""
+        errors: list[InitErrorDetails] = []
+        if self.eps >= self.r:
+            text = f"must be < spacing.r ({self.r!r}), got {show(self.eps)}"
+            errors.append(_rule(("eps",), text, self.eps))
+        social = self.resolved_social_range
+        if social < self.r:
+            text = f"must be >= spacing.r ({self.r!r}), got {show(social)}"
+            errors.append(_rule(("social_range",), text, social))
+        comm = self.resolved_comm_range
+        if comm < social:
+            got = show(comm) if self.comm_range is not None else f"{comm!r} (null: 2.5 * spacing.r)"
+            text = f"must be >= spacing.social_range ({social!r}), got {got}"
+            errors.append(_rule(("comm_range",), text, self.comm_range))
+        _raise_if_any("Spacing", errors)
+        return self
+
+
+class Guidance(_Model):
+    """Fleet guidance: Algorithm 1 and eqs. (8)-(10), (17)-(21)."""
+
+    alpha: float = Field(
+        default=1.5, ge=0, description="Weight α of the target/evasion velocity v^a, eq. (18)."
+    )
+    beta: float = Field(
+        default=1.0, ge=0, description="Weight β of the reunion velocity v^b, eq. (18)."
+    )
+    gamma: float = Field(
+        default=3.0, ge=0, description="Weight γ of the spacing potential δ, eq. (18)."
+    )
+    lam: Unit = Field(
+        default=0.25,
+        description="λ of eq. (18), in [0, 1]: weight of the individual velocity against v^g.",
+    )
+    mu: Unit = Field(default=0.5, description="Diffusion step μ^v of eq. (17), in [0, 1].")
+    r_p: float = Field(
+        default=6.0,
+        gt=0,
+        description="Predator safe-zone radius r_p, m: the zones of Fig. 6, eqs. (8)-(10).",
+    )
+    sensing_range: PositiveOrNull = Field(
+        default=None,
+        description="How far a UAV perceives a predator, m; >= r_p; null = 2 r_p (Fig. 6 zone II).",
+    )
+    evasion_angle_deg: float = Field(
+        default=45.0, gt=0, le=90, description="Escape angle θ_c of eq. (21), degrees, in (0, 90]."
+    )
+    evasion_speed: PositiveOrNull = Field(
+        default=None,
+        description=(
+            "Speed along the escape line of eq. (19), m/s; <= fleet.speed_max; null = fleet.v_max."
+        ),
+    )
+    evasion_planner: Literal["line", "radial"] = Field(
+        default="line",
+        description=(
+            "'line': track the straight escape line of Section V-A, eqs. (19)-(21); "
+            "'radial': flee radially, eq. (10), inside eq. (18)."
+        ),
+    )
+    pursuit_radius: PositiveOrNull = Field(
+        default=None,
+        description="Distance to the target below which a UAV is pursuing, m; null = target.r_ft.",
+    )
+    arrival_radius: float = Field(
+        default=20.0,
+        gt=0,
+        description=(
+            "Radius inside which the approach speed to a stationary target tapers linearly to "
+            "zero, m: the gathered fleet is held by eq. (16), not squeezed onto the target."
+        ),
+    )
+
+    @property
+    def resolved_sensing_range(self) -> float:
+        """sensing_range, or 2 r_p: the outer edge of zone II of Fig. 6."""
+        return self.sensing_range if self.sensing_range is not None else 2.0 * self.r_p
+
+    @model_validator(mode="after")
+    def _check(self) -> Self:
+        """A UAV must sense a predator before it is inside r_p."""
+        errors: list[InitErrorDetails] = []
+        sensing = self.resolved_sensing_range
+        if sensing < self.r_p:
+            text = f"must be >= guidance.r_p ({self.r_p!r}), got {show(sensing)}"
+            errors.append(_rule(("sensing_range",), text, sensing))
+        _raise_if_any("Guidance", errors)
+        return self
+
+
+def _eigen_text(value: complex) -> str:
+    """An eigenvalue as 0.5, -1.0 or -0.5+1.2j."""
+    if abs(value.imag) < 1e-12:
+        return repr(round(value.real, 9))
+    return f"{value.real:g}{value.imag:+g}j"
+
+
+class Control(_Model):
+    """Robust feedback-linearising tracking controller, Theorem 1 and eqs. (33)-(47)."""
+
+    k1: float = Field(
+        default=2.0, gt=0, description="Heading gain k1 of u2 = -k1 (θ - θ_d) + θ_d', eq. (35)."
+    )
+    A_c: Matrix2 = Field(
+        default=((-0.8, 0.0), (0.0, -0.8)),
+        description="2x2 matrix A_c of the tracking error dynamics, eq. (46), as rows; Hurwitz.",
+    )
+    eta: float = Field(
+        default=0.15,
+        gt=0,
+        description="Robust gain η of eq. (47), m/s; must exceed disturbance.bound (Theorem 1).",
+    )
+    boundary_layer: float = Field(
+        default=0.3,
+        gt=0,
+        description="Width φ of sat(X~/φ), which replaces sign(X~) in eq. (47) against chatter, m.",
+    )
+    guard_deg: float = Field(
+        default=8.0,
+        gt=0,
+        lt=90,
+        description=(
+            "Guard on G of eq. (37), degrees in (0, 90): det G = cos²θ~ is kept >= "
+            "cos²(guard_deg); past the guard u1 tapers with cos θ~. Small values fly the "
+            "projection law (turn, then go), which holds spacing far better at low speed."
+        ),
+    )
+    leash: float = Field(
+        default=2.0,
+        gt=0,
+        description="The reference point of eq. (32) is kept within this distance of the UAV, m.",
+    )
+
+    @model_validator(mode="after")
+    def _check(self) -> Self:
+        """A_c must be Hurwitz for the error dynamics of eq. (46) to converge."""
+        eig = np.linalg.eigvals(np.asarray(self.A_c, dtype=np.float64))
+        errors: list[InitErrorDetails] = []
+        if not bool(np.all(eig.real < 0)):
+            values = ", ".join(_eigen_text(complex(e)) for e in eig)
+            text = (
+                f"must be Hurwitz (eigenvalues with negative real part), got eigenvalues [{values}]"
+            )
+            errors.append(_rule(("A_c",), text, self.A_c))
+        _raise_if_any("Control", errors)
+        return self
+
+
+class Target(_Model):
+    """The target: stationary, or fleeing the nearest UAV (Algorithm 4, eq. 30)."""
+
+    position: Vec2 = Field(default=(60.0, 60.0), description="[x, y] initial position, m.")
+    heading_deg: float = Field(default=0.0, description=_HEADING)
+    mobile: bool = Field(
+        default=False,
+        description="true: the target flees (Algorithm 4); false: it stays and the fleet gathers.",
+    )
+    v_max: float = Field(default=1.0, ge=0, description="Speed limit of the target, m/s.")
+    gain: float = Field(default=0.5, ge=0, description="Scale of the flight velocity of eq. (30).")
+    r_ft: float = Field(
+        default=12.0,
+        gt=0,
+        description="No-go radius r_ft around the target, m: an obstacle to predators, eq. (26).",
+    )
+    r_tp: PositiveOrNull = Field(
+        default=None,
+        description="The target flees a UAV closer than this, m (Algorithm 4); null = r_ft.",
+    )
+    yaw_rate_max_deg_s: float = Field(
+        default=90.0, gt=0, description="Turn-rate limit of the target, deg/s."
+    )
+
+    @property
+    def resolved_r_tp(self) -> float:
+        """r_tp, or r_ft as in Algorithm 4."""
+        return self.r_tp if self.r_tp is not None else self.r_ft
+
+
+class PredatorAgent(_Model):
+    """One predator, a unicycle driven by Algorithm 3."""
+
+    position: Vec2 = Field(description="[x, y] initial position, m.")
+    heading_deg: float = Field(default=0.0, description=_HEADING)
+    v_max: float = Field(
+        default=2.2, gt=0, description="Speed limit of this predator, m/s (saturates eq. 29)."
+    )
+
+
+class Predators(_Model):
+    """The threats and the shared parameters of Algorithm 3, eqs. (24)-(29)."""
+
+    agents: tuple[PredatorAgent, ...] = Field(
+        default=(), description="The predators; empty for a mission without threats."
+    )
+    R_ps: float = Field(
+        default=15.0,
+        gt=0,
+        description="Sensing range R_ps, m: a predator idles until a prey is this close.",
+    )
+    r_pp: float = Field(
+        default=6.0, gt=0, description="Distance r_pp predators keep from each other, m, eq. (25)."
+    )
+    r_down: float = Field(
+        default=1.0,
+        gt=0,
+        description="Inactivation distance, m: a UAV this close to a predator is down (Fig. 2).",
+    )
+    guard: float = Field(
+        default=1.5,
+        ge=0,
+        description="Margin outside r_ft where the no-go zone of eq. (26) already repels, m.",
+    )
+    gamma3: float = Field(
+        default=1.0,
+        gt=0,
+        description=(
+            "Weight γ3 of the attack direction v_h^p (eq. 28) in eq. (29); the weights are "
+            "dimensionless and scaled by each predator's v_max."
+        ),
+    )
+    gamma4: float = Field(
+        default=1.0, gt=0, description="Weight γ4 of the separation δ^p (eq. 25) in eq. (29)."
+    )
+    gamma5: float = Field(
+        default=2.0, gt=0, description="Weight γ5 of the no-go push δ^T (eq. 26) in eq. (29)."
+    )
+    yaw_rate_max_deg_s: float = Field(
+        default=120.0, gt=0, description="Turn-rate limit of the predators, deg/s."
+    )
+    territory: PositiveOrNull = Field(
+        default=None,
+        description=(
+            "Chase abandonment (Remark 4): a predator farther than this from its start gives up "
+            "and flies back, m; null = never (the paper)."
+        ),
+    )
+
+
+class Disturbance(_Model):
+    """The bounded disturbance Δ of eq. (38) added to each vehicle's velocity."""
+
+    bound: float = Field(
+        default=0.05, ge=0, description="Bound of |Δ| in eq. (38), m/s; must be < control.eta."
+    )
+
+
+class Mission(_Model):
+    """A swarmd mission: the fleet, its target, the predators and every gain of the paper."""
+
+    name: Annotated[
+        str, StringConstraints(min_length=1, max_length=64, pattern=r"^[A-Za-z0-9._-]+$")
+    ] = Field(description="Mission name, 1-64 characters of [A-Za-z0-9._-]; the file stem.")
+    description: str = Field(default="", description="What the mission shows (e.g. which figure).")
+    seed: int = Field(
+        default=0, ge=0, description="Seed of numpy default_rng for every random draw (jitter, Δ)."
+    )
+    dt: float = Field(
+        default=0.1, gt=0, le=1, description="Time step Δt, s, in (0, 1]; the paper uses 0.1 s."
+    )
+    duration: float = Field(
+        default=200.0, gt=0, description="Simulated time, s; the paper's runs last 200 s."
+    )
+    origin: Origin = Field(
+        default=Origin(), description="Geodetic origin of the local x-east, y-north frame."
+    )
+    fleet: Fleet = Field(description="The N UAVs: count, initial layout and vehicle limits.")
+    spacing: Spacing = Field(
+        default=Spacing(), description="Spacing goal r, ε and the ranges of the network."
+    )
+    guidance: Guidance = Field(
+        default=Guidance(), description="Weights and radii of the fleet's guidance laws."
+    )
+    control: Control = Field(
+        default=Control(), description="Gains of the tracking controller of Theorem 1."
+    )
+    target: Target = Field(default=Target(), description="The target the fleet forages for.")
+    predators: Predators = Field(
+        default=Predators(), description="The predators and their shared parameters."
+    )
+    disturbance: Disturbance = Field(
+        default=Disturbance(), description="The bounded disturbance Δ of eq. (38)."
+    )
+
+    @property
+    def resolved_evasion_speed(self) -> float:
+        """guidance.evasion_speed, or fleet.v_max."""
+        speed = self.guidance.evasion_speed
+        return speed if speed is not None else self.fleet.v_max
+
+    @property
+    def resolved_pursuit_radius(self) -> float:
+        """guidance.pursuit_radius, or target.r_ft."""
+        radius = self.guidance.pursuit_radius
+        return radius if radius is not None else self.target.r_ft
+
+    @model_validator(mode="after")
+    def _check(self) -> Self:
+        """Rules across sections; they run only once every section is valid."""
+        errors: list[InitErrorDetails] = []
+        if self.dt > self.duration:
+            text = f"must be <= duration ({self.duration!r}), got {show(self.dt)}"
+            errors.append(_rule(("dt",), text, self.dt))
+        # A null evasion_speed is fleet.v_max, already held to speed_max by the fleet's own rule.
+        speed = self.guidance.evasion_speed
+        if speed is not None and speed > self.fleet.speed_max:
+            text = f"must be <= fleet.speed_max ({self.fleet.speed_max!r}), got {show(speed)}"
+            errors.append(_rule(("guidance", "evasion_speed"), text, speed))
+        if self.control.eta <= self.disturbance.bound:
+            text = (
+                f"must be > disturbance.bound ({self.disturbance.bound!r}) for Theorem 1, "
+                f"got {show(self.control.eta)}"
+            )
+            errors.append(_rule(("control", "eta"), text, self.control.eta))
+        if self.predators.r_down >= self.guidance.r_p:
+            text = (
+                f"must be < guidance.r_p ({self.guidance.r_p!r}), got {show(self.predators.r_down)}"
+            )
+            errors.append(_rule(("predators", "r_down"), text, self.predators.r_down))
+        _raise_if_any("Mission", errors)
+        return self
+
+
+def mission_json_schema() -> dict[str, Any]:
+    """The JSON Schema (draft 2020-12) of a mission file."""
+    schema: dict[str, Any] = {"$schema": "https://json-schema.org/draft/2020-12/schema"}
+    schema.update(Mission.model_json_schema())
+    return schema
