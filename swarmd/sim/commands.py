@@ -1,0 +1,87 @@
+"""``swarmd simulate``: fly a mission offline and write its outputs."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from tqdm import tqdm
+
+from swarmd.errors import ConfigError
+from swarmd.mission import load_mission
+from swarmd.sim.figures import write_figures
+from swarmd.sim.output import summary, trajectory_arrays, write_metrics, write_npz
+from swarmd.sim.runner import Progress, simulate
+
+
+def _seed(text: str) -> int:
+    """argparse type for --seed: a non-negative integer."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a non-negative integer, got {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"must be a non-negative integer, got {value}")
+    return value
+
+
+def _progress_bar(label: str, enabled: bool) -> tqdm[None]:
+    """A tqdm bar on stderr; tqdm leaves it out when stderr is not a terminal."""
+    return tqdm(
+        total=1,
+        desc=label,
+        unit="tick",
+        file=sys.stderr,
+        leave=False,
+        disable=None if enabled else True,
+    )
+
+
+def _callback(bar: tqdm[None]) -> Progress:
+    def update(done: int, total: int) -> None:
+        bar.total = total
+        bar.update(done - bar.n)
+
+    return update
+
+
+def run_simulate(args: argparse.Namespace) -> int:
+    """Handler of ``swarmd simulate``."""
+    mission = load_mission(args.mission)
+    out = Path(args.out)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ConfigError(f"--out: cannot create directory {str(out)!r}: {exc.strerror}") from None
+    with _progress_bar(mission.name, not args.quiet) as bar:
+        result = simulate(mission, args.seed, progress=_callback(bar))
+    traj = result.trajectory
+    assert traj is not None
+    written = [out / "metrics.json", out / "trajectory.npz"]
+    write_metrics(written[0], result.metrics)
+    write_npz(written[1], trajectory_arrays(traj))
+    spacing, target = mission.spacing, mission.target
+    if not args.no_figures:
+        title = f"{mission.name} (seed {result.seed})"
+        written += write_figures(traj, spacing.r, spacing.eps, target.r_ft, title, out)
+    print(summary(result.metrics, spacing.r, spacing.eps, target.r_ft))
+    print(f"outputs    {', '.join(str(p) for p in written)}")
+    return 0
+
+
+def add_simulate_command(commands: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    """``swarmd simulate MISSION --out DIR [--seed S]``."""
+    parser = commands.add_parser(
+        "simulate", help="fly a mission offline with the model core and write its outputs"
+    )
+    parser.add_argument("mission", metavar="MISSION", help="mission JSON file")
+    parser.add_argument(
+        "--out", metavar="DIR", required=True, help="directory for metrics, trajectory, figures"
+    )
+    parser.add_argument(
+        "--seed", type=_seed, default=None, help="override the mission's seed (integer >= 0)"
+    )
+    parser.add_argument("--no-figures", action="store_true", help="skip the two PNG figures")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+    parser.set_defaults(handler=run_simulate)

@@ -1,0 +1,322 @@
+"""Pictures of a recorded run: the paths in the spirit of Figs. 10-16 and the mission's time series.
+
+Only matplotlib's object API (Figure + Agg canvas): no pyplot state, so it is thread-safe and needs
+no display.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+from matplotlib.axes import Axes
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.collections import LineCollection
+from matplotlib.figure import Figure
+from matplotlib.patches import Circle
+from scipy.spatial import cKDTree
+
+from swarmd.core.geometry import FloatArray, IntArray
+from swarmd.core.modes import FleetMode, PredatorMode
+from swarmd.sim.runner import Trajectory
+
+MAX_SAMPLES = 2000  # per series: enough for a page-wide plot, fast for long runs
+DPI = 120
+HOLD_LINE = 0.9  # the spacing-holds level used by the transient metric
+
+# One colour per drawn fleet mode, shared by both figures; INACTIVE is grey where it is drawn.
+MODE_COLOURS: dict[FleetMode, str] = {
+    FleetMode.FORAGING: "tab:blue",
+    FleetMode.EVADING: "tab:orange",
+    FleetMode.REUNITING: "tab:green",
+    FleetMode.PURSUING: "tab:purple",
+    FleetMode.INACTIVE: "0.6",
+}
+# Final-cluster colours (ColorBrewer Dark2), as black-edged dots that read apart from paths.
+CLUSTER_COLOURS = ["#1b9e77", "#d95f02", "#7570b3", "#e7298a", "#66a61e", "#e6ab02", "#a6761d"]
+PREDATOR_COLOUR = "darkred"
+
+
+def decimation(n_ticks: int, max_samples: int = MAX_SAMPLES) -> IntArray:
+    """Tick indices at a uniform stride, about `max_samples` of them, first and last kept."""
+    stride = max(1, math.ceil(n_ticks / max_samples))
+    idx = np.arange(0, n_ticks, stride, dtype=np.int64)
+    if n_ticks and idx[-1] != n_ticks - 1:
+        idx = np.append(idx, n_ticks - 1)
+    return idx
+
+
+def spacing_compliance_series(pos: FloatArray, mode: IntArray, r: float, eps: float) -> FloatArray:
+    """Per tick: fraction of active FORAGING UAVs whose nearest active neighbour is within
+    [r - eps, r + eps] (eq. 15); NaN where none is foraging. pos (T, N, 2+), mode (T, N)."""
+    out = np.full(mode.shape[0], np.nan)
+    for k in range(mode.shape[0]):
+        active = mode[k] != FleetMode.INACTIVE
+        foraging = mode[k] == FleetMode.FORAGING
+        if not foraging.any():
+            continue
+        if active.sum() < 2:  # a lone UAV has no neighbour: not compliant
+            out[k] = 0.0
+            continue
+        d, _ = cKDTree(pos[k, active, :2]).query(pos[k, foraging, :2], k=2)
+        nearest = d[:, 1]
+        out[k] = float(np.mean((nearest >= r - eps) & (nearest <= r + eps)))
+    return out
+
+
+def min_separation_series(pos: FloatArray, mode: IntArray) -> FloatArray:
+    """Per tick: smallest distance between two active, non-evading UAVs; NaN if fewer than two."""
+    out = np.full(mode.shape[0], np.nan)
+    for k in range(mode.shape[0]):
+        calm = (mode[k] != FleetMode.INACTIVE) & (mode[k] != FleetMode.EVADING)
+        if calm.sum() >= 2:
+            d, _ = cKDTree(pos[k, calm, :2]).query(pos[k, calm, :2], k=2)
+            out[k] = float(d[:, 1].min())
+    return out
+
+
+def _runs(xy: FloatArray, label: IntArray) -> list[tuple[int, FloatArray]]:
+    """Split one agent's path (T, 2) into polylines of constant label (the mode decided at each
+    sample); each run ends on the next run's first sample, so the path stays joined."""
+    cut = np.flatnonzero(np.diff(label)) + 1
+    starts = np.concatenate(([0], cut))
+    ends = np.concatenate((cut + 1, [label.shape[0]]))
+    return [(int(label[a]), xy[a:b]) for a, b in zip(starts, ends, strict=True) if b - a >= 2]
+
+
+def _new_figure(figsize: tuple[float, float]) -> Figure:
+    fig = Figure(figsize=figsize, layout="constrained")
+    FigureCanvasAgg(fig)
+    return fig
+
+
+def trajectories_figure(traj: Trajectory, r_ft: float, title: str) -> Figure:
+    """The UAVs' paths coloured by mode, predators, target and its no-go circle (Figs. 10-16)."""
+    fig = _new_figure((10.0, 8.0))
+    ax = fig.add_subplot()
+    idx = decimation(traj.t.shape[0])
+    paths: dict[int, list[FloatArray]] = {}
+    for i in range(traj.fleet_pose.shape[1]):
+        for m, line in _runs(traj.fleet_pose[idx, i, :2], traj.fleet_mode[idx, i]):
+            paths.setdefault(m, []).append(line)
+    for m, colour in MODE_COLOURS.items():
+        if m != FleetMode.INACTIVE and m in paths:
+            lc = LineCollection(paths[m], colors=colour, linewidths=1.0, label=m.name.lower())
+            ax.add_collection(lc)
+
+    start = traj.fleet_pose[0, :, :2]
+    ax.scatter(
+        start[:, 0],
+        start[:, 1],
+        s=18,
+        facecolors="none",
+        edgecolors="0.3",
+        linewidths=0.8,
+        label="start",
+        zorder=3,
+    )
+    down = traj.fleet_mode == FleetMode.INACTIVE
+    caught = np.flatnonzero(down.any(axis=0))
+    if caught.size:
+        first = np.argmax(down[:, caught], axis=0)
+        where = traj.fleet_pose[first, caught, :2]
+        ax.scatter(
+            where[:, 0],
+            where[:, 1],
+            marker="x",
+            s=60,
+            c="black",
+            linewidths=1.8,
+            label="inactivated (t [s])",
+            zorder=5,
+        )
+        for k, (x, y) in zip(first, where, strict=True):
+            ax.annotate(
+                f"{traj.t[k]:.0f}",
+                (x, y),
+                xytext=(5, 5),
+                textcoords="offset points",
+                fontsize="small",
+                bbox={"boxstyle": "round,pad=0.15", "fc": "white", "ec": "none", "alpha": 0.8},
+                zorder=7,
+            )
+    alive = np.flatnonzero(~down[-1])
+    if alive.size:
+        final = traj.fleet_pose[-1, alive, :2]
+        colours = [CLUSTER_COLOURS[c % len(CLUSTER_COLOURS)] for c in traj.fleet_cluster[-1, alive]]
+        ax.scatter(
+            final[:, 0],
+            final[:, 1],
+            s=40,
+            c=colours,
+            edgecolors="black",
+            linewidths=0.6,
+            label="final (colour: cluster)",
+            zorder=4,
+        )
+
+    _draw_predators(ax, traj, idx)
+    target = traj.target_pose[idx, :2]
+    if np.ptp(target, axis=0).max() > 0.0:  # a stationary target has no path worth a legend entry
+        ax.plot(target[:, 0], target[:, 1], color="goldenrod", linewidth=1.5, label="target path")
+    end = (float(traj.target_pose[-1, 0]), float(traj.target_pose[-1, 1]))
+    ax.add_patch(
+        Circle(
+            end,
+            r_ft,
+            fill=False,
+            linestyle="--",
+            edgecolor="goldenrod",
+            linewidth=1.2,
+            label=f"no-go r_ft = {r_ft:g} m",
+        )
+    )
+    ax.scatter(
+        end[0],
+        end[1],
+        marker="*",
+        s=260,
+        c="gold",
+        edgecolors="black",
+        linewidths=0.8,
+        label="target",
+        zorder=6,
+    )
+
+    ax.autoscale_view()
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_xlabel("x east [m]")
+    ax.set_ylabel("y north [m]")
+    ax.set_title(title)
+    ax.grid(True, linewidth=0.4, alpha=0.5)
+    ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize="small", frameon=False)
+    return fig
+
+
+def _draw_predators(ax: Axes, traj: Trajectory, idx: IntArray) -> None:
+    """Dark-red paths, solid while hunting and dashed while idle or returning; triangles mark
+    the start (hollow) and the end (filled)."""
+    if traj.predator_pose.shape[1] == 0:
+        return
+    hunting: list[FloatArray] = []
+    calm: list[FloatArray] = []
+    for p in range(traj.predator_pose.shape[1]):
+        is_hunting = (traj.predator_mode[idx, p] == PredatorMode.HUNTING).astype(np.int64)
+        for h, line in _runs(traj.predator_pose[idx, p, :2], is_hunting):
+            (hunting if h else calm).append(line)
+    for lines, style, label in (
+        (hunting, "-", "predator hunting"),
+        (calm, "--", "predator idle / returning"),
+    ):
+        if lines:
+            ax.add_collection(
+                LineCollection(
+                    lines,
+                    colors=PREDATOR_COLOUR,
+                    linestyles=style,
+                    linewidths=1.4,
+                    label=label,
+                    zorder=3,
+                )
+            )
+    first = traj.predator_pose[0, :, :2]
+    last = traj.predator_pose[-1, :, :2]
+    ax.scatter(
+        first[:, 0],
+        first[:, 1],
+        marker="^",
+        s=60,
+        facecolors="none",
+        edgecolors=PREDATOR_COLOUR,
+        linewidths=1.0,
+        label="predator start",
+        zorder=6,
+    )
+    ax.scatter(
+        last[:, 0],
+        last[:, 1],
+        marker="^",
+        s=90,
+        c=PREDATOR_COLOUR,
+        edgecolors="black",
+        linewidths=0.6,
+        label="predator final",
+        zorder=6,
+    )
+
+
+def timeseries_figure(traj: Trajectory, r: float, eps: float, title: str) -> Figure:
+    """Stacked panels over time: survivors and clusters, UAVs per mode, spacing compliance
+    (eq. 15) and minimum separation."""
+    idx = decimation(traj.t.shape[0])
+    t = traj.t[idx]
+    mode = traj.fleet_mode[idx]
+    pos = traj.fleet_pose[idx]
+    fig = _new_figure((10.0, 9.0))
+    axes = fig.subplots(4, 1, sharex=True)
+    fig.suptitle(title)
+
+    ax = axes[0]
+    survivors = (mode != FleetMode.INACTIVE).sum(axis=1)
+    cl = traj.fleet_cluster[idx]
+    clusters = np.array([np.unique(c[c >= 0]).size for c in cl])
+    ax.step(t, survivors, where="post", color="black", label="survivors")
+    ax.step(t, clusters, where="post", color="tab:red", label="clusters")
+    ax.set_ylim(0, mode.shape[1] + 1)
+    ax.set_ylabel("count")
+    ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize="small", frameon=False)
+
+    ax = axes[1]
+    counts = [(mode == m).sum(axis=1) for m in FleetMode]
+    ax.stackplot(
+        t,
+        counts,
+        colors=[MODE_COLOURS[m] for m in FleetMode],
+        labels=[m.name.lower() for m in FleetMode],
+        linewidth=0,
+    )
+    ax.set_ylim(0, mode.shape[1])
+    ax.set_ylabel("UAVs per mode")
+    ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize="small", frameon=False)
+
+    ax = axes[2]
+    ax.plot(
+        t,
+        spacing_compliance_series(pos, mode, r, eps),
+        color="tab:blue",
+        linewidth=1.0,
+        label="compliance",
+    )
+    ax.axhline(HOLD_LINE, color="black", linestyle=":", linewidth=1.0, label=f"{HOLD_LINE:g}")
+    ax.set_ylim(-0.02, 1.02)
+    ax.set_ylabel("spacing\ncompliance")
+    ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize="small", frameon=False)
+
+    ax = axes[3]
+    ax.axhspan(r - eps, r + eps, color="tab:green", alpha=0.15, label=f"r ± eps = {r:g} ± {eps:g}")
+    ax.axhline(r / 2, color="tab:red", linestyle="--", linewidth=1.0, label=f"r/2 = {r / 2:g}")
+    ax.plot(
+        t, min_separation_series(pos, mode), color="black", linewidth=1.0, label="min separation"
+    )
+    ax.set_ylim(bottom=0.0)
+    ax.set_ylabel("min separation [m]")
+    ax.set_xlabel("t [s]")
+    ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize="small", frameon=False)
+    for a in axes:
+        a.grid(True, linewidth=0.4, alpha=0.5)
+    if t.size > 1:
+        axes[-1].set_xlim(float(t[0]), float(t[-1]))
+    return fig
+
+
+def write_figures(
+    traj: Trajectory, r: float, eps: float, r_ft: float, title: str, out_dir: Path
+) -> list[Path]:
+    """Write trajectories.png and timeseries.png into out_dir; the bytes depend only on the data."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    paths = [out_dir / "trajectories.png", out_dir / "timeseries.png"]
+    figures = [trajectories_figure(traj, r_ft, title), timeseries_figure(traj, r, eps, title)]
+    for path, fig in zip(paths, figures, strict=True):
+        fig.savefig(path, dpi=DPI, metadata={"Software": None})
+    return paths

@@ -1,0 +1,149 @@
+"""Mission metrics, accumulated tick by tick from what the core reports (no I/O, no clock).
+
+Definitions (also in README):
+- spacing_compliance: fraction of active FORAGING UAV-ticks whose nearest neighbour lies in
+  [r - eps, r + eps] (eq. 15); a UAV with no neighbour in communication range is not compliant.
+- min_separation: smallest distance between two active UAVs neither of which is EVADING.
+- predator_min_target_distance: smallest predator-target distance, counted for each predator
+  from the first tick it is outside r_ft (Fig. 10 starts the predators inside the zone).
+- shared_prey_ticks: ticks in which two predators hunt the same prey (Assumption 1 forbids it).
+- time_to_target_s: first time the centroid of the surviving UAVs is within r of the target.
+- transient_s: time from the start, or from the end of the last tick with a UAV EVADING, until
+  spacing holds again: at least `hold_fraction` of the active, non-evading UAVs compliant.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from swarmd.core.coherence import in_spacing_band
+from swarmd.core.geometry import BoolArray, FloatArray, IntArray, norm
+from swarmd.core.modes import FleetMode
+
+HOLD_FRACTION = 0.9
+
+
+@dataclass(slots=True)
+class MetricsAccumulator:
+    """Running sums and extremes over the ticks of one run."""
+
+    r: float
+    eps: float
+    r_ft: float
+    dt: float
+    fleet_size: int
+    n_predators: int
+    steps: int = 0
+    compliant_ticks: int = 0
+    foraging_ticks: int = 0
+    min_separation: float = float("inf")
+    predator_min_target_distance: float = float("inf")
+    predator_min_separation: float = float("inf")
+    shared_prey_ticks: int = 0
+    max_clusters: int = 0
+    final_clusters: int = 0
+    time_to_target_s: float | None = None
+    last_attack_end: float = 0.0
+    spacing_held_at: float | None = 0.0
+    survivors: int = 0
+    _pred_left_zone: BoolArray = field(default_factory=lambda: np.zeros(0, dtype=bool))
+
+    def __post_init__(self) -> None:
+        self._pred_left_zone = np.zeros(self.n_predators, dtype=bool)
+        self.spacing_held_at = None
+        self.survivors = self.fleet_size
+
+    def update(
+        self,
+        t: float,
+        fleet_pos: FloatArray,
+        mode: IntArray,
+        nearest: FloatArray,
+        edges: tuple[IntArray, IntArray, FloatArray],
+        n_clusters: int,
+        pred_pos: FloatArray,
+        pred_prey: IntArray,
+        target: FloatArray,
+    ) -> None:
+        """Fold in one tick: the state at time t and what the guidance decided at t."""
+        self.steps += 1
+        active = mode != FleetMode.INACTIVE
+        self.survivors = int(active.sum())
+        band = in_spacing_band(nearest, self.r, self.eps)
+        foraging = mode == FleetMode.FORAGING
+        self.foraging_ticks += int(foraging.sum())
+        self.compliant_ticks += int((foraging & band).sum())
+
+        calm = active & (mode != FleetMode.EVADING)
+        ei, ej, ed = edges
+        both = calm[ei] & calm[ej]
+        if both.any():
+            self.min_separation = min(self.min_separation, float(ed[both].min()))
+
+        self.max_clusters = max(self.max_clusters, n_clusters)
+        self.final_clusters = n_clusters
+
+        if self.n_predators:
+            d_target = norm(pred_pos - target[None, :])
+            self._pred_left_zone |= d_target >= self.r_ft
+            if self._pred_left_zone.any():
+                self.predator_min_target_distance = min(
+                    self.predator_min_target_distance, float(d_target[self._pred_left_zone].min())
+                )
+            if self.n_predators > 1:
+                d = norm(pred_pos[:, None, :] - pred_pos[None, :, :])
+                d[np.diag_indices(self.n_predators)] = np.inf
+                self.predator_min_separation = min(self.predator_min_separation, float(d.min()))
+            hunted = pred_prey[pred_prey >= 0]
+            if hunted.size != np.unique(hunted).size:
+                self.shared_prey_ticks += 1
+
+        if self.time_to_target_s is None and active.any():
+            centroid = fleet_pos[active].mean(axis=0)
+            if float(norm(centroid - target)) <= self.r:
+                self.time_to_target_s = t
+
+        if (mode == FleetMode.EVADING).any():
+            self.last_attack_end = t + self.dt
+            self.spacing_held_at = None
+        elif (
+            self.spacing_held_at is None
+            and calm.any()
+            and float(band[calm].mean()) >= HOLD_FRACTION
+        ):
+            self.spacing_held_at = t
+
+    def result(self) -> dict[str, Any]:
+        """The metrics as JSON-ready values (None where undefined)."""
+
+        def finite(x: float) -> float | None:
+            return float(x) if np.isfinite(x) else None
+
+        transient = (
+            None
+            if self.spacing_held_at is None
+            else round(self.spacing_held_at - self.last_attack_end, 9)
+        )
+        return {
+            "steps": self.steps,
+            "sim_time_s": round(self.steps * self.dt, 9),
+            "fleet_size": self.fleet_size,
+            "survivors": self.survivors,
+            "inactivated": self.fleet_size - self.survivors,
+            "spacing_compliance": (
+                self.compliant_ticks / self.foraging_ticks if self.foraging_ticks else None
+            ),
+            "foraging_uav_ticks": self.foraging_ticks,
+            "min_separation": finite(self.min_separation),
+            "predator_min_target_distance": finite(self.predator_min_target_distance),
+            "predator_min_separation": finite(self.predator_min_separation),
+            "shared_prey_ticks": self.shared_prey_ticks,
+            "max_clusters": self.max_clusters,
+            "final_clusters": self.final_clusters,
+            "time_to_target_s": self.time_to_target_s,
+            "last_attack_end_s": round(self.last_attack_end, 9),
+            "transient_s": transient,
+        }

@@ -1,0 +1,146 @@
+"""Fly a mission offline with the core's world step. The loop is the edge: it owns the random
+generator (seeded from the mission), the wall clock and the recording."""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from swarmd.core.geometry import FloatArray, IntArray
+from swarmd.core.plant import disc_disturbance
+from swarmd.core.world import World, step
+from swarmd.mission import Mission, fleet_poses, predator_poses, target_pose, world_params
+from swarmd.sim.metrics import MetricsAccumulator
+
+Progress = Callable[[int, int], None]  # (ticks done, ticks in all)
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class Trajectory:
+    """Per tick k (time t_k = k dt): the state at t_k and the modes decided at t_k."""
+
+    t: FloatArray  # (T,)
+    fleet_pose: FloatArray  # (T, N, 3)
+    fleet_mode: IntArray  # (T, N)
+    fleet_cluster: IntArray  # (T, N), -1 for inactive
+    predator_pose: FloatArray  # (T, P, 3)
+    predator_mode: IntArray  # (T, P)
+    target_pose: FloatArray  # (T, 3)
+    target_mode: IntArray  # (T,)
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class SimResult:
+    mission: str
+    seed: int
+    metrics: dict[str, Any]
+    trajectory: Trajectory | None
+
+
+def steps_of(mission: Mission) -> int:
+    """Number of ticks in the mission: duration / dt, rounded to the nearest tick."""
+    return round(mission.duration / mission.dt)
+
+
+def simulate(
+    mission: Mission,
+    seed: int | None = None,
+    *,
+    record: bool = True,
+    progress: Progress | None = None,
+) -> SimResult:
+    """Run the mission; the same mission and seed give bit-identical trajectory and metrics
+    (except wall_time_s)."""
+    seed = mission.seed if seed is None else seed
+    params = world_params(mission)
+    dt = mission.dt
+    n_steps = steps_of(mission)
+    world = World.initial(fleet_poses(mission), predator_poses(mission), target_pose(mission))
+    n = world.fleet_pose.shape[0]
+    n_pred = world.adversaries.pred_pose.shape[0]
+    rng = np.random.default_rng(seed)
+    bound = mission.disturbance.bound
+    acc = MetricsAccumulator(
+        r=params.spacing.r,
+        eps=params.spacing.eps,
+        r_ft=params.predators.r_ft,
+        dt=dt,
+        fleet_size=n,
+        n_predators=n_pred,
+    )
+    rec = _Recorder(n_steps, n, n_pred) if record else None
+    every = max(1, n_steps // 100)
+    start = time.perf_counter()
+    for k in range(n_steps):
+        before = world
+        world, info = step(world, params, dt, disc_disturbance(rng, n + n_pred + 1, bound))
+        t = k * dt
+        mode = world.fleet_memory.mode
+        adv = world.adversaries
+        acc.update(
+            t,
+            before.fleet_pose[:, :2],
+            mode,
+            info.fleet.nearest,
+            (info.fleet.edge_i, info.fleet.edge_j, info.fleet.edge_dist),
+            info.fleet.n_clusters,
+            before.adversaries.pred_pose[:, :2],
+            adv.pred_prey,
+            before.adversaries.target_pose[:2],
+        )
+        if rec is not None:
+            rec.put(k, t, before, mode, info.fleet.cluster, adv.pred_mode, adv.target_mode)
+        if progress is not None and (k % every == 0 or k == n_steps - 1):
+            progress(k + 1, n_steps)
+    wall = time.perf_counter() - start
+    metrics = {"mission": mission.name, "seed": seed, **acc.result(), "wall_time_s": wall}
+    return SimResult(mission.name, seed, metrics, rec.done() if rec is not None else None)
+
+
+class _Recorder:
+    """Preallocated trajectory arrays, filled tick by tick."""
+
+    def __init__(self, n_steps: int, n: int, n_pred: int) -> None:
+        self.t = np.zeros(n_steps)
+        self.fleet_pose = np.zeros((n_steps, n, 3))
+        self.fleet_mode = np.zeros((n_steps, n), dtype=np.int64)
+        self.fleet_cluster = np.zeros((n_steps, n), dtype=np.int64)
+        self.predator_pose = np.zeros((n_steps, n_pred, 3))
+        self.predator_mode = np.zeros((n_steps, n_pred), dtype=np.int64)
+        self.target_pose = np.zeros((n_steps, 3))
+        self.target_mode = np.zeros(n_steps, dtype=np.int64)
+
+    def put(
+        self,
+        k: int,
+        t: float,
+        before: World,
+        mode: IntArray,
+        cluster: IntArray,
+        pred_mode: IntArray,
+        target_mode: int,
+    ) -> None:
+        self.t[k] = t
+        self.fleet_pose[k] = before.fleet_pose
+        self.fleet_mode[k] = mode
+        self.fleet_cluster[k] = cluster
+        self.predator_pose[k] = before.adversaries.pred_pose
+        self.predator_mode[k] = pred_mode
+        self.target_pose[k] = before.adversaries.target_pose
+        self.target_mode[k] = target_mode
+
+    def done(self) -> Trajectory:
+        return Trajectory(
+            self.t,
+            self.fleet_pose,
+            self.fleet_mode,
+            self.fleet_cluster,
+            self.predator_pose,
+            self.predator_mode,
+            self.target_pose,
+            self.target_mode,
+        )
