@@ -3,9 +3,10 @@
 DBSCAN's eps is the communication range, so the tick's shared radius graph is exactly its
 eps-neighbourhood (Definition 1) and no second neighbour search is needed. With min_samples = 1
 every point is a core point and the density-based clusters (Definitions 3-6) are the connected
-components of that graph; that case, the default, is computed by scipy's connected components,
-about a hundred times faster than a scikit-learn call per tick and tested equal to it. Other
-min_samples go to scikit-learn's DBSCAN on the same graph, given as a precomputed sparse metric.
+components of that graph; that case, the default, is computed here by min-label propagation
+with pointer jumping (about a hundred times faster than a scikit-learn call per tick, and tested
+equal to it). Other min_samples go to scikit-learn's DBSCAN on the same graph, given as a
+precomputed sparse metric.
 Noise points become clusters of one UAV ("a cluster can be composed of only one UAV", Section II).
 
 Labels are canonical: clusters numbered 0, 1, ... in order of their lowest-indexed member, so
@@ -16,7 +17,6 @@ from __future__ import annotations
 
 import numpy as np
 from scipy.sparse import csr_matrix
-from scipy.sparse.csgraph import connected_components
 from sklearn.cluster import DBSCAN
 
 from swarmd.core.geometry import IntArray
@@ -33,6 +33,29 @@ def canonical_labels(labels: IntArray) -> IntArray:
     return rank[inverse.reshape(-1)]
 
 
+def component_labels(graph: NeighbourGraph) -> IntArray:
+    """Canonical connected-component labels of the graph.
+
+    Every node starts labelled with its own index; each round, both ends of every edge take the
+    smaller label, then labels jump to their label's label. At the fixed point both ends of
+    every edge agree, so each component carries one label, which is its lowest node index
+    (labels only decrease and never leave the component). Numbering the distinct labels in
+    increasing order is then the canonical numbering.
+    """
+    labels = np.arange(graph.n)
+    i, j = graph.i, graph.j
+    while True:
+        low = np.minimum(labels[i], labels[j])
+        new = labels.copy()
+        np.minimum.at(new, i, low)
+        np.minimum.at(new, j, low)
+        new = new[new]
+        if np.array_equal(new, labels):
+            break
+        labels = new
+    return np.unique(labels, return_inverse=True)[1].astype(np.int64)
+
+
 def _sparse(graph: NeighbourGraph, data: np.ndarray) -> csr_matrix:
     rows = np.concatenate((graph.i, graph.j))
     cols = np.concatenate((graph.j, graph.i))
@@ -45,10 +68,7 @@ def dbscan_labels(graph: NeighbourGraph, min_samples: int = 1) -> IntArray:
     if n == 0:
         return np.zeros(0, dtype=np.int64)
     if min_samples <= 1:
-        _, labels = connected_components(
-            _sparse(graph, np.ones(graph.i.size)), directed=False, return_labels=True
-        )
-        return canonical_labels(labels.astype(np.int64))
+        return component_labels(graph)
     # A zero distance would read as "no edge" in a sparse metric: keep coincident UAVs linked.
     dist = np.maximum(graph.dist, 1e-12)
     raw = DBSCAN(eps=graph.radius, min_samples=min_samples, metric="precomputed").fit(

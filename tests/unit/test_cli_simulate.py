@@ -1,0 +1,109 @@
+"""``swarmd simulate`` in-process: outputs, reproducibility, and bad flags."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from swarmd.cli import main
+from swarmd.core.modes import mode_names
+
+MISSIONS = Path(__file__).resolve().parents[2] / "missions"
+
+
+def short_mission(tmp_path: Path, duration: float = 8.0) -> Path:
+    data = json.loads((MISSIONS / "attack.json").read_text())
+    data["duration"] = duration
+    path = tmp_path / "short.json"
+    path.write_text(json.dumps(data))
+    return path
+
+
+def test_simulate_writes_every_output_and_a_summary(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out = tmp_path / "out"
+    assert main(["simulate", str(short_mission(tmp_path)), "--out", str(out), "--quiet"]) == 0
+    text = capsys.readouterr().out
+    assert "mission    attack (seed 14): 80 ticks" in text
+    assert "survivors" in text
+    metrics = json.loads((out / "metrics.json").read_text())
+    for key in (
+        "steps", "sim_time_s", "wall_time_s", "fleet_size", "survivors", "inactivated",
+        "spacing_compliance", "min_separation", "predator_min_target_distance",
+        "predator_min_separation", "shared_prey_ticks", "max_clusters", "final_clusters",
+        "time_to_target_s", "transient_s", "mission", "seed",
+    ):  # fmt: skip
+        assert key in metrics, key
+    assert metrics["steps"] == 80
+    assert metrics["fleet_size"] == 25
+    with np.load(out / "trajectory.npz") as npz:
+        assert npz["t"].shape == (80,)
+        assert npz["fleet_pose"].shape == (80, 25, 3)
+        assert npz["fleet_mode"].shape == (80, 25)
+        assert npz["fleet_cluster"].shape == (80, 25)
+        assert npz["predator_pose"].shape == (80, 2, 3)
+        assert npz["predator_mode"].shape == (80, 2)
+        assert npz["target_pose"].shape == (80, 3)
+        assert npz["target_mode"].shape == (80,)
+        names = dict(zip(npz["mode_actors"].tolist(), npz["mode_names"].tolist(), strict=True))
+        assert names["fleet"][: len(mode_names()["fleet"])] == mode_names()["fleet"]
+    for png in ("trajectories.png", "timeseries.png"):
+        assert (out / png).read_bytes().startswith(b"\x89PNG")
+
+
+def test_same_mission_and_seed_give_identical_files(tmp_path: Path) -> None:
+    mission = short_mission(tmp_path)
+    for run in ("a", "b"):
+        assert main(["simulate", str(mission), "--out", str(tmp_path / run), "--quiet"]) == 0
+    for name in ("trajectory.npz", "trajectories.png", "timeseries.png"):
+        assert (tmp_path / "a" / name).read_bytes() == (tmp_path / "b" / name).read_bytes(), name
+    a = json.loads((tmp_path / "a" / "metrics.json").read_text())
+    b = json.loads((tmp_path / "b" / "metrics.json").read_text())
+    a.pop("wall_time_s")
+    b.pop("wall_time_s")
+    assert a == b
+
+
+def test_seed_flag_overrides_the_mission_seed(tmp_path: Path) -> None:
+    mission = short_mission(tmp_path)
+    argv = ["simulate", str(mission), "--no-figures", "--quiet", "--seed", "3", "--out"]
+    assert main([*argv, str(tmp_path / "s3")]) == 0
+    assert json.loads((tmp_path / "s3" / "metrics.json").read_text())["seed"] == 3
+    assert not (tmp_path / "s3" / "trajectories.png").exists()
+
+
+@pytest.mark.parametrize("seed", ["-1", "x", "1.5"])
+def test_bad_seed_is_a_usage_error(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], seed: str
+) -> None:
+    argv = ["simulate", str(short_mission(tmp_path)), "--out", str(tmp_path), "--seed", seed]
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert "--seed" in err
+    assert "non-negative integer" in err
+
+
+def test_bad_mission_reports_problems_and_writes_nothing(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    bad = tmp_path / "bad.json"
+    bad.write_text(json.dumps({"name": "bad", "fleet": {"count": -3, "layout": {"kind": "hex"}}}))
+    out = tmp_path / "out"
+    assert main(["simulate", str(bad), "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert "fleet.count: must be >= 1, got -3" in err
+    assert not out.exists()
+
+
+def test_unwritable_output_directory_is_reported(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    blocker = tmp_path / "file"
+    blocker.write_text("not a directory")
+    argv = ["simulate", str(short_mission(tmp_path)), "--out", str(blocker / "sub")]
+    assert main(argv) == 2
+    assert "--out: cannot create directory" in capsys.readouterr().err
