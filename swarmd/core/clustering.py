@@ -45,11 +45,13 @@ def component_labels(graph: NeighbourGraph) -> IntArray:
     labels = np.arange(graph.n)
     i, j = graph.i, graph.j
     while True:
-        low = np.minimum(labels[i], labels[j])
+        low = np.minimum(np.take(labels, i), np.take(labels, j))
         new = labels.copy()
         np.minimum.at(new, i, low)
         np.minimum.at(new, j, low)
-        new = new[new]
+        jumped = np.take(new, new)
+        while not np.array_equal(jumped, new):  # jump until every label is a root
+            new, jumped = jumped, np.take(jumped, jumped)
         if np.array_equal(new, labels):
             break
         labels = new

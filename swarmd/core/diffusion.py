@@ -17,7 +17,9 @@ def metropolis_weights(graph: NeighbourGraph) -> tuple[FloatArray, FloatArray]:
     cluster run its own diffusion.
     """
     deg = graph.degree()
-    edge: FloatArray = 1.0 / (1.0 + np.maximum(deg[graph.i], deg[graph.j]).astype(np.float64))
+    edge: FloatArray = 1.0 / (
+        1.0 + np.maximum(np.take(deg, graph.i), np.take(deg, graph.j)).astype(np.float64)
+    )
     self_w: FloatArray = 1.0 - (
         np.bincount(graph.i, weights=edge, minlength=graph.n)
         + np.bincount(graph.j, weights=edge, minlength=graph.n)
@@ -31,9 +33,10 @@ def combine(
     """w_k = sum_{l in N_k} a_lk psi_l, the combine step of eq. (4) with symmetric weights."""
     out = self_w[:, None] * psi
     for axis in range(psi.shape[1]):
+        col = np.ascontiguousarray(psi[:, axis])
         out[:, axis] += np.bincount(
-            graph.i, weights=edge_w * psi[graph.j, axis], minlength=graph.n
-        ) + np.bincount(graph.j, weights=edge_w * psi[graph.i, axis], minlength=graph.n)
+            graph.i, weights=edge_w * np.take(col, graph.j), minlength=graph.n
+        ) + np.bincount(graph.j, weights=edge_w * np.take(col, graph.i), minlength=graph.n)
     return out
 
 

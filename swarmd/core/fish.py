@@ -58,10 +58,13 @@ def fish_velocity(
 ) -> FloatArray:
     """v^a of Algorithm 1 for each UAV.
 
-    Zone I, eq. (8): u(w^f - X). Zones II-III, eq. (9): c1 u((X - w^p)^perp) with
-    c1 = sign((X - w^p) . (w^p_k - w^p_{k-1})^perp), so the UAV slides off the side of the
-    predator's course it is already on (c1 = +1 when the predator is not moving). Zone IV,
-    eq. (10): u(X - w^p)(r_p - d), straight away, harder the closer.
+    Zone I, eq. (8): u(w^f - X). Zones II-III, eq. (9): c1 u((X - w^p)^perp), a step
+    perpendicular to the predator with c1 = sign((X - w^p) . (w^p_k - w^p_{k-1})^perp): the
+    rotation that carries the UAV around the predator toward its tail, never along its course
+    (the fish "fountain" of Fig. 6). Ahead of the predator this opens the gap to its line of
+    approach; behind it, the UAV closes on the wake the predator is leaving. c1 = +1 for a
+    predator that has not moved. Zone IV, eq. (10): u(X - w^p)(r_p - d), straight away, harder
+    the closer.
     """
     zone = zones(threat, r_p)
     va = unit(target[None, :] - pos)

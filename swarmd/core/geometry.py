@@ -15,7 +15,8 @@ TINY = 1e-9
 def wrap_angle(a: FloatArray | float) -> FloatArray:
     """Wrap angles to (-pi, pi]."""
     out: FloatArray = np.pi - np.mod(np.pi - np.asarray(a, dtype=np.float64), 2.0 * np.pi)
-    return out
+    # mod() can round a tiny negative up to 2 pi, giving exactly -pi: fold it onto +pi.
+    return np.where(out <= -np.pi, np.pi, out)
 
 
 def norm(v: FloatArray) -> FloatArray:

@@ -34,6 +34,7 @@ def disc_disturbance(rng: np.random.Generator, n: int, bound: float) -> FloatArr
     """n draws of Delta uniform in the disc ||Delta|| <= bound (eq. 38)."""
     if bound <= 0.0 or n == 0:
         return np.zeros((n, 2))
-    radius = bound * np.sqrt(rng.random(n))
-    angle = rng.random(n) * (2.0 * np.pi)
+    u = rng.random((2, n))
+    radius = bound * np.sqrt(u[0])
+    angle = u[1] * (2.0 * np.pi)
     return np.stack((radius * np.cos(angle), radius * np.sin(angle)), axis=1)

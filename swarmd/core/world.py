@@ -119,7 +119,9 @@ def advance(
     p_u1, p_u2, pred_tracker = follow(
         adv.pred_pose, adv.pred_tracker, v_pred, dt, params.control, pp.v_max, pp.yaw_rate_max
     )
-    pred_prey = np.where(local_prey >= 0, prey_idx[np.maximum(local_prey, 0)], -1)
+    pred_prey = np.full(n_pred, -1, dtype=np.int64)
+    hunted = local_prey >= 0
+    pred_prey[hunted] = prey_idx[local_prey[hunted]]
 
     # Algorithm 4.
     tp = params.target

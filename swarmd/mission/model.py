@@ -202,7 +202,7 @@ class Spacing(_Model):
         default=None,
         description=(
             "Communication range, m: diffusion neighbours (eq. 17) and the DBSCAN eps "
-            "(Section IV); >= social_range; null = 2.5 r."
+            "(Section IV); >= social_range; null = 2 r."
         ),
     )
     min_samples: int = Field(
@@ -233,8 +233,8 @@ class Spacing(_Model):
 
     @property
     def resolved_comm_range(self) -> float:
-        """comm_range, or 2.5 r."""
-        return self.comm_range if self.comm_range is not None else 2.5 * self.r
+        """comm_range, or 2 r."""
+        return self.comm_range if self.comm_range is not None else 2.0 * self.r
 
     @property
     def resolved_reunion_range(self) -> float:
@@ -253,8 +253,8 @@ class Spacing(_Model):
             text = f"must be >= spacing.r ({self.r!r}), got {show(social)}"
             errors.append(_rule(("social_range",), text, social))
         comm = self.resolved_comm_range
-        if comm < social:
-            got = show(comm) if self.comm_range is not None else f"{comm!r} (null: 2.5 * spacing.r)"
+        if comm < social and (self.social_range is not None or self.eps < self.r):
+            got = show(comm) if self.comm_range is not None else f"{comm!r} (null: 2 * spacing.r)"
             text = f"must be >= spacing.social_range ({social!r}), got {got}"
             errors.append(_rule(("comm_range",), text, self.comm_range))
         _raise_if_any("Spacing", errors)

@@ -151,7 +151,7 @@ def test_minimal_mission_takes_every_default() -> None:
     assert (m.seed, m.dt, m.duration) == (0, 0.1, 200.0)
     assert m.spacing.social_range is None
     assert m.spacing.resolved_social_range == 4.5
-    assert m.spacing.resolved_comm_range == 10.0
+    assert m.spacing.resolved_comm_range == 8.0
     assert m.spacing.resolved_reunion_range == math.inf
     assert m.guidance.resolved_sensing_range == 12.0
     assert m.target.resolved_r_tp == 12.0
@@ -228,7 +228,7 @@ RULES = [
     (
         {"spacing": {"social_range": 11}},
         "spacing.comm_range: must be >= spacing.social_range (11.0), "
-        "got 10.0 (null: 2.5 * spacing.r)",
+        "got 8.0 (null: 2 * spacing.r)",
     ),
     ({"predators": {"r_down": 6}}, "predators.r_down: must be < guidance.r_p (6.0), got 6.0"),
     (
@@ -630,7 +630,7 @@ def test_convert_gives_radians_and_resolved_defaults() -> None:
     m = mission_from_data(base())
     p = world_params(m)
     assert p.spacing.social_range == 4.5
-    assert p.spacing.comm_range == 10.0
+    assert p.spacing.comm_range == 8.0
     assert p.spacing.reunion_range == math.inf
     assert p.spacing.min_samples == 1
     assert p.fleet.sensing_range == 12.0
