@@ -25,14 +25,11 @@ def spacing_potential(
     (NOTES.md): a wider one also ties each UAV to its lattice diagonals (r sqrt 2) with springs
     of rest length r, and the lattice settles compressed below r - eps.
     """
-    dist = graph.dist[social]
-    offset = graph.offset[social]
-    safe = np.maximum(dist, 1e-9)
-    gain = np.where(dist > 1e-9, 1.0 - r / safe, 0.0)
-    gain = np.where(gain > 0.0, cohesion * gain, gain)
-    pull = gain[:, None] * offset
     sub = graph.restrict(social)
-    total = scatter_sum(sub, pull)
+    safe = np.maximum(sub.dist, 1e-9)
+    gain = np.where(sub.dist > 1e-9, 1.0 - r / safe, 0.0)
+    gain = np.where(gain > 0.0, cohesion * gain, gain)
+    total = scatter_sum(sub, gain[:, None] * sub.offset)
     count = sub.degree()
     return total / np.maximum(count, 1)[:, None]
 

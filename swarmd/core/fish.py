@@ -6,7 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from swarmd.core.geometry import BoolArray, FloatArray, IntArray, cross2, norm, perp, unit
+from swarmd.core.geometry import BoolArray, FloatArray, IntArray, cross2, perp, unit
 
 ZONE_I = 1  # d > 2 r_p (or no predator sensed): forage toward the target
 ZONE_II_III = 2  # r_p < d <= 2 r_p: sidestep the predator's line
@@ -29,15 +29,17 @@ def nearest_threat(
     n = pos.shape[0]
     if pred_pos.shape[0] == 0 or not pred_seen.any():
         return NearestThreat(np.full(n, -1), np.zeros((n, 2)), np.full(n, np.inf))
-    offsets = pos[:, None, :] - pred_pos[None, :, :]  # (n, P, 2)
-    dist = norm(offsets)
-    dist = np.where(pred_seen[None, :], dist, np.inf)
-    idx = np.argmin(dist, axis=1)
-    d = dist[np.arange(n), idx]
+    dx = pos[:, 0, None] - pred_pos[None, :, 0]  # (n, P)
+    dy = pos[:, 1, None] - pred_pos[None, :, 1]
+    d2 = np.where(pred_seen[None, :], dx * dx + dy * dy, np.inf)
+    idx = np.argmin(d2, axis=1)
+    rows = np.arange(n)
+    d = np.sqrt(d2[rows, idx])
     sensed = d <= sensing_range
+    offset = np.stack((dx[rows, idx], dy[rows, idx]), axis=1)
     return NearestThreat(
         np.where(sensed, idx, -1),
-        np.where(sensed[:, None], offsets[np.arange(n), idx], 0.0),
+        np.where(sensed[:, None], offset, 0.0),
         np.where(sensed, d, np.inf),
     )
 
