@@ -17,14 +17,28 @@ from swarmd.core.modes import PredatorMode
 from swarmd.core.params import PredatorParams
 
 
-def assign_prey(pred_pos: FloatArray, hunting: BoolArray, prey_pos: FloatArray) -> IntArray:
+def prey_distances(pred_pos: FloatArray, prey_pos: FloatArray) -> FloatArray:
+    """(P, n) predator-prey distances, computed once per tick for eqs. (27) and step 3."""
+    dx = pred_pos[:, 0, None] - prey_pos[None, :, 0]
+    dy = pred_pos[:, 1, None] - prey_pos[None, :, 1]
+    out: FloatArray = np.sqrt(dx * dx + dy * dy)
+    return out
+
+
+def assign_prey(
+    pred_pos: FloatArray,
+    hunting: BoolArray,
+    prey_pos: FloatArray,
+    dist: FloatArray | None = None,
+) -> IntArray:
     """Eq. (27) under Assumption 1: each hunting predator takes its nearest prey, never one that
-    another predator has; conflicts go to the closer predator (greedy on distance)."""
+    another predator has; conflicts go to the closer predator (greedy on distance). `dist` may
+    pass in prey_distances() already computed this tick."""
     n_pred = pred_pos.shape[0]
     prey = np.full(n_pred, -1, dtype=np.int64)
     if prey_pos.shape[0] == 0 or not hunting.any():
         return prey
-    dist = norm(pred_pos[:, None, :] - prey_pos[None, :, :])  # (P, n)
+    dist = prey_distances(pred_pos, prey_pos) if dist is None else dist.copy()
     dist[~hunting] = np.inf
     for _ in range(min(int(hunting.sum()), prey_pos.shape[0])):
         flat = int(np.argmin(dist))
@@ -44,6 +58,7 @@ def predator_modes(
     prey_pos: FloatArray,
     R_ps: float,
     territory: float,
+    dist: FloatArray | None = None,
 ) -> IntArray:
     """Steps 3 and 8: hunting while any active prey is within R_ps, idle otherwise.
 
@@ -59,7 +74,8 @@ def predator_modes(
     if prey_pos.shape[0] == 0:
         hunting = np.zeros(pred_pos.shape[0], dtype=bool)
     else:
-        hunting = norm(pred_pos[:, None, :] - prey_pos[None, :, :]).min(axis=1) <= R_ps
+        d = prey_distances(pred_pos, prey_pos) if dist is None else dist
+        hunting = d.min(axis=1) <= R_ps
     mode = np.where(hunting, PredatorMode.HUNTING, PredatorMode.IDLE)
     return np.where(returning, PredatorMode.RETURNING, mode).astype(np.int64)
 

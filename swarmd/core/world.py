@@ -9,11 +9,16 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from swarmd.core.fleet import FleetInfo, FleetMemory, FleetObservation, fleet_guidance
-from swarmd.core.geometry import BoolArray, FloatArray, IntArray, norm
+from swarmd.core.geometry import BoolArray, FloatArray, IntArray
 from swarmd.core.modes import PredatorMode, TargetMode
 from swarmd.core.params import WorldParams
 from swarmd.core.plant import unicycle_step
-from swarmd.core.predators import assign_prey, predator_modes, predator_velocity
+from swarmd.core.predators import (
+    assign_prey,
+    predator_modes,
+    predator_velocity,
+    prey_distances,
+)
 from swarmd.core.target import target_velocity
 from swarmd.core.tracking import Tracker, follow
 
@@ -111,10 +116,11 @@ def advance(
 
     # Algorithm 3.
     pred_pos = adv.pred_pose[:, :2]
+    dist = prey_distances(pred_pos, prey_pos)
     pred_mode = predator_modes(
-        pred_pos, adv.pred_mode, adv.pred_home, prey_pos, pp.R_ps, pp.territory
+        pred_pos, adv.pred_mode, adv.pred_home, prey_pos, pp.R_ps, pp.territory, dist
     )
-    local_prey = assign_prey(pred_pos, pred_mode == PredatorMode.HUNTING, prey_pos)
+    local_prey = assign_prey(pred_pos, pred_mode == PredatorMode.HUNTING, prey_pos, dist)
     v_pred = predator_velocity(pred_pos, pred_mode, local_prey, prey_pos, target, adv.pred_home, pp)
     p_u1, p_u2, pred_tracker = follow(
         adv.pred_pose, adv.pred_tracker, v_pred, dt, params.control, pp.v_max, pp.yaw_rate_max
@@ -155,9 +161,9 @@ def advance(
     # Inactivation within r_down (Algorithm 1, step 4).
     caught = np.full(n, -1, dtype=np.int64)
     if n_pred:
-        dist = norm(fleet_pose[:, None, :2] - pred_pose[None, :, :2])  # (N, P)
-        hit = active & (dist.min(axis=1) <= params.fleet.r_down)
-        caught[hit] = np.argmin(dist[hit], axis=1)
+        reach = prey_distances(fleet_pose[:, :2], pred_pose[:, :2])  # (N, P)
+        hit = active & (reach.min(axis=1) <= params.fleet.r_down)
+        caught[hit] = np.argmin(reach[hit], axis=1)
     fleet_active = active & (caught < 0)
 
     new_adv = Adversaries(

@@ -79,9 +79,10 @@ class MetricsAccumulator:
 
         calm = active & (mode != FleetMode.EVADING)
         ei, ej, ed = edges
-        both = calm[ei] & calm[ej]
-        if both.any():
-            self.min_separation = min(self.min_separation, float(ed[both].min()))
+        if ed.size:
+            both = np.take(calm, ei) & np.take(calm, ej)
+            closest = float(np.min(ed, where=both, initial=np.inf))
+            self.min_separation = min(self.min_separation, closest)
 
         self.max_clusters = max(self.max_clusters, n_clusters)
         self.final_clusters = n_clusters

@@ -227,8 +227,7 @@ RULES = [
     ),
     (
         {"spacing": {"social_range": 11}},
-        "spacing.comm_range: must be >= spacing.social_range (11.0), "
-        "got 8.0 (null: 2 * spacing.r)",
+        "spacing.comm_range: must be >= spacing.social_range (11.0), got 8.0 (null: 2 * spacing.r)",
     ),
     ({"predators": {"r_down": 6}}, "predators.r_down: must be < guidance.r_p (6.0), got 6.0"),
     (

@@ -1,0 +1,258 @@
+"""Predators, Algorithm 3 and eqs. (25)-(29) under Assumption 1."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from swarmd.core.modes import PredatorMode
+from swarmd.core.params import PredatorParams
+from swarmd.core.predators import (
+    assign_prey,
+    predator_modes,
+    predator_velocity,
+    separation,
+    zone_repulsion,
+)
+
+finite = {"allow_nan": False, "allow_infinity": False}
+
+
+def params(p: int, **kw: float) -> PredatorParams:
+    base = {
+        "R_ps": 15.0,
+        "r_pp": 6.0,
+        "r_ft": 12.0,
+        "guard": 1.5,
+        "gamma3": 1.0,
+        "gamma4": 1.0,
+        "gamma5": 2.0,
+    }
+    base.update(kw)
+    return PredatorParams(v_max=np.linspace(2.0, 2.4, p), yaw_rate_max=2.0, **base)
+
+
+scenes = st.tuples(st.integers(1, 5), st.integers(0, 30), st.integers(0, 2**32 - 1))
+
+
+@settings(max_examples=150, deadline=None)
+@given(scenes)
+def test_assignment_laws(scene: tuple[int, int, int]) -> None:
+    n_pred, n_prey, seed = scene
+    rng = np.random.default_rng(seed)
+    pred = rng.uniform(0.0, 50.0, (n_pred, 2))
+    prey_pos = rng.uniform(0.0, 50.0, (n_prey, 2))
+    hunting = rng.random(n_pred) < 0.8
+    prey = assign_prey(pred, hunting, prey_pos)
+    assert prey.shape == (n_pred,)
+    taken = prey[prey >= 0]
+    assert taken.size == np.unique(taken).size  # Assumption 1: never two on one prey
+    assert np.all(prey[~hunting] == -1)  # only hunting predators hunt
+    assert np.all(prey < n_prey)
+    # Everyone hunting gets a prey when there are enough; otherwise every prey is taken.
+    assert taken.size == min(int(hunting.sum()), n_prey)
+    if hunting.any() and n_prey:
+        d = np.linalg.norm(pred[:, None, :] - prey_pos[None, :, :], axis=2)
+        d_h = np.where(hunting[:, None], d, np.inf)
+        p, q = np.unravel_index(np.argmin(d_h), d_h.shape)
+        assert prey[p] == q  # the nearest predator-prey pair goes together
+        # No blocking pair (greedy by distance is stable): a predator that prefers another prey
+        # lost it to a predator at least as close to it.
+        owner = {int(q_): int(p_) for p_, q_ in enumerate(prey) if q_ >= 0}
+        for a in np.flatnonzero(hunting):
+            mine = d[a, prey[a]] if prey[a] >= 0 else np.inf
+            for b in range(n_prey):
+                if d[a, b] < mine:
+                    assert b in owner
+                    assert d[owner[b], b] <= d[a, b]
+
+
+def test_assignment_resolves_a_conflict_by_distance() -> None:
+    pred = np.array([[0.0, 0.0], [3.0, 0.0]])
+    prey_pos = np.array([[4.0, 0.0], [-10.0, 0.0]])
+    # Both predators' nearest prey is 0; predator 1 is closer to it, predator 0 takes prey 1.
+    np.testing.assert_array_equal(assign_prey(pred, np.array([True, True]), prey_pos), [1, 0])
+    np.testing.assert_array_equal(assign_prey(pred, np.array([True, False]), prey_pos), [0, -1])
+    np.testing.assert_array_equal(assign_prey(pred, np.array([True, True]), prey_pos[:1]), [-1, 0])
+    np.testing.assert_array_equal(
+        assign_prey(pred, np.array([True, True]), np.zeros((0, 2))), [-1, -1]
+    )
+
+
+@settings(max_examples=150, deadline=None)
+@given(st.integers(1, 5), st.integers(0, 2**32 - 1))
+def test_velocity_never_points_into_the_no_go_zone_near_it(n_pred: int, seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    p = params(n_pred)
+    target = np.array([30.0, 30.0])
+    # Predators around the target, many inside r_ft + guard, prey on all sides (some across).
+    ang = rng.uniform(-math.pi, math.pi, n_pred)
+    rad = rng.uniform(0.5, 20.0, n_pred)
+    pred = target + rad[:, None] * np.stack((np.cos(ang), np.sin(ang)), axis=1)
+    prey_pos = target + rng.uniform(-30.0, 30.0, (rng.integers(0, 10), 2))
+    home = pred + rng.normal(0.0, 10.0, pred.shape)
+    mode = rng.choice(
+        [PredatorMode.IDLE, PredatorMode.HUNTING, PredatorMode.RETURNING], n_pred
+    ).astype(np.int64)
+    prey = assign_prey(pred, mode == PredatorMode.HUNTING, prey_pos)
+    v = predator_velocity(pred, mode, prey, prey_pos, target, home, p)
+    assert np.all(np.isfinite(v))
+    assert np.all(np.linalg.norm(v, axis=1) <= p.v_max * (1 + 1e-12))
+    out = pred - target
+    dist = np.linalg.norm(out, axis=1)
+    near = dist < p.r_ft + p.guard
+    radial = np.einsum("pi,pi->p", v, out) / dist
+    assert np.all(radial[near] >= -1e-9)
+
+
+def test_a_prey_across_the_zone_is_approached_around_its_edge() -> None:
+    p = params(1)
+    target = np.zeros(2)
+    pred = np.array([[-13.0, 0.0]])  # inside the guard band, west of the target
+    prey_pos = np.array([[30.0, 0.5]])  # east, across the zone
+    v = predator_velocity(
+        pred, np.array([PredatorMode.HUNTING]), np.array([0]), prey_pos, target, pred.copy(), p
+    )
+    assert v[0, 0] <= 1e-12  # no motion toward the target (east)
+    # Far from the zone, the same predator heads straight for its prey at full speed.
+    far = np.array([[-100.0, 0.0]])
+    v_far = predator_velocity(
+        far, np.array([PredatorMode.HUNTING]), np.array([0]), prey_pos, target, far.copy(), p
+    )
+    direction = (prey_pos[0] - far[0]) / np.linalg.norm(prey_pos[0] - far[0])
+    np.testing.assert_allclose(v_far[0], p.v_max[0] * direction)
+
+
+def test_the_zone_pushes_a_predator_inside_it_out() -> None:
+    p = params(1)
+    target = np.array([60.0, 60.0])
+    pred = np.array([[60.0, 65.0]])  # Fig. 10: 5 m from the target, inside r_ft = 12
+    v = predator_velocity(
+        pred,
+        np.array([PredatorMode.IDLE]),
+        np.array([-1]),
+        np.zeros((0, 2)),
+        target,
+        pred.copy(),
+        p,
+    )
+    assert v[0, 1] > 0.0
+    assert abs(v[0, 0]) < 1e-12
+    rep = zone_repulsion(pred, target, 12.0)
+    np.testing.assert_allclose(rep, [[0.0, 7.0]])
+    np.testing.assert_array_equal(zone_repulsion(np.array([[60.0, 80.0]]), target, 12.0), 0.0)
+
+
+@settings(max_examples=100, deadline=None)
+@given(st.integers(2, 5), st.integers(0, 2**32 - 1))
+def test_separation_pushes_predators_apart(n_pred: int, seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    pred = rng.uniform(0.0, 10.0, (n_pred, 2))
+    r_pp = 6.0
+    sep = separation(pred, r_pp)
+    dist = np.linalg.norm(pred[:, None, :] - pred[None, :, :], axis=2)
+    # Newton's third law: the pair forces cancel.
+    np.testing.assert_allclose(sep.sum(axis=0), 0.0, atol=1e-9)
+    # Brute force sum of (r_pp - d) u(w_l - w_j) over j closer than r_pp.
+    for a in range(n_pred):
+        expected = np.zeros(2)
+        for b in range(n_pred):
+            if a != b and dist[a, b] < r_pp:
+                expected += (r_pp - dist[a, b]) * (pred[a] - pred[b]) / dist[a, b]
+        np.testing.assert_allclose(sep[a], expected, atol=1e-9)
+    # The separation does not decrease the spread (sum of squared pair distances) to first order.
+    rel = pred[:, None, :] - pred[None, :, :]
+    dv = sep[:, None, :] - sep[None, :, :]
+    assert np.einsum("abi,abi->", rel, dv) >= -1e-9
+
+
+def test_separation_of_a_close_pair_and_a_far_pair() -> None:
+    pred = np.array([[0.0, 0.0], [2.0, 0.0], [20.0, 0.0]])
+    sep = separation(pred, 6.0)
+    np.testing.assert_allclose(sep, [[-4.0, 0.0], [4.0, 0.0], [0.0, 0.0]])
+    # Through eq. (29): two idle predators far from the target move apart.
+    p = params(3)
+    v = predator_velocity(
+        pred,
+        np.full(3, PredatorMode.IDLE),
+        np.full(3, -1),
+        np.zeros((0, 2)),
+        np.array([200.0, 200.0]),
+        pred.copy(),
+        p,
+    )
+    assert v[0, 0] < 0.0 < v[1, 0]
+    np.testing.assert_allclose(v[2], 0.0)
+
+
+def test_modes_idle_hunting_by_sensing_range() -> None:
+    pred = np.array([[0.0, 0.0], [100.0, 0.0]])
+    prey_pos = np.array([[10.0, 0.0], [100.0, 15.5]])
+    modes = predator_modes(
+        pred, np.full(2, PredatorMode.IDLE), pred.copy(), prey_pos, 15.0, math.inf
+    )
+    np.testing.assert_array_equal(modes, [PredatorMode.HUNTING, PredatorMode.IDLE])
+    none = predator_modes(
+        pred, np.full(2, PredatorMode.HUNTING), pred.copy(), np.zeros((0, 2)), 15.0, math.inf
+    )
+    np.testing.assert_array_equal(none, [PredatorMode.IDLE, PredatorMode.IDLE])
+
+
+def test_returning_beyond_territory_with_hysteresis() -> None:
+    home = np.array([[0.0, 0.0]])
+    prey_pos = np.array([[0.0, 1.0]])  # always within sensing: it would hunt if allowed
+    territory = 40.0
+
+    def mode_at(x: float, prev: int) -> int:
+        pred = np.array([[x, 0.0]])
+        prey = prey_pos + np.array([x, 0.0])
+        return int(predator_modes(pred, np.array([prev]), home, prey, 15.0, territory)[0])
+
+    assert mode_at(39.0, PredatorMode.HUNTING) == PredatorMode.HUNTING
+    assert mode_at(41.0, PredatorMode.HUNTING) == PredatorMode.RETURNING
+    # On the way back: stays returning until within territory / 4 = 10 m of home.
+    for x in (39.0, 25.0, 10.5):
+        assert mode_at(x, PredatorMode.RETURNING) == PredatorMode.RETURNING
+    assert mode_at(9.5, PredatorMode.RETURNING) == PredatorMode.HUNTING
+    # A returning predator flies home, ignoring its prey.
+    p = params(1)
+    pred = np.array([[30.0, 0.0]])
+    v = predator_velocity(
+        pred,
+        np.array([PredatorMode.RETURNING]),
+        np.array([0]),
+        np.array([[40.0, 0.0]]),
+        np.array([500.0, 500.0]),
+        home,
+        p,
+    )
+    np.testing.assert_allclose(v[0], [-p.v_max[0], 0.0])
+
+
+def test_infinite_territory_never_returns() -> None:
+    pred = np.array([[1e6, 0.0]])
+    modes = predator_modes(
+        pred, np.array([PredatorMode.RETURNING]), np.zeros((1, 2)), pred + 1.0, 15.0, math.inf
+    )
+    np.testing.assert_array_equal(modes, [PredatorMode.HUNTING])
+
+
+@pytest.mark.parametrize("n_pred", [1, 3])
+def test_speed_is_saturated_per_predator(n_pred: int) -> None:
+    p = params(n_pred, gamma3=5.0)
+    pred = np.column_stack((np.arange(n_pred) * 50.0, np.zeros(n_pred)))
+    prey_pos = pred + np.array([0.0, 10.0])
+    v = predator_velocity(
+        pred,
+        np.full(n_pred, PredatorMode.HUNTING),
+        np.arange(n_pred),
+        prey_pos,
+        np.array([1e4, 1e4]),
+        pred.copy(),
+        p,
+    )
+    np.testing.assert_allclose(np.linalg.norm(v, axis=1), p.v_max)
