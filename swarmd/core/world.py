@@ -132,15 +132,17 @@ def advance(
     # Algorithm 4.
     tp = params.target
     v_target, target_mode = target_velocity(target, prey_pos, tp)
-    t_u1, t_u2, target_tracker = follow(
-        adv.target_pose[None, :],
-        adv.target_tracker,
-        v_target[None, :],
-        dt,
-        params.control,
-        tp.v_max,
-        tp.yaw_rate_max,
-    )
+    target_tracker = adv.target_tracker
+    if tp.mobile:  # a stationary target has nothing to track
+        t_u1, t_u2, target_tracker = follow(
+            adv.target_pose[None, :],
+            adv.target_tracker,
+            v_target[None, :],
+            dt,
+            params.control,
+            tp.v_max,
+            tp.yaw_rate_max,
+        )
 
     # Eqs. (6)-(7) for everyone; inactive UAVs do not move.
     u1 = np.where(active, u1, 0.0)
@@ -152,11 +154,9 @@ def advance(
         d_target = disturbance[n + n_pred :]
     fleet_pose = unicycle_step(world.fleet_pose, u1, u2, dt, d_fleet)
     pred_pose = unicycle_step(adv.pred_pose, p_u1, p_u2, dt, d_pred)
-    target_pose = (
-        unicycle_step(adv.target_pose[None, :], t_u1, t_u2, dt, d_target)[0]
-        if tp.mobile
-        else adv.target_pose
-    )
+    target_pose = adv.target_pose
+    if tp.mobile:
+        target_pose = unicycle_step(target_pose[None, :], t_u1, t_u2, dt, d_target)[0]
 
     # Inactivation within r_down (Algorithm 1, step 4).
     caught = np.full(n, -1, dtype=np.int64)
