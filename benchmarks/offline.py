@@ -1,9 +1,14 @@
 """Offline simulator speed against the paper's Table 3: a 200 s mission at dt = 0.1 s.
 
-The paper's row is the execution time its implementation took for N UAVs; ours is the wall time
-of `swarmd.sim.runner.simulate` on the Fig. 10 scene (two predators, target at (60, 60)) with the
-fleet grown to N on a 4 m grid, recording off. Run: `.venv/bin/python benchmarks/offline.py`
-(`--quick` stops at N = 1000, `--ticks T` shortens the runs, scaled to 2000 ticks).
+The paper's row is the execution time its implementation took for N UAVs (its machine, its
+scene). Ours is the wall time of `swarmd.sim.runner.simulate`, recording off, on one scene scaled
+with N: the fleet on a 4 m grid (the paper's r = 4) foraging north toward a target 500 m beyond
+its front edge, and the paper's two predators 60 m ahead of that edge, so that every fleet size
+meets them after about 40 s: foraging, evasion, splits and reunion are all exercised. The target
+is out of reach on purpose: ten thousand UAVs converging on one point would pack ever denser (see
+the closing note of issue 2), and the benchmark would then measure that packing, not the model.
+Run: `.venv/bin/python benchmarks/offline.py` (`--quick` stops at N = 1000; `--ticks T` runs T
+ticks and scales the times to 2000).
 """
 
 from __future__ import annotations
@@ -13,7 +18,7 @@ import math
 import platform
 import tracemalloc
 
-from swarmd.mission import Mission, load_mission, mission_from_data
+from swarmd.mission import Mission, mission_from_data
 from swarmd.sim.runner import simulate
 
 PAPER_S = {4: 9.48, 9: 16.64, 16: 23.62, 25: 28.03, 49: 50.19, 64: 64.24, 225: 144.95}
@@ -22,11 +27,30 @@ FULL_TICKS = 2000
 
 
 def scene(n: int, ticks: int) -> Mission:
-    base = load_mission("missions/fig10-formation.json")
-    data = base.model_dump(mode="json")
-    data["fleet"]["count"] = n
-    data["duration"] = ticks * base.dt
-    return mission_from_data(data)
+    """The benchmark mission for N UAVs (see the module docstring)."""
+    spacing = 4.0
+    front = (math.ceil(n / math.ceil(math.sqrt(n))) - 1) * spacing / 2
+    return mission_from_data(
+        {
+            "name": f"benchmark-{n}",
+            "seed": 1,
+            "dt": 0.1,
+            "duration": ticks * 0.1,
+            "fleet": {
+                "count": n,
+                "layout": {"kind": "grid", "center": [0, 0], "spacing": spacing, "heading_deg": 90},
+            },
+            "spacing": {"r": 4.0, "eps": 0.5},
+            "target": {"position": [0, front + 500], "r_ft": 12},
+            "predators": {
+                "agents": [
+                    {"position": [-5, front + 60], "v_max": 2.2},
+                    {"position": [5, front + 60], "v_max": 2.2},
+                ],
+                "territory": 40,
+            },
+        }
+    )
 
 
 def peak_memory_mib(n: int) -> float:
