@@ -100,7 +100,12 @@ def fleet_guidance(
     """One guidance and control tick: (u1, u2) per UAV, the new memory and diagnostics."""
     n = obs.pose.shape[0]
     idx = np.flatnonzero(obs.active)
-    pose = obs.pose[idx]
+    everyone = idx.size == n  # the common case: no gather/scatter copies needed
+
+    def sel(full: np.ndarray) -> np.ndarray:
+        return full if everyone else full[idx]
+
+    pose = sel(obs.pose)
     pos = pose[:, :2]
 
     # Section V-B: predator and target velocity estimates, eqs. (22)-(23).
@@ -120,7 +125,7 @@ def fleet_guidance(
     delta = spacing_potential(
         graph, spacing.r, graph.dist <= spacing.social_range, spacing.cohesion
     )
-    vg = atc_group_velocity(graph, mem.vg[idx], mem.v_prev[idx], fleet.mu)
+    vg = atc_group_velocity(graph, sel(mem.vg), sel(mem.v_prev), fleet.mu)
 
     # Algorithm 1 by zone, then pursuit of the target.
     threat = nearest_threat(pos, obs.pred_pos, obs.pred_seen, fleet.sensing_range)
@@ -147,11 +152,11 @@ def fleet_guidance(
 
     # Section V-A: the straight-line escape replaces eq. (18) inside r_p.
     escape = (zone == ZONE_IV) if fleet.evasion_planner == "line" else np.zeros(idx.size, bool)
-    was = mem.escaping[idx]
+    was = sel(mem.escaping)
     start = escape & ~was
-    esc_origin = mem.esc_origin[idx].copy()
-    esc_heading = mem.esc_heading[idx].copy()
-    esc_step = np.where(escape, mem.esc_step[idx] + 1.0, 0.0)
+    esc_origin = sel(mem.esc_origin).copy()
+    esc_heading = sel(mem.esc_heading).copy()
+    esc_step = np.where(escape, sel(mem.esc_step) + 1.0, 0.0)
     if start.any():
         esc_origin[start] = pos[start]
         esc_heading[start] = escape_heading(
@@ -161,10 +166,10 @@ def fleet_guidance(
 
     # Tracking controller (Theorems 1-2) for the social UAVs, Theorem 1 alone on escape lines.
     tracker = mem.tracker
-    ref0 = tracker.ref[idx]
+    ref0 = sel(tracker.ref).copy()
     rejoin = was & ~escape  # back from an escape: the reference restarts on the vehicle
     ref0[rejoin] = pos[rejoin]
-    sub = Tracker(ref0, tracker.theta_d[idx], tracker.primed[idx])
+    sub = Tracker(ref0, sel(tracker.theta_d), sel(tracker.primed))
     u1, u2, new_sub = follow(pose, sub, v, dt, ctl, fleet.speed_max, fleet.yaw_rate_max)
     new_ref = new_sub.ref
     new_theta_d = new_sub.theta_d
@@ -200,21 +205,18 @@ def fleet_guidance(
     )
 
     # Scatter back into fleet-sized arrays; inactive UAVs keep their memory and get (0, 0).
-    U1 = np.zeros(n)
-    U2 = np.zeros(n)
-    U1[idx], U2[idx] = u1, u2
-
     def put(full: np.ndarray, part: np.ndarray) -> np.ndarray:
+        if everyone:
+            return part
         out = full.copy()
         out[idx] = part
         return out
 
-    mode = np.full(n, FleetMode.INACTIVE, dtype=np.int64)
-    mode[idx] = mode_active
-    cluster = np.full(n, -1, dtype=np.int64)
-    cluster[idx] = labels
-    nearest = np.full(n, np.inf)
-    nearest[idx] = graph.nearest_distance()
+    U1 = put(np.zeros(n), u1)
+    U2 = put(np.zeros(n), u2)
+    mode = put(np.full(n, FleetMode.INACTIVE, dtype=np.int64), mode_active.astype(np.int64))
+    cluster = put(np.full(n, -1, dtype=np.int64), labels)
+    nearest = put(np.full(n, np.inf), graph.nearest_distance())
     new_mem = FleetMemory(
         tracker=Tracker(
             put(tracker.ref, new_ref),
