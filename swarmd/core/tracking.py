@@ -66,7 +66,11 @@ def track(
     pos = pose[:, :2]
     theta = pose[:, 2]
     err = pos - ref  # X~ = X - X_d
-    w = v_d + err @ ctl.A_c.T - ctl.eta * np.clip(err / ctl.boundary_layer, -1.0, 1.0)
+    # A_c X~ written out: a (n, 2) @ (2, 2) product may go through BLAS, whose kernels (and so
+    # the last bits of the result) depend on the processor; this keeps runs bit-identical.
+    a = ctl.A_c
+    feedback = err[:, :1] * a[:, 0] + err[:, 1:] * a[:, 1]
+    w = v_d + feedback - ctl.eta * np.clip(err / ctl.boundary_layer, -1.0, 1.0)
     speed = norm(w)
     theta_d = np.where(speed > 1e-6, np.arctan2(w[:, 1], w[:, 0]), theta)
     theta_dot = np.where(primed, wrap_angle(theta_d - theta_d_prev) / dt, 0.0)
