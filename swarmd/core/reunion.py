@@ -24,24 +24,46 @@ from swarmd.core.neighbours import NeighbourGraph
 _FRONT_COS = 0.5  # cos 60 deg: the cone in which a cluster-mate counts as "in front"
 
 
+_SMALL = 16  # clusters up to this size are served by one k-nearest query of the whole fleet
+
+
 def nearest_other_cluster(
     pos: FloatArray, labels: IntArray, n_clusters: int, reunion_range: float
 ) -> tuple[IntArray, FloatArray]:
-    """For each UAV, the index of the nearest UAV in another cluster (-1 if none in range)."""
+    """For each UAV, the index of (and distance to) the nearest UAV in another cluster, -1 and
+    inf if none is within the reunion range.
+
+    Exact, in two passes that keep an attack's many one-UAV clusters cheap: the members of small
+    clusters (size s <= _SMALL) query the whole fleet for their s + 1 nearest points, among which
+    the nearest outsider must be; each large cluster queries a tree of everyone outside it.
+    """
     n = pos.shape[0]
     best_d = np.full(n, np.inf)
     best_i = np.full(n, -1, dtype=np.int64)
     if n_clusters < 2:
         return best_i, best_d
-    order = np.argsort(labels, kind="stable")
-    bounds = np.searchsorted(labels[order], np.arange(n_clusters + 1))
-    for c in range(n_clusters):
-        members = order[bounds[c] : bounds[c + 1]]
-        others = np.concatenate((order[: bounds[c]], order[bounds[c + 1] :]))
-        d, k = cKDTree(pos[members]).query(pos[others], distance_upper_bound=reunion_range)
-        better = d < best_d[others]
-        best_d[others[better]] = d[better]
-        best_i[others[better]] = members[k[better]]
+    sizes = np.bincount(labels, minlength=n_clusters)
+    small = np.flatnonzero(sizes[labels] <= _SMALL)
+    if small.size:
+        k = min(int(sizes[labels[small]].max()) + 1, n)
+        tree = cKDTree(pos, balanced_tree=False, compact_nodes=False)
+        d, j = tree.query(pos[small], k=k, distance_upper_bound=reunion_range)
+        d = d.reshape(small.size, k)
+        j = j.reshape(small.size, k)
+        found = j < n
+        outsider = found & (labels[np.where(found, j, 0)] != labels[small][:, None])
+        first = np.argmax(outsider, axis=1)
+        rows = np.arange(small.size)
+        has = outsider[rows, first]
+        best_i[small[has]] = j[rows, first][has]
+        best_d[small[has]] = d[rows, first][has]
+    for c in np.flatnonzero(sizes > _SMALL):
+        members = np.flatnonzero(labels == c)
+        others = np.flatnonzero(labels != c)
+        d1, k1 = cKDTree(pos[others]).query(pos[members], distance_upper_bound=reunion_range)
+        found1 = np.isfinite(d1)
+        best_d[members[found1]] = d1[found1]
+        best_i[members[found1]] = others[k1[found1]]
     return best_i, best_d
 
 

@@ -133,3 +133,26 @@ def test_interior_uav_of_a_dense_cluster_is_never_an_edge() -> None:
         np.testing.assert_array_equal(vb[12], 0.0)  # the centre has mates on every side
         interior = (np.abs(blob[:, 0] - 4.0) <= 2.0) & (np.abs(blob[:, 1] - 4.0) <= 2.0)
         np.testing.assert_array_equal(vb[:25][interior], 0.0)
+
+
+@settings(max_examples=30, deadline=None)
+@given(st.integers(0, 2**32 - 1), st.sampled_from([math.inf, 25.0]))
+def test_nearest_other_cluster_is_exact_for_large_and_small_clusters(seed: int, rr: float) -> None:
+    """Both passes (k-nearest for small clusters, a tree of outsiders for large ones) agree with
+    brute force on a fleet of two large lattices and a scatter of one-UAV clusters."""
+    rng = np.random.default_rng(seed)
+    grid = np.stack(np.meshgrid(np.arange(6), np.arange(5)), -1).reshape(-1, 2) * 4.0
+    loners = rng.uniform(-60.0, 100.0, (12, 2))
+    pos = np.vstack((grid, grid + [60.0, 0.0], loners))
+    labels = dbscan_labels(radius_graph(pos, 8.0))
+    k_clusters = int(labels.max()) + 1
+    assert np.bincount(labels).max() > 16  # the large-cluster pass runs
+    idx, d = nearest_other_cluster(pos, labels, k_clusters, rr)
+    dist = np.linalg.norm(pos[:, None, :] - pos[None, :, :], axis=2)
+    outsider = labels[None, :] != labels[:, None]
+    brute = np.where(outsider & (dist <= rr), dist, np.inf).min(axis=1)
+    np.testing.assert_allclose(d, brute)
+    found = np.isfinite(brute)
+    np.testing.assert_array_equal(idx >= 0, found)
+    assert (labels[idx[found]] != labels[found]).all()
+    np.testing.assert_allclose(dist[np.flatnonzero(found), idx[found]], brute[found])
