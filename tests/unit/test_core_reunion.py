@@ -143,7 +143,7 @@ def test_nearest_other_cluster_is_exact_for_large_and_small_clusters(seed: int, 
     rng = np.random.default_rng(seed)
     grid = np.stack(np.meshgrid(np.arange(6), np.arange(5)), -1).reshape(-1, 2) * 4.0
     loners = rng.uniform(-60.0, 100.0, (12, 2))
-    pos = np.vstack((grid, grid + [60.0, 0.0], loners))
+    pos = np.vstack((grid, grid + np.array([60.0, 0.0]), loners))
     labels = dbscan_labels(radius_graph(pos, 8.0))
     k_clusters = int(labels.max()) + 1
     assert np.bincount(labels).max() > 16  # the large-cluster pass runs
