@@ -1,0 +1,126 @@
+"""The one door to pymavlink: a typed facade over its untyped dialect, and a per-vehicle Codec.
+
+Every other module sees `Message` (a Protocol) and the accessors below; `Any` stays here.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+
+# MAVLink 2 on every frame: QGroundControl drops MAVLink-1 frames other than HEARTBEAT, and
+# pymavlink's mavutil picks the v1 or v2 dialect from this variable when it is first imported.
+os.environ["MAVLINK20"] = "1"
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any, Protocol, cast
+
+from pymavlink import mavutil  # type: ignore[import-untyped]
+from pymavlink.dialects.v20 import all as dialect  # type: ignore[import-untyped]
+
+__all__ = ["Codec", "Message", "Parsed", "build", "flt", "integer", "mavutil", "msg_id", "text"]
+
+Field = int | float | str | bytes | Sequence[int] | Sequence[float]
+
+
+class Message(Protocol):
+    """What the vehicle reads of a pymavlink message object."""
+
+    def get_type(self) -> str: ...
+    def get_srcSystem(self) -> int: ...  # noqa: N802 (pymavlink's name)
+    def get_srcComponent(self) -> int: ...  # noqa: N802
+
+
+def build(name: str, **fields: Field) -> Message:
+    """A pymavlink message object of type `name` (e.g. "HEARTBEAT"); str fields become char[]."""
+    cls = getattr(dialect, f"MAVLink_{name.lower()}_message")
+    args = {k: v.encode("ascii", "replace") if isinstance(v, str) else v for k, v in fields.items()}
+    return cast(Message, cls(**args))
+
+
+def msg_id(name: str) -> int:
+    """The numeric id of a message type name."""
+    return int(getattr(dialect, f"MAVLINK_MSG_ID_{name.upper()}"))
+
+
+def has(msg: Message, name: str) -> bool:
+    """Whether the message has a field `name` (e.g. target_system)."""
+    return name in cast(Any, msg).get_fieldnames()
+
+
+def flt(msg: Message, name: str) -> float:
+    """A numeric field as float (NaN stays NaN)."""
+    return float(getattr(msg, name))
+
+
+def integer(msg: Message, name: str) -> int:
+    """An integer field."""
+    return int(getattr(msg, name))
+
+
+def text(msg: Message, name: str) -> str:
+    """A char[] field as str (pymavlink already strips the NUL padding)."""
+    value = getattr(msg, name)
+    return value.decode("ascii", "replace") if isinstance(value, bytes) else str(value)
+
+
+def fields(msg: Message) -> dict[str, object]:
+    """All fields, for tests and logs."""
+    return dict(cast(Any, msg).to_dict())
+
+
+def is_finite(*values: float) -> bool:
+    """True when no value is NaN or infinite."""
+    return all(math.isfinite(v) for v in values)
+
+
+@dataclass(frozen=True, slots=True)
+class Parsed:
+    """What one datagram held: the good messages and how many frames were bad."""
+
+    messages: tuple[Message, ...]
+    errors: int  # bad prefix, bad CRC, bad length, truncated tail
+
+
+class Codec:
+    """Encode and parse MAVLink 2 as system `sysid`, component `compid` (pymavlink's 255/0
+    defaults replaced). One per vehicle: the sequence number is per sender."""
+
+    def __init__(self, sysid: int, compid: int = 1) -> None:
+        self._mav: Any = dialect.MAVLink(None, srcSystem=sysid, srcComponent=compid)
+        self._mav.robust_parsing = True  # bad frames come back as data, not exceptions
+
+    @property
+    def sysid(self) -> int:
+        return int(self._mav.srcSystem)
+
+    def encode(self, msg: Message) -> bytes:
+        """The frame of `msg` from this codec's ids; advances the sequence number."""
+        mav = self._mav
+        buf = bytes(cast(Any, msg).pack(mav))
+        mav.seq = (mav.seq + 1) % 256
+        return buf
+
+    def parse(self, datagram: bytes) -> Parsed:
+        """Every frame of one UDP datagram. A frame never spans datagrams, so a partial frame
+        left at the end is counted as an error and discarded rather than glued to the next."""
+        mav = self._mav
+        good: list[Message] = []
+        errors = 0
+        try:
+            frames = mav.parse_buffer(datagram) or []
+        except Exception:  # a trust boundary: nothing from the wire may escape
+            frames, errors = [], 1
+        for frame in frames:
+            kind = frame.get_type()
+            if kind == "BAD_DATA":
+                errors += 1
+            else:
+                good.append(cast(Message, frame))
+        if mav.buf_len() > 0:
+            errors += 1
+        mav.buf = bytearray()
+        mav.buf_index = 0
+        mav.expected_length = dialect.HEADER_LEN_V1 + 2
+        return Parsed(tuple(good), errors)

@@ -1,0 +1,97 @@
+"""One simulated vehicle at the edge: a codec, a transport, the pure vehicle, and its pose
+integrated with the core's unicycle (swarmd.core.plant). The multi-vehicle world loop, with
+swarmd.core.world.advance, will drive `SimVehicle.receive` and `SimVehicle.step` the same way."""
+
+from __future__ import annotations
+
+import asyncio
+import logging
+from dataclasses import replace
+
+import numpy as np
+
+from sim_autopilot import params, telemetry, vehicle
+from sim_autopilot.control import command
+from sim_autopilot.frames import Pose
+from sim_autopilot.mav import Codec
+from sim_autopilot.state import VehicleState
+from sim_autopilot.transport import Addr, Transport, UdpEndpoint
+from swarmd.core.plant import unicycle_step
+
+log = logging.getLogger(__name__)
+
+
+class SimVehicle:
+    """The mutable shell around one pure VehicleState: bytes in, bytes out."""
+
+    def __init__(self, state: VehicleState, pose: Pose, transport: Transport) -> None:
+        self.state = state
+        self.pose = pose
+        self.transport = transport
+        self.codec = Codec(state.sysid)
+
+    def _send(self, outs: list[vehicle.Out], sender: Addr | None) -> None:
+        for out in outs:
+            data = self.codec.encode(out.msg)
+            if out.to_sender and sender is not None:
+                self.transport.send(data, sender)
+            else:
+                self.transport.broadcast(data)
+
+    def receive(self, data: bytes, sender: Addr, now: float) -> None:
+        """Handle one datagram from `sender`."""
+        parsed = self.codec.parse(data)
+        self.state = vehicle.count_parse_errors(self.state, parsed.errors)
+        for msg in parsed.messages:
+            known = self.state.unknown_types
+            self.state, outs = vehicle.handle(self.state, msg, now, self.pose)
+            for kind in self.state.unknown_types - known:
+                log.warning("vehicle %d: unknown message type %s", self.state.sysid, kind)
+            self._send(outs, sender)
+
+    def step(self, now: float, dt: float) -> None:
+        """Advance the physics by dt, make time-driven transitions, send the streams due."""
+        cmd = command(self.state, self.pose)
+        p = self.pose
+        xyh = unicycle_step(
+            np.array([[p.x, p.y, p.heading]]), np.array([cmd.u1]), np.array([cmd.u2]), dt
+        )[0]
+        alt = max(0.0, p.alt + cmd.climb * dt)
+        self.pose = Pose(float(xyh[0]), float(xyh[1]), float(xyh[2]), alt)
+        self.state, outs = vehicle.tick(self.state, now, self.pose)
+        self._send(outs, None)
+        self.state, ids = telemetry.due(self.state, now)
+        for msgid in ids:
+            self._send(
+                [vehicle.Out(telemetry.build(msgid, self.state, self.pose, now), False)], None
+            )
+
+    def terminate(self, reason: str) -> None:
+        """Inactivate the vehicle for good."""
+        self.state, outs = vehicle.terminate(self.state, reason)
+        self._send(outs, None)
+
+    def set_param(self, name: str, value: float) -> None:
+        """Set a parameter from the process (not over MAVLink), e.g. a mission's speed limit."""
+        self.state = replace(self.state, params=params.with_value(self.state.params, name, value))
+
+
+async def run(sim: SimVehicle, endpoint: UdpEndpoint, dt: float = 0.02) -> None:
+    """Serve `sim` on `endpoint` until cancelled: datagrams as they come, physics every dt."""
+    loop = asyncio.get_running_loop()
+
+    async def receive() -> None:
+        while True:
+            data, sender = await endpoint.recv()
+            sim.receive(data, sender, loop.time())
+
+    async def physics() -> None:
+        nxt = loop.time()
+        while True:
+            nxt += dt
+            await asyncio.sleep(max(0.0, nxt - loop.time()))
+            sim.step(loop.time(), dt)
+
+    async with asyncio.TaskGroup() as group:
+        group.create_task(receive())
+        group.create_task(physics())

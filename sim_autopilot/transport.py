@@ -1,0 +1,114 @@
+"""Where bytes go. `Transport` is the interface the runner talks to; `MemoryTransport` keeps
+what was sent (tests); `UdpEndpoint` is one vehicle's UDP socket, answering whoever talks to it
+plus a fixed remote (where swarmd or a ground station listens)."""
+
+from __future__ import annotations
+
+import asyncio
+from types import TracebackType
+from typing import Protocol
+
+Addr = tuple[str, int]
+
+MAX_PEERS = 8  # peers heard from, beyond the fixed remote; the least recently heard goes first
+QUEUE_SIZE = 256  # datagrams waiting to be handled; beyond this they are dropped and counted
+
+
+class Transport(Protocol):
+    """Sends datagrams: to one address, or to every known peer."""
+
+    def send(self, data: bytes, addr: Addr) -> None: ...
+    def broadcast(self, data: bytes) -> None: ...
+
+
+class MemoryTransport:
+    """A Transport that records datagrams; broadcast ones carry addr None."""
+
+    def __init__(self) -> None:
+        self.sent: list[tuple[bytes, Addr | None]] = []
+
+    def send(self, data: bytes, addr: Addr) -> None:
+        self.sent.append((data, addr))
+
+    def broadcast(self, data: bytes) -> None:
+        self.sent.append((data, None))
+
+
+class _Protocol(asyncio.DatagramProtocol):
+    def __init__(self, endpoint: UdpEndpoint) -> None:
+        self._endpoint = endpoint
+
+    def datagram_received(self, data: bytes, addr: tuple[str | int, ...]) -> None:
+        self._endpoint._received(data, (str(addr[0]), int(addr[1])))
+
+    def error_received(self, exc: Exception) -> None:
+        del exc
+        # ICMP port-unreachable from a peer that went away: UDP is fire and forget.
+        self._endpoint.send_errors += 1
+
+
+class UdpEndpoint:
+    """`async with UdpEndpoint(("127.0.0.1", 0), remote) as ep:` then `await ep.recv()`,
+    `ep.send(data, addr)`, `ep.broadcast(data)` (to the remote and every peer heard from)."""
+
+    def __init__(self, bind: Addr, remote: Addr | None = None) -> None:
+        self._bind = bind
+        self.remote = remote
+        self._peers: dict[Addr, None] = {}  # insertion order = least recently heard first
+        self._queue: asyncio.Queue[tuple[bytes, Addr]] = asyncio.Queue(QUEUE_SIZE)
+        self._transport: asyncio.DatagramTransport | None = None
+        self.dropped = 0
+        self.send_errors = 0
+
+    async def __aenter__(self) -> UdpEndpoint:
+        loop = asyncio.get_running_loop()
+        self._transport, _ = await loop.create_datagram_endpoint(
+            lambda: _Protocol(self), local_addr=self._bind
+        )
+        return self
+
+    async def __aexit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        tb: TracebackType | None,
+    ) -> None:
+        if self._transport is not None:
+            self._transport.close()
+            self._transport = None
+
+    @property
+    def address(self) -> Addr:
+        """The bound (host, port)."""
+        if self._transport is None:
+            raise RuntimeError("UdpEndpoint is not open")
+        host, port = self._transport.get_extra_info("sockname")[:2]
+        return str(host), int(port)
+
+    @property
+    def peers(self) -> tuple[Addr, ...]:
+        """Where a broadcast goes: the fixed remote, then the peers heard from."""
+        fixed = () if self.remote is None else (self.remote,)
+        return fixed + tuple(p for p in self._peers if p != self.remote)
+
+    def _received(self, data: bytes, addr: Addr) -> None:
+        self._peers.pop(addr, None)
+        self._peers[addr] = None
+        if len(self._peers) > MAX_PEERS:
+            del self._peers[next(iter(self._peers))]
+        try:
+            self._queue.put_nowait((data, addr))
+        except asyncio.QueueFull:
+            self.dropped += 1
+
+    async def recv(self) -> tuple[bytes, Addr]:
+        """The next datagram and who sent it."""
+        return await self._queue.get()
+
+    def send(self, data: bytes, addr: Addr) -> None:
+        if self._transport is not None:
+            self._transport.sendto(data, addr)
+
+    def broadcast(self, data: bytes) -> None:
+        for addr in self.peers:
+            self.send(data, addr)
