@@ -1,17 +1,117 @@
-"""The ``sim-autopilot`` command line (a stub until issue 3)."""
+"""The ``sim-autopilot`` command line: host a mission's simulated fleet, predators and target.
+
+sim-autopilot --mission MISSION [--connect udp:127.0.0.1:14540] [--gcs udp:HOST:PORT]
+"""
 
 from __future__ import annotations
 
+import argparse
+import asyncio
+import contextlib
+import logging
+import signal
 import sys
 
+from sim_autopilot.fleet import IDS_PER_NETWORK, FleetHost
+from sim_autopilot.transport import Addr
+from swarmd.errors import SwarmdError
+from swarmd.mission import load_mission
+
+EXIT_OK = 0
 EXIT_USAGE = 2
 
 
+def udp_address(text: str) -> Addr:
+    """argparse type: 'udp:HOST:PORT' (or 'HOST:PORT') -> (host, port)."""
+    body = text.removeprefix("udp:")
+    host, sep, port = body.rpartition(":")
+    if not sep or not host or not port.isdigit() or not 0 < int(port) < 65536:
+        raise argparse.ArgumentTypeError(
+            f"expected udp:HOST:PORT with a port in 1..65535, got {text!r}"
+        )
+    return host, int(port)
+
+
+def _positive_rate(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a number of hertz > 0, got {text!r}") from None
+    if not 0 < value <= 1000:
+        raise argparse.ArgumentTypeError(f"must be in (0, 1000] Hz, got {value:g}")
+    return value
+
+
+def _ids(text: str) -> int:
+    if not text.isdigit() or not 1 <= int(text) <= IDS_PER_NETWORK:
+        raise argparse.ArgumentTypeError(
+            f"must be an integer in 1..{IDS_PER_NETWORK}, got {text!r}"
+        )
+    return int(text)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="sim-autopilot",
+        description="Simulated PX4-like MAVLink vehicles flying a swarmd mission's world.",
+    )
+    parser.add_argument("--mission", required=True, metavar="MISSION", help="mission JSON file")
+    parser.add_argument(
+        "--connect",
+        type=udp_address,
+        default=("127.0.0.1", 14540),
+        metavar="udp:HOST:PORT",
+        help="where the vehicles send (swarmd listens); network k uses PORT + k",
+    )
+    parser.add_argument(
+        "--gcs", type=udp_address, metavar="udp:HOST:PORT", help="a direct ground-station link"
+    )
+    parser.add_argument(
+        "--ids-per-network",
+        type=_ids,
+        default=IDS_PER_NETWORK,
+        help="system ids per MAVLink network (default 254: a system id is one byte)",
+    )
+    parser.add_argument("--rate", type=_positive_rate, default=50.0, help="physics rate, Hz")
+    return parser
+
+
+async def _serve(host: FleetHost) -> None:
+    task = asyncio.create_task(host.run())
+    loop = asyncio.get_running_loop()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        with contextlib.suppress(NotImplementedError):
+            loop.add_signal_handler(sig, task.cancel)
+    with contextlib.suppress(asyncio.CancelledError):
+        await task
+
+
 def main(argv: list[str] | None = None) -> int:
-    """Entry point of ``sim-autopilot``; not implemented yet."""
-    del argv  # parsed once the simulated autopilots exist
-    print("sim-autopilot: not implemented yet (see issue 3)", file=sys.stderr)
-    return EXIT_USAGE
+    """Entry point of ``sim-autopilot``; returns the exit code."""
+    parser = build_parser()
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:
+        return exc.code if isinstance(exc.code, int) else EXIT_USAGE
+    try:
+        mission = load_mission(args.mission)
+    except SwarmdError as error:
+        for line in getattr(error, "problems", None) or [str(error)]:
+            print(line, file=sys.stderr)
+        return EXIT_USAGE
+    logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
+    host = FleetHost(
+        mission, args.connect, gcs=args.gcs, ids_per_network=args.ids_per_network, rate_hz=args.rate
+    )
+    n_networks = host.slots[-1].network + 1
+    print(
+        f"sim-autopilot: {mission.name}: {len(host.slots)} vehicles on {n_networks} MAVLink "
+        f"network(s), sending to {args.connect[0]}:{args.connect[1]}"
+        + (f"..{args.connect[1] + n_networks - 1}" if n_networks > 1 else ""),
+        file=sys.stderr,
+    )
+    asyncio.run(_serve(host))
+    return EXIT_OK
 
 
 if __name__ == "__main__":

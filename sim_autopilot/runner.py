@@ -10,7 +10,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from sim_autopilot import params, telemetry, vehicle
+from sim_autopilot import mav, params, telemetry, vehicle
 from sim_autopilot.control import command
 from sim_autopilot.frames import Pose
 from sim_autopilot.mav import Codec
@@ -58,6 +58,10 @@ class SimVehicle:
         )[0]
         alt = max(0.0, p.alt + cmd.climb * dt)
         self.pose = Pose(float(xyh[0]), float(xyh[1]), float(xyh[2]), alt)
+        self.publish(now)
+
+    def publish(self, now: float) -> None:
+        """Time-driven transitions at the current pose, then the telemetry streams due."""
         self.state, outs = vehicle.tick(self.state, now, self.pose)
         self._send(outs, None)
         self.state, ids = telemetry.due(self.state, now)
@@ -65,6 +69,10 @@ class SimVehicle:
             self._send(
                 [vehicle.Out(telemetry.build(msgid, self.state, self.pose, now), False)], None
             )
+
+    def broadcast(self, msg: mav.Message) -> None:
+        """Send one message to every destination of the vehicle's streams."""
+        self._send([vehicle.Out(msg, False)], None)
 
     def terminate(self, reason: str) -> None:
         """Inactivate the vehicle for good."""

@@ -51,9 +51,10 @@ class UdpEndpoint:
     """`async with UdpEndpoint(("127.0.0.1", 0), remote) as ep:` then `await ep.recv()`,
     `ep.send(data, addr)`, `ep.broadcast(data)` (to the remote and every peer heard from)."""
 
-    def __init__(self, bind: Addr, remote: Addr | None = None) -> None:
+    def __init__(self, bind: Addr, remote: Addr | None = None, also: tuple[Addr, ...] = ()) -> None:
         self._bind = bind
         self.remote = remote
+        self.also = also  # further fixed destinations (a ground station's --gcs link)
         self._peers: dict[Addr, None] = {}  # insertion order = least recently heard first
         self._queue: asyncio.Queue[tuple[bytes, Addr]] = asyncio.Queue(QUEUE_SIZE)
         self._transport: asyncio.DatagramTransport | None = None
@@ -88,8 +89,8 @@ class UdpEndpoint:
     @property
     def peers(self) -> tuple[Addr, ...]:
         """Where a broadcast goes: the fixed remote, then the peers heard from."""
-        fixed = () if self.remote is None else (self.remote,)
-        return fixed + tuple(p for p in self._peers if p != self.remote)
+        fixed = (() if self.remote is None else (self.remote,)) + self.also
+        return fixed + tuple(p for p in self._peers if p not in fixed)
 
     def _received(self, data: bytes, addr: Addr) -> None:
         self._peers.pop(addr, None)

@@ -7,7 +7,6 @@ from pathlib import Path
 
 import pytest
 
-from sim_autopilot.cli import main as sim_autopilot_main
 from swarmd.cli import COMMANDS, main
 from swarmd.mission import load_mission, mission_json_schema
 
@@ -151,10 +150,3 @@ def test_help_and_version_exit_zero(capsys: pytest.CaptureFixture[str]) -> None:
 
 def test_commands_are_a_registry() -> None:
     assert "mission" in COMMANDS
-
-
-def test_sim_autopilot_stub(capsys: pytest.CaptureFixture[str]) -> None:
-    assert sim_autopilot_main() == 2
-    out, err = capsys.readouterr()
-    assert out == ""
-    assert err == "sim-autopilot: not implemented yet (see issue 3)\n"

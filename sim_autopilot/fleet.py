@@ -1,0 +1,231 @@
+"""The simulated world of a mission: every fleet UAV a MAVLink vehicle with its own UDP socket and
+system id, the predators and the target flown by the model core, all in one asyncio process.
+
+Physics is the core's `world.advance`, the single definition of the world: the fleet's (u1, u2)
+come from each vehicle's flight mode (its offboard setpoints in OFFBOARD), the predators and the
+target run Algorithms 3 and 4 with the same tracking controller, and a UAV that comes within
+r_down of a predator is terminated for good. Altitude is a separate climb per vehicle (the model
+is planar); a vehicle on the ground neither moves nor feels the disturbance.
+
+Fleet index i flies on MAVLink network i // ids_per_network with system id
+i % ids_per_network + 1: a system id is one byte, so more than 254 vehicles need several
+networks, each with its own id space. Network k sends to the --connect port + k.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import logging
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from sim_autopilot import control, perception, state
+from sim_autopilot.frames import Origin, Pose
+from sim_autopilot.runner import SimVehicle
+from sim_autopilot.transport import Addr, UdpEndpoint
+from swarmd.core.plant import disc_disturbance
+from swarmd.core.world import World, advance
+from swarmd.mission import Mission, fleet_poses, predator_poses, target_pose, world_params
+
+log = logging.getLogger(__name__)
+
+IDS_PER_NETWORK = 254
+PERCEPTION_PERIOD = 0.5  # s between a vehicle's ADSB_VEHICLE reports of what it senses
+MAX_CATCH_UP = 5  # physics ticks run back to back after a stall before skipping ahead
+
+
+@dataclass(frozen=True, slots=True)
+class Slot:
+    """Where fleet UAV `index` lives on MAVLink."""
+
+    index: int
+    network: int
+    sysid: int
+
+
+def slots(count: int, ids_per_network: int = IDS_PER_NETWORK) -> list[Slot]:
+    """Fleet index -> (network, system id), networks filled in order."""
+    if not 1 <= ids_per_network <= IDS_PER_NETWORK:
+        raise ValueError(
+            f"ids_per_network must be an int in [1, {IDS_PER_NETWORK}], got {ids_per_network}"
+        )
+    return [Slot(i, i // ids_per_network, i % ids_per_network + 1) for i in range(count)]
+
+
+def network_address(connect: Addr, network: int) -> Addr:
+    """Where the vehicles of `network` send: the --connect port + network."""
+    return connect[0], connect[1] + network
+
+
+@dataclass(slots=True)
+class Stats:
+    """What the host reports about itself."""
+
+    ticks: int = 0
+    late_ticks: int = 0
+    skipped_ticks: int = 0
+    caught: list[int] = field(default_factory=list)
+
+
+class FleetHost:
+    """A mission's world, its vehicles and their sockets. `await host.run()` serves it."""
+
+    def __init__(
+        self,
+        mission: Mission,
+        connect: Addr,
+        *,
+        gcs: Addr | None = None,
+        ids_per_network: int = IDS_PER_NETWORK,
+        rate_hz: float = 50.0,
+    ) -> None:
+        self.mission = mission
+        self.params = world_params(mission)
+        self.world = World.initial(
+            fleet_poses(mission), predator_poses(mission), target_pose(mission)
+        )
+        self.rng = np.random.default_rng(mission.seed)
+        self.connect = connect
+        self.gcs = gcs
+        self.slots = slots(mission.fleet.count, ids_per_network)
+        self.origin = Origin(mission.origin.lat, mission.origin.lon, mission.origin.alt)
+        # The physics step is at least as fine as the mission's dt.
+        self.dt = mission.dt / max(1, math.ceil(mission.dt * rate_hz - 1e-9))
+        self.vehicles: list[SimVehicle] = []
+        self.stats = Stats()
+        self._next_perception = 0.0
+        self._pred_prev = self.world.adversaries.pred_pose[:, :2].copy()
+        self._target_prev = self.world.adversaries.target_pose[:2].copy()
+
+    def _vehicle(self, slot: Slot, endpoint: UdpEndpoint, now: float) -> SimVehicle:
+        x, y, heading = (float(v) for v in self.world.fleet_pose[slot.index])
+        pose = Pose(x, y, heading, 0.0)
+        fleet = self.params.fleet
+        initial = state.initial(
+            slot.sysid,
+            self.origin,
+            pose,
+            now,
+            MPC_XY_VEL_MAX=fleet.speed_max,
+            MC_YAWRATE_MAX=math.degrees(fleet.yaw_rate_max),
+            MIS_TAKEOFF_ALT=self.mission.fleet.altitude,
+        )
+        return SimVehicle(initial, pose, endpoint)
+
+    async def run(self, ready: asyncio.Event | None = None) -> None:
+        """Open every vehicle's socket and serve until cancelled."""
+        loop = asyncio.get_running_loop()
+        async with contextlib.AsyncExitStack() as stack:
+            endpoints = []
+            for slot in self.slots:
+                endpoint = UdpEndpoint(
+                    (self.connect[0], 0),
+                    network_address(self.connect, slot.network),
+                    also=() if self.gcs is None else (self.gcs,),
+                )
+                endpoints.append(await stack.enter_async_context(endpoint))
+            now = loop.time()
+            self.vehicles = [
+                self._vehicle(s, e, now) for s, e in zip(self.slots, endpoints, strict=True)
+            ]
+            if ready is not None:
+                ready.set()
+            async with asyncio.TaskGroup() as group:
+                for sim, endpoint in zip(self.vehicles, endpoints, strict=True):
+                    group.create_task(self._receive(sim, endpoint))
+                group.create_task(self._physics())
+
+    @staticmethod
+    async def _receive(sim: SimVehicle, endpoint: UdpEndpoint) -> None:
+        loop = asyncio.get_running_loop()
+        while True:
+            data, sender = await endpoint.recv()
+            sim.receive(data, sender, loop.time())
+
+    async def _physics(self) -> None:
+        loop = asyncio.get_running_loop()
+        due = loop.time()
+        while True:
+            due += self.dt
+            await asyncio.sleep(max(0.0, due - loop.time()))
+            behind = int((loop.time() - due) / self.dt)
+            if behind > 0:
+                self.stats.late_ticks += 1
+            if behind > MAX_CATCH_UP:  # a stall: resynchronise rather than fly a burst
+                self.stats.skipped_ticks += behind
+                due += behind * self.dt
+            self.step(loop.time())
+
+    def step(self, now: float) -> None:
+        """One physics tick of the whole world, then each vehicle's transitions and streams."""
+        dt = self.dt
+        n = len(self.vehicles)
+        commands = [control.command(v.state, v.pose) for v in self.vehicles]
+        airborne = np.array(
+            [
+                v.pose.alt > 0.0 or c.climb > 0.0
+                for v, c in zip(self.vehicles, commands, strict=True)
+            ]
+        )
+        u1 = np.where(airborne, [c.u1 for c in commands], 0.0)
+        u2 = np.where(airborne, [c.u2 for c in commands], 0.0)
+        n_adv = self.world.adversaries.pred_pose.shape[0] + 1
+        disturbance = disc_disturbance(self.rng, n + n_adv, self.mission.disturbance.bound)
+        disturbance[:n][~airborne] = 0.0
+        self.world, caught = advance(self.world, u1, u2, self.params, dt, disturbance)
+        self.stats.ticks += 1
+        for i, (sim, cmd) in enumerate(zip(self.vehicles, commands, strict=True)):
+            x, y, heading = (float(v) for v in self.world.fleet_pose[i])
+            sim.pose = Pose(x, y, heading, max(0.0, sim.pose.alt + cmd.climb * dt))
+        for hit in np.flatnonzero(caught >= 0).tolist():
+            self.stats.caught.append(hit)
+            predator = perception.predator_callsign(int(caught[hit]))
+            self.vehicles[hit].terminate(f"caught by {predator}")
+        for sim in self.vehicles:
+            sim.publish(now)
+        if now >= self._next_perception:
+            self._next_perception = now + PERCEPTION_PERIOD
+            self._report_threats(dt)
+        self._pred_prev = self.world.adversaries.pred_pose[:, :2].copy()
+        self._target_prev = self.world.adversaries.target_pose[:2].copy()
+
+    def contacts(self, dt: float) -> list[perception.Contact]:
+        """The predators and the target as traffic, velocities by finite difference."""
+        adv = self.world.adversaries
+        alt = self.mission.fleet.altitude
+        out = []
+        for p, pose in enumerate(adv.pred_pose):
+            vx, vy = (pose[:2] - self._pred_prev[p]) / dt
+            icao = perception.ICAO_PREDATOR + p
+            name = perception.predator_callsign(p)
+            out.append(
+                perception.Contact(
+                    icao, name, float(pose[0]), float(pose[1]), float(vx), float(vy), alt
+                )
+            )
+        tvx, tvy = (adv.target_pose[:2] - self._target_prev) / dt
+        tx, ty = (float(v) for v in adv.target_pose[:2])
+        out.append(
+            perception.Contact(
+                perception.ICAO_TARGET,
+                perception.TARGET_CALLSIGN,
+                tx,
+                ty,
+                float(tvx),
+                float(tvy),
+                0.0,
+            )
+        )
+        return out
+
+    def _report_threats(self, dt: float) -> None:
+        contacts = self.contacts(dt)
+        sensing = self.params.fleet.sensing_range
+        for sim in self.vehicles:
+            if sim.state.terminated is not None:
+                continue
+            for c in perception.sensed((sim.pose.x, sim.pose.y), contacts, sensing):
+                sim.broadcast(perception.adsb_vehicle(self.origin, c))

@@ -1,0 +1,187 @@
+"""A mission's whole simulated world over real UDP on 127.0.0.1: many vehicles on one port told
+apart by system id, two MAVLink networks with their own id spaces, commands reaching only the
+vehicle they address, threats reported as ADSB traffic, a UAV caught by a predator terminating.
+The test plays the ground station with plain sockets and pymavlink's own parser."""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import os
+import socket
+import threading
+import time
+from collections.abc import Callable, Iterator
+from typing import Any
+
+import pytest
+
+os.environ["MAVLINK20"] = "1"
+from pymavlink.dialects.v20 import all as dialect
+
+from sim_autopilot.fleet import FleetHost
+from swarmd.mission import Mission, mission_from_data
+
+pytestmark = pytest.mark.integration
+
+ARM = 400
+
+
+def mission(count: int, predators: list[list[float]] | None = None) -> Mission:
+    return mission_from_data(
+        {
+            "name": "udp-fleet",
+            "fleet": {
+                "count": count,
+                "layout": {"kind": "grid", "center": [0, 0], "spacing": 4, "heading_deg": 90},
+            },
+            "target": {"position": [200, 200]},
+            "predators": {"agents": [{"position": p} for p in predators or []]},
+        }
+    )
+
+
+class Station:
+    """A ground station's UDP socket: collects messages with the address they came from."""
+
+    def __init__(self, sock: socket.socket) -> None:
+        self.sock = sock
+        self.sock.settimeout(0.05)
+        self.mav = dialect.MAVLink(None, srcSystem=255, srcComponent=190)
+        self.heard: list[tuple[Any, tuple[str, int]]] = []
+
+    @property
+    def port(self) -> int:
+        return int(self.sock.getsockname()[1])
+
+    def pump(self) -> None:
+        with contextlib.suppress(TimeoutError, BlockingIOError):
+            while True:
+                data, addr = self.sock.recvfrom(65535)
+                for msg in self.mav.parse_buffer(data) or []:
+                    self.heard.append((msg, addr))
+
+    def wait(self, pred: Callable[[], bool], timeout: float = 5.0) -> None:
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            self.pump()
+            if pred():
+                return
+        raise AssertionError("timed out")
+
+    def of(self, kind: str) -> list[tuple[Any, tuple[str, int]]]:
+        return [(m, a) for m, a in self.heard if m.get_type() == kind]
+
+    def sysids(self, kind: str = "HEARTBEAT") -> set[int]:
+        return {m.get_srcSystem() for m, _ in self.of(kind)}
+
+    def send_to_all(self, msg: Any) -> None:
+        """As QGroundControl does: every datagram to every vehicle heard on this port."""
+        data = msg.pack(self.mav)
+        for addr in {a for _, a in self.heard}:
+            self.sock.sendto(data, addr)
+
+
+def consecutive_ports() -> tuple[socket.socket, socket.socket]:
+    """Two UDP sockets on consecutive loopback ports (networks 0 and 1)."""
+    for _ in range(50):
+        a = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        a.bind(("127.0.0.1", 0))
+        b = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        try:
+            b.bind(("127.0.0.1", a.getsockname()[1] + 1))
+        except OSError:
+            a.close()
+            b.close()
+            continue
+        return a, b
+    raise RuntimeError("no two consecutive free UDP ports")
+
+
+@contextlib.contextmanager
+def hosted(m: Mission, port: int, ids_per_network: int) -> Iterator[FleetHost]:
+    """The fleet host on its own event loop in a thread, for the test's duration."""
+    host = FleetHost(m, ("127.0.0.1", port), ids_per_network=ids_per_network)
+    ready = threading.Event()
+    box: dict[str, Any] = {}
+
+    async def main() -> None:
+        box["loop"] = asyncio.get_running_loop()
+        box["task"] = asyncio.current_task()
+        event = asyncio.Event()
+        waiter = asyncio.create_task(event.wait())
+        waiter.add_done_callback(lambda _: ready.set())
+        with contextlib.suppress(asyncio.CancelledError):
+            await host.run(event)
+
+    thread = threading.Thread(target=asyncio.run, args=(main(),), daemon=True)
+    thread.start()
+    assert ready.wait(10.0), "the fleet host did not start"
+    try:
+        yield host
+    finally:
+        box["loop"].call_soon_threadsafe(box["task"].cancel)
+        thread.join(5.0)
+        assert not thread.is_alive()
+
+
+def test_networks_id_spaces_addressing_and_threat_reports() -> None:
+    net0, net1 = consecutive_ports()
+    gcs0, gcs1 = Station(net0), Station(net1)
+    with net0, net1, hosted(mission(5), gcs0.port, ids_per_network=3):
+        gcs0.wait(lambda: gcs0.sysids() == {1, 2, 3})
+        gcs1.wait(lambda: gcs1.sysids() == {1, 2})
+        assert gcs0.sysids() == {1, 2, 3}  # nothing of network 1 leaks onto network 0
+        for m, _ in gcs0.of("HEARTBEAT") + gcs1.of("HEARTBEAT"):
+            assert m.get_srcComponent() == 1
+            assert m.autopilot == dialect.MAV_AUTOPILOT_PX4
+        # The target is known to all: every vehicle reports it as ADSB traffic.
+        gcs0.wait(lambda: gcs0.sysids("ADSB_VEHICLE") == {1, 2, 3})
+        adsb = gcs0.of("ADSB_VEHICLE")[0][0]
+        assert adsb.callsign == "TARGET"
+        assert adsb.flags & dialect.ADSB_FLAGS_VALID_COORDS
+        # Arm system 2 of network 0, sending to every vehicle as a ground station does.
+        arm = dialect.MAVLink_command_long_message(2, 1, ARM, 0, 1, 0, 0, 0, 0, 0, 0)
+        gcs0.send_to_all(arm)
+        gcs0.wait(lambda: any(m.command == ARM for m, _ in gcs0.of("COMMAND_ACK")))
+        acks = [m for m, _ in gcs0.of("COMMAND_ACK") if m.command == ARM]
+        assert {m.get_srcSystem() for m in acks} == {2}
+        assert acks[0].result == dialect.MAV_RESULT_ACCEPTED
+        assert acks[0].target_system == 255
+        gcs0.heard.clear()
+        gcs1.heard.clear()
+        gcs0.wait(lambda: gcs0.sysids() == {1, 2, 3}, timeout=3.0)
+        gcs1.wait(lambda: gcs1.sysids() == {1, 2}, timeout=3.0)
+        armed0 = {
+            m.get_srcSystem()
+            for m, _ in gcs0.of("HEARTBEAT")
+            if m.base_mode & dialect.MAV_MODE_FLAG_SAFETY_ARMED
+        }
+        armed1 = [
+            m for m, _ in gcs1.of("HEARTBEAT") if m.base_mode & dialect.MAV_MODE_FLAG_SAFETY_ARMED
+        ]
+        assert armed0 == {2}
+        assert armed1 == []  # system 2 of network 1 is another vehicle
+
+
+def test_a_caught_vehicle_reports_its_predator_and_terminates() -> None:
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sock.bind(("127.0.0.1", 0))
+    gcs = Station(sock)
+    m = mission(2, predators=[[0.0, -6.0]])
+    with sock, hosted(m, gcs.port, ids_per_network=254) as host:
+        gcs.wait(lambda: any(m.callsign == "PRED1" for m, _ in gcs.of("ADSB_VEHICLE")))
+        gcs.wait(lambda: any("caught by PRED1" in m.text for m, _ in gcs.of("STATUSTEXT")), 10.0)
+        text = next(m for m, _ in gcs.of("STATUSTEXT") if "caught by PRED1" in m.text)
+        assert text.severity <= dialect.MAV_SEVERITY_CRITICAL
+        victim = text.get_srcSystem()
+        gcs.heard.clear()
+        gcs.wait(
+            lambda: any(
+                m.get_srcSystem() == victim
+                and m.system_status == dialect.MAV_STATE_FLIGHT_TERMINATION
+                for m, _ in gcs.of("HEARTBEAT")
+            )
+        )
+        assert host.stats.caught == [victim - 1]
+        assert not host.world.fleet_active[victim - 1]

@@ -1,0 +1,56 @@
+"""``sim-autopilot`` command line, in-process: bad flags are usage errors naming the flag."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from sim_autopilot.cli import main, udp_address
+from sim_autopilot.fleet import network_address, slots
+
+MISSION = str(Path(__file__).resolve().parents[2] / "missions" / "fig11-spread.json")
+
+
+@pytest.mark.parametrize(
+    ("flags", "needle"),
+    [
+        (["--connect", "udp:127.0.0.1"], "--connect"),
+        (["--connect", "udp:127.0.0.1:70000"], "--connect"),
+        (["--gcs", "nonsense"], "--gcs"),
+        (["--rate", "0"], "--rate"),
+        (["--ids-per-network", "255"], "--ids-per-network"),
+    ],
+)
+def test_bad_flags_are_usage_errors(
+    flags: list[str], needle: str, capsys: pytest.CaptureFixture[str]
+) -> None:
+    assert main(["--mission", MISSION, *flags]) == 2
+    assert needle in capsys.readouterr().err
+
+
+def test_a_bad_mission_is_reported_line_by_line(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    bad = tmp_path / "bad.json"
+    bad.write_text('{"name": "x", "fleet": {"count": 0, "layout": {"kind": "grid"}}}')
+    assert main(["--mission", str(bad)]) == 2
+    assert "fleet.count: must be >= 1, got 0" in capsys.readouterr().err
+
+
+def test_udp_addresses() -> None:
+    assert udp_address("udp:127.0.0.1:14540") == ("127.0.0.1", 14540)
+    assert udp_address("localhost:14550") == ("localhost", 14550)
+
+
+def test_system_ids_fill_networks_in_order_and_each_network_has_its_port() -> None:
+    placed = slots(600)
+    assert [(s.network, s.sysid) for s in placed[:2]] == [(0, 1), (0, 2)]
+    assert (placed[253].network, placed[253].sysid) == (0, 254)
+    assert (placed[254].network, placed[254].sysid) == (1, 1)
+    assert (placed[599].network, placed[599].sysid) == (2, 92)
+    assert len({(s.network, s.sysid) for s in placed}) == 600
+    assert all(1 <= s.sysid <= 254 for s in placed)
+    assert network_address(("127.0.0.1", 14540), 2) == ("127.0.0.1", 14542)
+    with pytest.raises(ValueError, match="ids_per_network"):
+        slots(3, 255)
