@@ -37,10 +37,15 @@ CommandHandler = Callable[[VehicleState, CommandIn, float, Pose], Outcome]
 
 
 def streaming(state: VehicleState, now: float) -> bool:
-    """Setpoints are streaming: the newest within COM_OF_LOSS_T, the recent ones > 2 Hz."""
+    """Setpoints are streaming: the newest within COM_OF_LOSS_T and, once there are several,
+    the recent ones > 2 Hz. One fresh setpoint is enough to enter OFFBOARD, as in PX4, whose
+    commander checks only the freshness of the offboard setpoint: MAVSDK's Offboard.start()
+    sends one setpoint and switches mode at once, then keeps the stream going."""
     times = state.setpoint_times
-    if len(times) < 2 or now - times[-1] > param(state, "COM_OF_LOSS_T"):
+    if not times or now - times[-1] > param(state, "COM_OF_LOSS_T"):
         return False
+    if len(times) == 1:
+        return True
     return (times[-1] - times[0]) / (len(times) - 1) < 1.0 / STREAM_RATE_HZ
 
 

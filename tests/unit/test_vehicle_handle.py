@@ -457,6 +457,12 @@ def test_offboard_is_refused_without_a_setpoint_stream() -> None:
     new, result, _ = command(state, Cmd.DO_SET_MODE, 1, 6, 0, pose=pose)
     assert result is Result.TEMPORARILY_REJECTED
     assert new.mode is Mode.AUTO_LOITER
+    # One fresh setpoint is enough (PX4; MAVSDK's Offboard.start() relies on it).
+    one = stream(state, 0.0, 0.01)
+    assert len(one.setpoint_times) == 1
+    entered, result, _ = command(one, Cmd.DO_SET_MODE, 1, 6, 0, now=0.2, pose=pose)
+    assert result is Result.ACCEPTED
+    assert entered.mode is Mode.OFFBOARD
     slow = stream(state, 0.0, 3.0, rate=1.0)  # 1 Hz: too slow
     _, result, _ = command(slow, Cmd.DO_SET_MODE, 1, 6, 0, now=3.1, pose=pose)
     assert result is Result.TEMPORARILY_REJECTED
