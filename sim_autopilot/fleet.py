@@ -18,12 +18,12 @@ import asyncio
 import contextlib
 import logging
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
 from sim_autopilot import control, perception, state
-from sim_autopilot.frames import Origin, Pose
+from sim_autopilot.frames import Origin, Pose, with_geodetic
 from sim_autopilot.runner import SimVehicle
 from sim_autopilot.transport import Addr, UdpEndpoint
 from swarmd.core.plant import disc_disturbance
@@ -177,9 +177,12 @@ class FleetHost:
         disturbance[:n][~airborne] = 0.0
         self.world, caught = advance(self.world, u1, u2, self.params, dt, disturbance)
         self.stats.ticks += 1
+        poses = []
         for i, (sim, cmd) in enumerate(zip(self.vehicles, commands, strict=True)):
             x, y, heading = (float(v) for v in self.world.fleet_pose[i])
-            sim.pose = Pose(x, y, heading, max(0.0, sim.pose.alt + cmd.climb * dt))
+            poses.append(Pose(x, y, heading, max(0.0, sim.pose.alt + cmd.climb * dt)))
+        for sim, pose in zip(self.vehicles, with_geodetic(self.origin, poses), strict=True):
+            sim.pose = pose
         for hit in np.flatnonzero(caught >= 0).tolist():
             self.stats.caught.append(hit)
             predator = perception.predator_callsign(int(caught[hit]))
@@ -222,7 +225,9 @@ class FleetHost:
         return out
 
     def _report_threats(self, dt: float) -> None:
-        contacts = self.contacts(dt)
+        raw = self.contacts(dt)
+        located = with_geodetic(self.origin, [Pose(c.x, c.y, 0.0, c.alt) for c in raw])
+        contacts = [replace(c, geo=p.geo) for c, p in zip(raw, located, strict=True)]
         sensing = self.params.fleet.sensing_range
         for sim in self.vehicles:
             if sim.state.terminated is not None:

@@ -4,9 +4,11 @@ and WGS-84 lat/lon/alt through pymap3d from the mission's geodetic origin."""
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
+import numpy as np
 import pymap3d  # type: ignore[import-untyped]
 
 
@@ -28,6 +30,24 @@ class Pose:
     y: float
     heading: float
     alt: float
+    geo: tuple[float, float, float] | None = None  # (lat, lon, alt AMSL) if already computed
+
+
+def with_geodetic(origin: Origin, poses: list[Pose]) -> list[Pose]:
+    """The poses with their geodetic coordinates, converted in one vectorised pymap3d call
+    (one call per pose costs ~100x more: ecef2geodetic iterates per call)."""
+    if not poses:
+        return []
+    x = np.array([p.x for p in poses])
+    y = np.array([p.y for p in poses])
+    alt = np.array([p.alt for p in poses])
+    lat, lon, h = pymap3d.ned2geodetic(y, x, -alt, origin.lat, origin.lon, origin.alt)
+    return [
+        Pose(p.x, p.y, p.heading, p.alt, (float(a), float(o), float(z)))
+        for p, a, o, z in zip(
+            poses, np.atleast_1d(lat), np.atleast_1d(lon), np.atleast_1d(h), strict=True
+        )
+    ]
 
 
 def wrap(a: float) -> float:
@@ -55,6 +75,12 @@ def ned(x: float, y: float, alt: float) -> tuple[float, float, float]:
     return y, x, -alt
 
 
+def geodetic_of(origin: Origin, pose: Pose) -> tuple[float, float, float]:
+    """(lat, lon, alt AMSL) of a pose, reusing what with_geodetic computed."""
+    return pose.geo if pose.geo is not None else geodetic(origin, pose.x, pose.y, pose.alt)
+
+
+@functools.lru_cache(maxsize=4096)  # homes and other fixed points are converted once
 def geodetic(origin: Origin, x: float, y: float, alt: float) -> tuple[float, float, float]:
     """(lat deg, lon deg, alt m AMSL) of a world point."""
     n, e, d = ned(x, y, alt)

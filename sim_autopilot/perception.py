@@ -32,6 +32,7 @@ class Contact:
     vx: float
     vy: float
     alt: float
+    geo: tuple[float, float, float] | None = None  # (lat, lon, alt AMSL) once computed
 
 
 def predator_callsign(index: int) -> str:
@@ -64,7 +65,7 @@ def sensed(
 
 def adsb_vehicle(origin: Origin, c: Contact) -> mav.Message:
     """ADSB_VEHICLE for one contact: position, heading, speed, callsign, seen this instant."""
-    lat, lon, alt = geodetic(origin, c.x, c.y, c.alt)
+    lat, lon, alt = c.geo if c.geo is not None else geodetic(origin, c.x, c.y, c.alt)
     speed = math.hypot(c.vx, c.vy)
     heading = math.atan2(c.vy, c.vx) if speed > 1e-6 else math.pi / 2.0
     cdeg = round(math.degrees(yaw_of(heading)) * 100.0) % 36000

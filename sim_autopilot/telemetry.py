@@ -15,7 +15,7 @@ from types import MappingProxyType
 
 from sim_autopilot import mav, px4
 from sim_autopilot.control import Command, command
-from sim_autopilot.frames import Pose, geodetic, ned, yaw_of
+from sim_autopilot.frames import Pose, geodetic, geodetic_of, ned, yaw_of
 from sim_autopilot.state import VehicleState, param, with_mapping
 
 HEARTBEAT = 0
@@ -157,7 +157,7 @@ def battery_status(state: VehicleState, pose: Pose, now: float) -> mav.Message:
 
 
 def global_position_int(state: VehicleState, pose: Pose, now: float) -> mav.Message:
-    lat, lon, amsl = geodetic(state.origin, pose.x, pose.y, pose.alt)
+    lat, lon, amsl = geodetic_of(state.origin, pose)
     cmd, ve, vn = _velocity(state, pose)
     return mav.build(
         "GLOBAL_POSITION_INT",
@@ -174,7 +174,7 @@ def global_position_int(state: VehicleState, pose: Pose, now: float) -> mav.Mess
 
 
 def gps_raw_int(state: VehicleState, pose: Pose, now: float) -> mav.Message:
-    lat, lon, amsl = geodetic(state.origin, pose.x, pose.y, pose.alt)
+    lat, lon, amsl = geodetic_of(state.origin, pose)
     cmd, _, _ = _velocity(state, pose)
     return mav.build(
         "GPS_RAW_INT",
@@ -226,7 +226,7 @@ def local_position_ned(state: VehicleState, pose: Pose, now: float) -> mav.Messa
 
 def vfr_hud(state: VehicleState, pose: Pose, now: float) -> mav.Message:
     del now
-    _, _, amsl = geodetic(state.origin, pose.x, pose.y, pose.alt)
+    _, _, amsl = geodetic_of(state.origin, pose)
     cmd = command(state, pose)
     return mav.build(
         "VFR_HUD",

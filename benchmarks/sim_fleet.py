@@ -1,0 +1,147 @@
+"""How many simulated vehicles one sim-autopilot process hosts, with full telemetry.
+
+Each fleet size runs in a fresh subprocess: the mission's world (the attack scenario's fleet
+grown to N on a 4 m grid, its two predators, the target) is served by `FleetHost` for a few
+seconds of wall time, every vehicle streaming PX4's default telemetry with its position
+messages (GLOBAL_POSITION_INT, LOCAL_POSITION_NED) raised to 10 Hz, into sink sockets nobody
+reads (the kernel drops what overflows; the sending is what costs). Reported: the physics rate
+kept against the one asked for, late ticks, CPU per vehicle (process time over wall time, one
+core = 100 %), datagrams per second, and resident memory per vehicle (RSS growth from before
+the host was built, over N). Target (issue 3): 1000 vehicles on one core at 10 Hz position
+telemetry, <= 50 KiB per vehicle. Run: `.venv/bin/python benchmarks/sim_fleet.py [--seconds S]`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import contextlib
+import json
+import resource
+import socket
+import subprocess
+import sys
+import time
+from typing import Any
+
+from sim_autopilot import telemetry
+from sim_autopilot.fleet import FleetHost
+from sim_autopilot.mav import msg_id
+from swarmd.mission import load_mission, mission_from_data
+
+SIZES = [25, 254, 1000]
+RATE_HZ = 10.0  # physics ticks per second asked for (the mission's dt)
+POSITION_HZ = 10.0
+
+
+def rss_kib() -> int:
+    """Current resident set size of this process, KiB (Linux /proc)."""
+    with open("/proc/self/statm") as f:
+        pages = int(f.read().split()[1])
+    return pages * resource.getpagesize() // 1024
+
+
+def one(n: int, seconds: float) -> dict[str, Any]:
+    """Serve N vehicles for `seconds` after a one-second warm-up; measure."""
+    soft, hard = resource.getrlimit(resource.RLIMIT_NOFILE)
+    resource.setrlimit(resource.RLIMIT_NOFILE, (max(soft, min(hard, n + 256)), hard))
+    base = load_mission("missions/attack.json").model_dump(mode="json")
+    base["fleet"]["count"] = n
+    mission = mission_from_data(base)
+    sinks = []
+    port = 0
+    for _ in range(50):  # consecutive ports, one per network
+        first = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        first.bind(("127.0.0.1", 0))
+        port = first.getsockname()[1]
+        sinks = [first]
+        try:
+            for k in range(1, (n - 1) // 254 + 1):
+                s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+                s.bind(("127.0.0.1", port + k))
+                sinks.append(s)
+            break
+        except OSError:
+            for s in sinks:
+                s.close()
+    before = rss_kib()
+    host = FleetHost(mission, ("127.0.0.1", port), rate_hz=RATE_HZ)
+    sent = [0]
+
+    async def main() -> dict[str, Any]:
+        ready = asyncio.Event()
+        task = asyncio.create_task(host.run(ready))
+        await ready.wait()
+        now = asyncio.get_running_loop().time()
+        for sim in host.vehicles:
+            for name in ("GLOBAL_POSITION_INT", "LOCAL_POSITION_NED"):
+                sim.state = telemetry.reschedule(sim.state, msg_id(name), 1 / POSITION_HZ, now)
+            original = sim.transport.send
+
+            def counting(data: bytes, addr: Any, original: Any = original) -> None:
+                sent[0] += 1
+                original(data, addr)
+
+            sim.transport.send = counting  # type: ignore[method-assign]
+        await asyncio.sleep(1.0)
+        ticks0, late0, sent0 = host.stats.ticks, host.stats.late_ticks, sent[0]
+        cpu0, wall0 = time.process_time(), time.perf_counter()
+        await asyncio.sleep(seconds)
+        cpu, wall = time.process_time() - cpu0, time.perf_counter() - wall0
+        ticks = host.stats.ticks - ticks0
+        late = host.stats.late_ticks - late0
+        datagrams = sent[0] - sent0
+        task.cancel()
+        with contextlib.suppress(asyncio.CancelledError):
+            await task
+        return {
+            "n": n,
+            "rate": ticks / wall,
+            "late_pct": 100.0 * late / max(ticks, 1),
+            "cpu_pct": 100.0 * cpu / wall,
+            "cpu_per_vehicle_pct": 100.0 * cpu / wall / n,
+            "datagrams_s": datagrams / wall,
+            "kib_per_vehicle": (rss_kib() - before) / n,
+        }
+
+    try:
+        return asyncio.run(main())
+    finally:
+        for s in sinks:
+            s.close()
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--seconds", type=float, default=5.0, help="measured wall time per size")
+    parser.add_argument("--one", type=int, help=argparse.SUPPRESS)
+    args = parser.parse_args()
+    if args.one:
+        print(json.dumps(one(args.one, args.seconds)))
+        return
+    print(f"# sim-autopilot fleet host: physics asked {RATE_HZ:g} Hz, position telemetry "
+          f"{POSITION_HZ:g} Hz, {args.seconds:g} s measured per size")  # fmt: skip
+    header = (
+        f"{'N':>6} {'ticks/s':>8} {'late %':>7} {'CPU %':>7} {'CPU %/veh':>10} "
+        f"{'datagrams/s':>12} {'KiB/veh':>8}"
+    )
+    print(header)
+    print("-" * len(header))
+    for n in SIZES:
+        out = subprocess.run(
+            [sys.executable, __file__, "--one", str(n), "--seconds", str(args.seconds)],
+            capture_output=True,
+            text=True,
+            check=True,
+        )
+        r = json.loads(out.stdout.strip().splitlines()[-1])
+        print(
+            f"{r['n']:6d} {r['rate']:8.1f} {r['late_pct']:7.1f} {r['cpu_pct']:7.1f} "
+            f"{r['cpu_per_vehicle_pct']:10.3f} {r['datagrams_s']:12.0f} {r['kib_per_vehicle']:8.1f}"
+        )
+    print(f"target: 1000 vehicles on one core (CPU % <= 100) keeping {RATE_HZ:g} ticks/s, "
+          "<= 50 KiB per vehicle")  # fmt: skip
+
+
+if __name__ == "__main__":
+    main()
