@@ -76,14 +76,30 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+STATS_PERIOD = 10.0  # s between the stats lines on stderr
+
+
+def _stats_line(host: FleetHost) -> str:
+    return "sim-autopilot stats: " + ", ".join(f"{k}={v}" for k, v in host.report().items())
+
+
 async def _serve(host: FleetHost) -> None:
     task = asyncio.create_task(host.run())
     loop = asyncio.get_running_loop()
     for sig in (signal.SIGINT, signal.SIGTERM):
         with contextlib.suppress(NotImplementedError):
             loop.add_signal_handler(sig, task.cancel)
+
+    async def stats() -> None:
+        while True:
+            await asyncio.sleep(STATS_PERIOD)
+            print(_stats_line(host), file=sys.stderr, flush=True)
+
+    reporter = asyncio.create_task(stats())
     with contextlib.suppress(asyncio.CancelledError):
         await task
+    reporter.cancel()
+    print(_stats_line(host), file=sys.stderr, flush=True)
 
 
 def main(argv: list[str] | None = None) -> int:

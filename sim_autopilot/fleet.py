@@ -18,7 +18,7 @@ import asyncio
 import contextlib
 import logging
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import asdict, dataclass, field, replace
 
 import numpy as np
 
@@ -194,6 +194,22 @@ class FleetHost:
             self._report_threats(dt)
         self._pred_prev = self.world.adversaries.pred_pose[:, :2].copy()
         self._target_prev = self.world.adversaries.target_pose[:2].copy()
+
+    def report(self) -> dict[str, int]:
+        """The process's stats: physics ticks, late and skipped ticks, catches, and every
+        vehicle's counters of dropped, rejected or ignored input, summed."""
+        out = {
+            "vehicles": len(self.vehicles),
+            "ticks": self.stats.ticks,
+            "late_ticks": self.stats.late_ticks,
+            "skipped_ticks": self.stats.skipped_ticks,
+            "caught": len(self.stats.caught),
+        }
+        for sim in self.vehicles:
+            for name, value in asdict(sim.state.counters).items():
+                out[name] = out.get(name, 0) + int(value)
+        out["udp_dropped"] = sum(getattr(sim.transport, "dropped", 0) for sim in self.vehicles)
+        return out
 
     def contacts(self, dt: float) -> list[perception.Contact]:
         """The predators and the target as traffic, velocities by finite difference."""

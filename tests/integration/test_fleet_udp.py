@@ -185,3 +185,42 @@ def test_a_caught_vehicle_reports_its_predator_and_terminates() -> None:
         )
         assert host.stats.caught == [victim - 1]
         assert not host.world.fleet_active[victim - 1]
+
+
+def count_in(gcs: Station, kind: str, seconds: float) -> float:
+    """Messages of `kind` per second heard over `seconds`."""
+    gcs.heard.clear()
+    end = time.monotonic() + seconds
+    while time.monotonic() < end:
+        gcs.pump()
+    return len(gcs.of(kind)) / seconds
+
+
+def test_stream_rates_message_interval_and_garbage_over_udp() -> None:
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sock.bind(("127.0.0.1", 0))
+    gcs = Station(sock)
+    with sock, hosted(mission(1), gcs.port, ids_per_network=254) as host:
+        gcs.wait(lambda: gcs.sysids() == {1})
+        assert 0.5 <= count_in(gcs, "HEARTBEAT", 3.0) <= 1.5
+        gcs.wait(lambda: gcs.sysids() == {1})
+        assert 4.0 <= count_in(gcs, "GLOBAL_POSITION_INT", 3.0) <= 6.0  # PX4's 5 Hz
+        # SET_MESSAGE_INTERVAL (511): GLOBAL_POSITION_INT (33) every 100 ms.
+        gcs.wait(lambda: gcs.sysids() == {1})
+        interval = dialect.MAVLink_command_long_message(1, 1, 511, 0, 33, 100_000, 0, 0, 0, 0, 0)
+        gcs.send_to_all(interval)
+        gcs.wait(lambda: any(m.command == 511 for m, _ in gcs.of("COMMAND_ACK")))
+        assert 8.5 <= count_in(gcs, "GLOBAL_POSITION_INT", 3.0) <= 11.5
+        # Garbage, a truncated frame and an unknown message id: dropped and counted.
+        gcs.wait(lambda: gcs.sysids() == {1})
+        ping = dialect.MAVLink_ping_message(123, 7, 0, 0).pack(gcs.mav)
+        unknown = bytearray(ping)
+        unknown[7:10] = (60_000).to_bytes(3, "little")  # a message id no dialect defines
+        vehicle = {a for _, a in gcs.heard}.pop()
+        for junk in (b"\xfd\x01garbage", ping[: len(ping) // 2], bytes(unknown), b"\x00" * 300):
+            sock.sendto(junk, vehicle)
+        sock.sendto(ping, vehicle)
+        gcs.wait(lambda: any(m.seq == 7 for m, _ in gcs.of("PING")))
+        stats = host.report()
+        assert stats["parse_errors"] >= 2
+        assert stats["ticks"] > 0
