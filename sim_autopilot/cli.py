@@ -9,16 +9,19 @@ import argparse
 import asyncio
 import contextlib
 import logging
+import os
 import signal
 import sys
 
 from sim_autopilot.fleet import IDS_PER_NETWORK, FleetHost
+from sim_autopilot.mav import signing_key
 from sim_autopilot.transport import Addr
 from swarmd.errors import SwarmdError
 from swarmd.mission import load_mission
 
 EXIT_OK = 0
 EXIT_USAGE = 2
+SIGNING_ENV = "SIM_AUTOPILOT_SIGNING_PASSPHRASE"
 
 
 def udp_address(text: str) -> Addr:
@@ -73,6 +76,15 @@ def build_parser() -> argparse.ArgumentParser:
         help="system ids per MAVLink network (default 254: a system id is one byte)",
     )
     parser.add_argument("--rate", type=_positive_rate, default=50.0, help="physics rate, Hz")
+    parser.add_argument(
+        "--signing-passphrase",
+        default=os.environ.get(SIGNING_ENV),
+        metavar="TEXT",
+        help=(
+            "MAVLink 2 signing on every vehicle's link, key = SHA-256 of TEXT (as MAVProxy and "
+            f"QGroundControl derive it); default from ${SIGNING_ENV}, so it need not be in argv"
+        ),
+    )
     return parser
 
 
@@ -116,14 +128,24 @@ def main(argv: list[str] | None = None) -> int:
             print(line, file=sys.stderr)
         return EXIT_USAGE
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
+    if args.signing_passphrase is not None and not args.signing_passphrase:
+        print("--signing-passphrase: must not be empty", file=sys.stderr)
+        return EXIT_USAGE
+    key = None if args.signing_passphrase is None else signing_key(args.signing_passphrase)
     host = FleetHost(
-        mission, args.connect, gcs=args.gcs, ids_per_network=args.ids_per_network, rate_hz=args.rate
+        mission,
+        args.connect,
+        gcs=args.gcs,
+        ids_per_network=args.ids_per_network,
+        rate_hz=args.rate,
+        signing_key=key,
     )
     n_networks = host.slots[-1].network + 1
     print(
         f"sim-autopilot: {mission.name}: {len(host.slots)} vehicles on {n_networks} MAVLink "
         f"network(s), sending to {args.connect[0]}:{args.connect[1]}"
-        + (f"..{args.connect[1] + n_networks - 1}" if n_networks > 1 else ""),
+        + (f"..{args.connect[1] + n_networks - 1}" if n_networks > 1 else "")
+        + (", signed" if key is not None else ""),
         file=sys.stderr,
     )
     asyncio.run(_serve(host))

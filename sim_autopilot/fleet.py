@@ -81,8 +81,10 @@ class FleetHost:
         gcs: Addr | None = None,
         ids_per_network: int = IDS_PER_NETWORK,
         rate_hz: float = 50.0,
+        signing_key: bytes | None = None,
     ) -> None:
         self.mission = mission
+        self.signing_key = signing_key  # MAVLink 2 signing on every vehicle's link if set
         self.params = world_params(mission)
         self.world = World.initial(
             fleet_poses(mission), predator_poses(mission), target_pose(mission)
@@ -113,7 +115,7 @@ class FleetHost:
             MC_YAWRATE_MAX=math.degrees(fleet.yaw_rate_max),
             MIS_TAKEOFF_ALT=self.mission.fleet.altitude,
         )
-        return SimVehicle(initial, pose, endpoint)
+        return SimVehicle(initial, pose, endpoint, self.signing_key)
 
     async def run(self, ready: asyncio.Event | None = None) -> None:
         """Open every vehicle's socket and serve until cancelled."""

@@ -5,8 +5,10 @@ Every other module sees `Message` (a Protocol) and the accessors below; `Any` st
 
 from __future__ import annotations
 
+import hashlib
 import math
 import os
+import time
 
 # MAVLink 2 on every frame: QGroundControl drops MAVLink-1 frames other than HEARTBEAT, and
 # pymavlink's mavutil picks the v1 or v2 dialect from this variable when it is first imported.
@@ -81,15 +83,76 @@ class Parsed:
 
     messages: tuple[Message, ...]
     errors: int  # bad prefix, bad CRC, bad length, truncated tail
+    bad_signatures: int = 0  # unsigned, wrongly signed or replayed, with signing on
+
+
+# What PX4 accepts unsigned even with signing on (MAVLINK-VEHICLE.md).
+UNSIGNED_ALLOWED = frozenset({"RADIO_STATUS", "ADSB_VEHICLE", "COLLISION"})
+_SIGNING_EPOCH = 1420070400  # 2015-01-01, the origin of MAVLink 2 signing timestamps
+
+
+def signing_key(passphrase: str) -> bytes:
+    """The 32-byte signing key of a passphrase: its SHA-256, as MAVProxy and QGC derive it."""
+    return hashlib.sha256(passphrase.encode("utf-8")).digest()
+
+
+def _verified_first(mav: Any) -> Any:
+    """pymavlink's check_signature with its stream timestamp updated only for a frame whose
+    signature verifies. pymavlink stores the timestamp before checking the signature, so one
+    forged frame with a future timestamp would make every later genuine frame of that stream
+    look like a replay; the MAVLink signing spec accepts timestamps of verified frames only."""
+    original = mav.check_signature
+
+    def check(msgbuf: bytearray, src_system: int, src_component: int) -> bool:
+        stamps = mav.signing.stream_timestamps
+        key = (msgbuf[-13], src_system, src_component)
+        before = stamps.get(key)
+        ok = bool(original(msgbuf, src_system, src_component))
+        if not ok:
+            if before is None:
+                stamps.pop(key, None)
+            else:
+                stamps[key] = before
+        return ok
+
+    return check
 
 
 class Codec:
     """Encode and parse MAVLink 2 as system `sysid`, component `compid` (pymavlink's 255/0
     defaults replaced). One per vehicle: the sequence number is per sender."""
 
-    def __init__(self, sysid: int, compid: int = 1) -> None:
+    def __init__(
+        self,
+        sysid: int,
+        compid: int = 1,
+        key: bytes | None = None,
+        link_id: int = 0,
+        now: float | None = None,
+    ) -> None:
         self._mav: Any = dialect.MAVLink(None, srcSystem=sysid, srcComponent=compid)
         self._mav.robust_parsing = True  # bad frames come back as data, not exceptions
+        if key is not None:
+            self._sign(key, link_id, time.time() if now is None else now)
+
+    def _sign(self, key: bytes, link_id: int, now: float) -> None:
+        """MAVLink 2 signing (pymavlink's): sign every frame sent; accept only frames signed
+        with `key` and newer than the last from their stream (replays are rejected), except the
+        messages PX4 takes unsigned."""
+        if len(key) != 32:
+            raise ValueError(f"a MAVLink signing key is 32 bytes, got {len(key)}")
+        allowed = {msg_id(name) for name in UNSIGNED_ALLOWED}
+        signing = self._mav.signing
+        signing.secret_key = key
+        signing.sign_outgoing = True
+        signing.link_id = link_id
+        signing.timestamp = int(max(0.0, now - _SIGNING_EPOCH) * 100_000)  # 10 us units
+        signing.allow_unsigned_callback = lambda _mav, msgid: msgid in allowed
+        self._mav.check_signature = _verified_first(self._mav)
+
+    @property
+    def signed(self) -> bool:
+        return self._mav.signing.secret_key is not None
 
     @property
     def sysid(self) -> int:
@@ -112,9 +175,12 @@ class Codec:
             frames = mav.parse_buffer(datagram) or []
         except Exception:  # a trust boundary: nothing from the wire may escape
             frames, errors = [], 1
+        bad_signatures = 0
         for frame in frames:
             kind = frame.get_type()
-            if kind == "BAD_DATA":
+            if kind == "BAD_DATA" and getattr(frame, "reason", "") == "Invalid signature":
+                bad_signatures += 1
+            elif kind == "BAD_DATA":
                 errors += 1
             else:
                 good.append(cast(Message, frame))
@@ -123,4 +189,4 @@ class Codec:
         mav.buf = bytearray()
         mav.buf_index = 0
         mav.expected_length = dialect.HEADER_LEN_V1 + 2
-        return Parsed(tuple(good), errors)
+        return Parsed(tuple(good), errors, bad_signatures)

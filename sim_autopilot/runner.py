@@ -24,11 +24,17 @@ log = logging.getLogger(__name__)
 class SimVehicle:
     """The mutable shell around one pure VehicleState: bytes in, bytes out."""
 
-    def __init__(self, state: VehicleState, pose: Pose, transport: Transport) -> None:
+    def __init__(
+        self,
+        state: VehicleState,
+        pose: Pose,
+        transport: Transport,
+        signing_key: bytes | None = None,
+    ) -> None:
         self.state = state
         self.pose = pose
         self.transport = transport
-        self.codec = Codec(state.sysid)
+        self.codec = Codec(state.sysid, key=signing_key)
 
     def _send(self, outs: list[vehicle.Out], sender: Addr | None) -> None:
         for out in outs:
@@ -41,7 +47,7 @@ class SimVehicle:
     def receive(self, data: bytes, sender: Addr, now: float) -> None:
         """Handle one datagram from `sender`."""
         parsed = self.codec.parse(data)
-        self.state = vehicle.count_parse_errors(self.state, parsed.errors)
+        self.state = vehicle.count_parse_errors(self.state, parsed.errors, parsed.bad_signatures)
         for msg in parsed.messages:
             known = self.state.unknown_types
             self.state, outs = vehicle.handle(self.state, msg, now, self.pose)

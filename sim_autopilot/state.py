@@ -30,6 +30,7 @@ class Counters:
     """Things dropped, rejected or ignored; reported in the process's stats."""
 
     parse_errors: int = 0
+    bad_signatures: int = 0  # with signing on: unsigned, wrongly signed or replayed frames
     unknown_messages: int = 0
     other_target: int = 0  # addressed to another system or component
     rejected_setpoints: int = 0  # frame or type_mask PX4 rejects, non-finite values

@@ -264,9 +264,14 @@ def handle(state: VehicleState, msg: mav.Message, now: float, pose: Pose) -> Ste
     return handler(state, msg, now, pose)
 
 
-def count_parse_errors(state: VehicleState, n: int) -> VehicleState:
-    """The state with `n` more undecodable frames counted."""
-    return state if n == 0 else replace(state, counters=bump(state.counters, "parse_errors", n))
+def count_parse_errors(state: VehicleState, n: int, bad_signatures: int = 0) -> VehicleState:
+    """The state with `n` more undecodable frames and `bad_signatures` rejected ones counted."""
+    counters = state.counters
+    if n:
+        counters = bump(counters, "parse_errors", n)
+    if bad_signatures:
+        counters = bump(counters, "bad_signatures", bad_signatures)
+    return state if counters is state.counters else replace(state, counters=counters)
 
 
 def terminate(state: VehicleState, reason: str) -> Step:

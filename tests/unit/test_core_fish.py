@@ -88,7 +88,9 @@ def test_zone_i_goes_straight_to_the_target(
 
 @settings(max_examples=100, deadline=None)
 @given(
-    st.floats(0.01, 6.0, **finite),
+    # Up to just inside r_p = 6: a distance of exactly r_p, rebuilt from polar coordinates,
+    # lands a rounding error either side of the zone boundary.
+    st.floats(0.01, 6.0 - 1e-9, **finite),
     st.floats(-math.pi, math.pi, **finite),
     st.floats(-math.pi, math.pi, **finite),
 )

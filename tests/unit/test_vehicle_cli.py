@@ -54,3 +54,8 @@ def test_system_ids_fill_networks_in_order_and_each_network_has_its_port() -> No
     assert network_address(("127.0.0.1", 14540), 2) == ("127.0.0.1", 14542)
     with pytest.raises(ValueError, match="ids_per_network"):
         slots(3, 255)
+
+
+def test_an_empty_signing_passphrase_is_refused(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["--mission", MISSION, "--signing-passphrase", ""]) == 2
+    assert "--signing-passphrase: must not be empty" in capsys.readouterr().err
