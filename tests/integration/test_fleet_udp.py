@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import hashlib
 import os
 import socket
 import threading
@@ -99,9 +100,13 @@ def consecutive_ports() -> tuple[socket.socket, socket.socket]:
 
 
 @contextlib.contextmanager
-def hosted(m: Mission, port: int, ids_per_network: int) -> Iterator[FleetHost]:
+def hosted(
+    m: Mission, port: int, ids_per_network: int, signing_key: bytes | None = None
+) -> Iterator[FleetHost]:
     """The fleet host on its own event loop in a thread, for the test's duration."""
-    host = FleetHost(m, ("127.0.0.1", port), ids_per_network=ids_per_network)
+    host = FleetHost(
+        m, ("127.0.0.1", port), ids_per_network=ids_per_network, signing_key=signing_key
+    )
     ready = threading.Event()
     box: dict[str, Any] = {}
 
@@ -224,3 +229,33 @@ def test_stream_rates_message_interval_and_garbage_over_udp() -> None:
         stats = host.report()
         assert stats["parse_errors"] >= 2
         assert stats["ticks"] > 0
+
+
+def test_rejected_setpoint_frames_and_a_signed_link() -> None:
+    """A setpoint in a frame PX4 rejects is counted and not flown; with signing on, an
+    unsigned ARM gets no answer while the same command signed with the key is acknowledged."""
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sock.bind(("127.0.0.1", 0))
+    gcs = Station(sock)
+    key = hashlib.sha256(b"integration").digest()
+    gcs.mav.signing.secret_key = key
+    gcs.mav.signing.sign_outgoing = True
+    gcs.mav.signing.timestamp = int((time.time() - 1420070400) * 100_000)
+    with sock, hosted(mission(1), gcs.port, ids_per_network=254, signing_key=key) as host:
+        gcs.wait(lambda: gcs.sysids() == {1})
+        assert all(m.get_signed() for m, _ in gcs.of("HEARTBEAT"))
+        global_frame = dialect.MAVLink_set_position_target_local_ned_message(
+            0, 1, 1, dialect.MAV_FRAME_GLOBAL, 1479, 0, 0, 0, 2.0, 0, 0, 0, 0, 0, 0, 0.0
+        )
+        gcs.send_to_all(global_frame)
+        gcs.wait(lambda: host.report()["rejected_setpoints"] == 1)
+        arm = dialect.MAVLink_command_long_message(1, 1, ARM, 0, 1, 0, 0, 0, 0, 0, 0)
+        unsigned = dialect.MAVLink(None, srcSystem=254, srcComponent=190)
+        vehicle = {a for _, a in gcs.heard}.pop()
+        sock.sendto(arm.pack(unsigned), vehicle)
+        gcs.wait(lambda: host.report()["bad_signatures"] == 1)
+        gcs.pump()
+        assert not any(m.command == ARM for m, _ in gcs.of("COMMAND_ACK"))
+        gcs.send_to_all(arm)
+        gcs.wait(lambda: any(m.command == ARM for m, _ in gcs.of("COMMAND_ACK")))
+        assert host.vehicles[0].state.armed
