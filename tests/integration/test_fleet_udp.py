@@ -259,3 +259,44 @@ def test_rejected_setpoint_frames_and_a_signed_link() -> None:
         gcs.send_to_all(arm)
         gcs.wait(lambda: any(m.command == ARM for m, _ in gcs.of("COMMAND_ACK")))
         assert host.vehicles[0].state.armed
+
+
+def test_connect_sequence_parameters_and_refusals_over_udp() -> None:
+    """What QGroundControl asks at connect, answered at once over real UDP: the optional
+    messages UNSUPPORTED, a parameter set and read back, an unknown command UNSUPPORTED, and
+    OFFBOARD refused while no setpoint streams."""
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sock.bind(("127.0.0.1", 0))
+    gcs = Station(sock)
+    with sock, hosted(mission(1), gcs.port, ids_per_network=254):
+        gcs.wait(lambda: gcs.sysids() == {1})
+
+        def ack_of(command: int, *params: float) -> int:
+            p = [*params, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0][:7]
+            gcs.send_to_all(dialect.MAVLink_command_long_message(1, 1, command, 0, *p))
+            gcs.wait(lambda: any(m.command == command for m, _ in gcs.of("COMMAND_ACK")), 2.0)
+            return int(next(m.result for m, _ in gcs.of("COMMAND_ACK") if m.command == command))
+
+        for msgid in (435, 397, 300):  # AVAILABLE_MODES, COMPONENT_METADATA, PROTOCOL_VERSION
+            gcs.heard.clear()
+            gcs.wait(lambda: gcs.sysids() == {1})
+            assert ack_of(512, msgid) == dialect.MAV_RESULT_UNSUPPORTED
+        assert ack_of(31000) == dialect.MAV_RESULT_UNSUPPORTED  # MAV_CMD_USER_1
+        offboard = ack_of(176, 1, 6, 0)  # DO_SET_MODE: custom, main mode OFFBOARD
+        assert offboard == dialect.MAV_RESULT_TEMPORARILY_REJECTED
+
+        gcs.send_to_all(
+            dialect.MAVLink_param_set_message(
+                1, 1, b"COM_OF_LOSS_T", 2.5, dialect.MAV_PARAM_TYPE_REAL32
+            )
+        )
+        gcs.wait(lambda: any(m.param_id == "COM_OF_LOSS_T" for m, _ in gcs.of("PARAM_VALUE")))
+        echo = next(m for m, _ in gcs.of("PARAM_VALUE") if m.param_id == "COM_OF_LOSS_T")
+        assert echo.param_value == 2.5
+        gcs.heard.clear()
+        gcs.wait(lambda: gcs.sysids() == {1})
+        gcs.send_to_all(dialect.MAVLink_param_request_read_message(1, 1, b"COM_OF_LOSS_T", -1))
+        gcs.wait(lambda: any(m.param_id == "COM_OF_LOSS_T" for m, _ in gcs.of("PARAM_VALUE")))
+        read = next(m for m, _ in gcs.of("PARAM_VALUE") if m.param_id == "COM_OF_LOSS_T")
+        assert read.param_value == 2.5
+        assert 0 <= read.param_index < read.param_count
