@@ -91,7 +91,9 @@ def test_saturate_caps_the_norm_and_keeps_direction(v: np.ndarray, v_max: float)
     n = math.hypot(v[0], v[1])
     assert math.hypot(s[0], s[1]) <= v_max * (1.0 + 1e-12) + 1e-9
     if n <= v_max:
-        np.testing.assert_array_equal(s, v)  # short vectors pass unchanged
+        # Short vectors pass unchanged, up to the last bit where the core's norm and
+        # math.hypot round a norm equal to v_max to different sides.
+        np.testing.assert_allclose(s, v, rtol=1e-14, atol=0.0)
     elif n > 1e-6:
         assert math.hypot(s[0], s[1]) == pytest.approx(v_max, rel=1e-9, abs=1e-12)
         if v_max > 1e-6:
