@@ -16,20 +16,19 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from swarmd.core.params import ControlParams
 from swarmd.core.plant import disc_disturbance, unicycle_step
 from swarmd.core.tracking import Tracker, follow, leash, track
+from swarmd.mission import mission_from_data
+from swarmd.mission.convert import control_params
 
 DT = 0.1
 SPEED_MAX = 2.5
 YAW_MAX = math.pi / 2
-CTL = ControlParams(
-    k1=2.0,
-    A_c=np.diag([-0.8, -0.8]),
-    eta=0.15,
-    boundary_layer=0.3,
-    cos_min=math.cos(math.radians(8.0)),
-    leash=2.0,
+# The controller a mission gets by default (swarmd.mission fills it).
+CTL = control_params(
+    mission_from_data(
+        {"name": "t", "fleet": {"count": 1, "layout": {"kind": "poses", "poses": [[0, 0, 0]]}}}
+    )
 )
 finite = {"allow_nan": False, "allow_infinity": False}
 

@@ -14,66 +14,29 @@ from swarmd.core.estimates import finite_difference
 from swarmd.core.evasion import approach_angle
 from swarmd.core.fleet import fleet_guidance
 from swarmd.core.modes import FleetMode, PredatorMode, TargetMode
-from swarmd.core.params import (
-    ControlParams,
-    FleetParams,
-    PredatorParams,
-    SpacingParams,
-    TargetParams,
-    WorldParams,
-)
+from swarmd.core.params import WorldParams
 from swarmd.core.plant import disc_disturbance
 from swarmd.core.world import World, advance, observe, step
+from swarmd.mission import mission_from_data
+from swarmd.mission import world_params as mission_world_params
 
 DT = 0.1
 TARGET = np.array([60.0, 60.0, 0.0])
 
 
 def world_params(n_pred: int = 2, *, mobile: bool = False, planner: str = "line") -> WorldParams:
-    """The mission defaults of swarmd/mission/model.py, as convert.py fills them."""
-    return WorldParams(
-        spacing=SpacingParams(r=4.0, eps=0.5, social_range=4.5, comm_range=10.0, cohesion=0.5),
-        fleet=FleetParams(
-            alpha=1.5,
-            beta=1.0,
-            gamma=3.0,
-            lam=0.25,
-            mu=0.5,
-            v_max=2.0,
-            speed_max=2.5,
-            yaw_rate_max=math.radians(90.0),
-            r_p=6.0,
-            r_down=1.0,
-            sensing_range=12.0,
-            evasion_angle=math.radians(45.0),
-            evasion_speed=2.0,
-            evasion_planner=planner,
-            pursuit_radius=12.0,
-            arrival_radius=20.0,
-        ),
-        predators=PredatorParams(
-            R_ps=15.0,
-            r_pp=6.0,
-            r_ft=12.0,
-            guard=1.5,
-            gamma3=1.0,
-            gamma4=1.0,
-            gamma5=2.0,
-            v_max=np.full(n_pred, 2.2),
-            yaw_rate_max=math.radians(120.0),
-        ),
-        target=TargetParams(
-            mobile=mobile, r_tp=12.0, gain=0.5, v_max=1.0, yaw_rate_max=math.radians(90.0)
-        ),
-        control=ControlParams(
-            k1=2.0,
-            A_c=np.diag([-0.8, -0.8]),
-            eta=0.15,
-            boundary_layer=0.3,
-            cos_min=math.cos(math.radians(8.0)),
-            leash=2.0,
-        ),
+    """The parameters a mission file gets by default (swarmd.mission fills them), so these
+    tests follow the defaults users fly rather than a copy of them."""
+    mission = mission_from_data(
+        {
+            "name": "core-test",
+            "fleet": {"count": 1, "layout": {"kind": "grid", "center": [0, 0], "spacing": 4}},
+            "target": {"mobile": mobile},
+            "guidance": {"evasion_planner": planner},
+            "predators": {"agents": [{"position": [0, 100 + 10 * k]} for k in range(n_pred)]},
+        }
     )
+    return mission_world_params(mission)
 
 
 def grid(
