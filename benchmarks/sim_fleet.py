@@ -26,7 +26,7 @@ from typing import Any
 
 from sim_autopilot import telemetry
 from sim_autopilot.fleet import FleetHost
-from sim_autopilot.mav import msg_id
+from swarmd.mavlink import msg_id
 from swarmd.mission import load_mission, mission_from_data
 
 SIZES = [25, 254, 1000]

@@ -14,9 +14,9 @@ import signal
 import sys
 
 from sim_autopilot.fleet import IDS_PER_NETWORK, FleetHost
-from sim_autopilot.mav import signing_key
 from sim_autopilot.transport import Addr
 from swarmd.errors import SwarmdError
+from swarmd.mavlink import signing_key
 from swarmd.mission import load_mission
 
 EXIT_OK = 0

@@ -9,10 +9,11 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass, replace
 from types import MappingProxyType
 
-from sim_autopilot import mav, px4, telemetry
+from sim_autopilot import px4, telemetry
 from sim_autopilot.frames import Pose
 from sim_autopilot.px4 import Cmd, LandedState, Mode, Result
 from sim_autopilot.state import Home, VehicleState, param
+from swarmd import mavlink as mav
 
 STREAM_RATE_HZ = 2.0  # OFFBOARD needs setpoints faster than this (PX4 docs)
 GLOBAL_RELATIVE_FRAMES = (3, 6)  # MAV_FRAME_GLOBAL_RELATIVE_ALT(_INT): z above home

@@ -11,8 +11,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from sim_autopilot import mav
 from sim_autopilot.frames import Origin, geodetic, yaw_of
+from swarmd import mavlink as mav
 
 ICAO_PREDATOR = 0xFA0000  # + predator index: addresses in a block no real aircraft holds
 ICAO_TARGET = 0xFB0000

@@ -10,13 +10,14 @@ from dataclasses import replace
 
 import numpy as np
 
-from sim_autopilot import mav, params, telemetry, vehicle
+from sim_autopilot import params, telemetry, vehicle
 from sim_autopilot.control import command
 from sim_autopilot.frames import Pose
-from sim_autopilot.mav import Codec
 from sim_autopilot.state import VehicleState
 from sim_autopilot.transport import Addr, Transport, UdpEndpoint
+from swarmd import mavlink as mav
 from swarmd.core.plant import unicycle_step
+from swarmd.mavlink import Codec
 
 log = logging.getLogger(__name__)
 

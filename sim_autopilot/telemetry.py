@@ -13,10 +13,11 @@ from collections.abc import Callable, Mapping
 from dataclasses import replace
 from types import MappingProxyType
 
-from sim_autopilot import mav, px4
+from sim_autopilot import px4
 from sim_autopilot.control import Command, command
 from sim_autopilot.frames import Pose, geodetic, geodetic_of, ned, yaw_of
 from sim_autopilot.state import VehicleState, param, with_mapping
+from swarmd import mavlink as mav
 
 HEARTBEAT = 0
 SYS_STATUS = 1

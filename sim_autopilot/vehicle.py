@@ -12,12 +12,13 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass, replace
 from types import MappingProxyType
 
-from sim_autopilot import control, mav, params, px4, telemetry
+from sim_autopilot import control, params, px4, telemetry
 from sim_autopilot.commands import CommandIn, enter, run, switch_mode
 from sim_autopilot.frames import Pose
 from sim_autopilot.params import OffboardLossAction
 from sim_autopilot.px4 import LandedState, Mode, Severity
 from sim_autopilot.state import Counters, Setpoint, VehicleState, bump, initial, param
+from swarmd import mavlink as mav
 
 __all__ = ["Out", "VehicleState", "count_parse_errors", "handle", "initial", "terminate", "tick"]
 

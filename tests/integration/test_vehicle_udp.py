@@ -15,10 +15,10 @@ import pymap3d
 import pytest
 
 from sim_autopilot.frames import Origin, Pose
-from sim_autopilot.mav import mavutil
 from sim_autopilot.runner import SimVehicle, run
 from sim_autopilot.state import initial
 from sim_autopilot.transport import UdpEndpoint
+from swarmd.mavlink import mavutil
 
 pytestmark = pytest.mark.integration
 

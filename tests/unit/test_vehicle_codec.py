@@ -8,9 +8,10 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from sim_autopilot import mav, params, px4
-from sim_autopilot.mav import Codec
-from sim_autopilot.mav import mavutil as mu
+from sim_autopilot import params, px4
+from swarmd import mavlink as mav
+from swarmd.mavlink import Codec
+from swarmd.mavlink import mavutil as mu
 
 M = mu.mavlink
 

@@ -6,10 +6,10 @@ from __future__ import annotations
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from sim_autopilot import mav
 from sim_autopilot.frames import Origin, Pose
-from sim_autopilot.mav import Codec
 from sim_autopilot.vehicle import count_parse_errors, handle, initial, tick
+from swarmd import mavlink as mav
+from swarmd.mavlink import Codec
 
 ORIGIN = Origin(47.0, 8.0, 400.0)
 POSE = Pose(0.0, 0.0, 0.0, 0.0)

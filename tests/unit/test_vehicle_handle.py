@@ -8,13 +8,14 @@ from dataclasses import replace
 
 import pytest
 
-from sim_autopilot import mav, params, telemetry
+from sim_autopilot import params, telemetry
 from sim_autopilot.control import command as fly
 from sim_autopilot.frames import Origin, Pose
-from sim_autopilot.mav import Codec
 from sim_autopilot.px4 import Cmd, LandedState, MavState, Mode, Result, Severity
 from sim_autopilot.state import VehicleState, initial
 from sim_autopilot.vehicle import Out, handle, terminate, tick
+from swarmd import mavlink as mav
+from swarmd.mavlink import Codec
 
 ORIGIN = Origin(47.397742, 8.545594, 488.0)
 GROUND = Pose(0.0, 0.0, 0.0, 0.0)

@@ -8,13 +8,13 @@ from dataclasses import replace
 
 import pytest
 
-from sim_autopilot import mav
 from sim_autopilot.frames import Origin, Pose
-from sim_autopilot.mav import Codec
 from sim_autopilot.px4 import LandedState, Mode
 from sim_autopilot.runner import SimVehicle
 from sim_autopilot.state import Setpoint, initial
 from sim_autopilot.transport import MemoryTransport
+from swarmd import mavlink as mav
+from swarmd.mavlink import Codec
 
 GCS = ("10.0.0.2", 14550)
 

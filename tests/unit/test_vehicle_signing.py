@@ -6,12 +6,12 @@ import hashlib
 
 import pytest
 
-from sim_autopilot import mav
 from sim_autopilot.frames import Origin, Pose
-from sim_autopilot.mav import Codec, signing_key
 from sim_autopilot.runner import SimVehicle
 from sim_autopilot.state import initial
 from sim_autopilot.transport import MemoryTransport
+from swarmd import mavlink as mav
+from swarmd.mavlink import Codec, signing_key
 
 KEY = signing_key("swarm passphrase")
 GCS = ("127.0.0.1", 14550)

@@ -1,4 +1,5 @@
-"""The one door to pymavlink: a typed facade over its untyped dialect, and a per-vehicle Codec.
+"""The one door to pymavlink for swarmd and sim_autopilot alike: a typed facade over its
+untyped dialect, and a Codec per MAVLink endpoint (a vehicle, or the daemon).
 
 Every other module sees `Message` (a Protocol) and the accessors below; `Any` stays here.
 """
