@@ -4,7 +4,7 @@ reused by the offline simulator (`step`) and by the simulated vehicles, where th
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -204,4 +204,4 @@ def step(
     return new_world, StepInfo(info, caught)
 
 
-__all__ = ["Adversaries", "StepInfo", "World", "advance", "observe", "replace", "step"]
+__all__ = ["Adversaries", "StepInfo", "World", "advance", "observe", "step"]

@@ -17,6 +17,7 @@ from matplotlib.figure import Figure
 from matplotlib.patches import Circle
 from scipy.spatial import cKDTree
 
+from swarmd.core.coherence import in_spacing_band
 from swarmd.core.geometry import FloatArray, IntArray
 from swarmd.core.modes import FleetMode, PredatorMode
 from swarmd.sim.runner import Trajectory
@@ -60,8 +61,7 @@ def spacing_compliance_series(pos: FloatArray, mode: IntArray, r: float, eps: fl
             out[k] = 0.0
             continue
         d, _ = cKDTree(pos[k, active, :2]).query(pos[k, foraging, :2], k=2)
-        nearest = d[:, 1]
-        out[k] = float(np.mean((nearest >= r - eps) & (nearest <= r + eps)))
+        out[k] = float(np.mean(in_spacing_band(d[:, 1], r, eps)))
     return out
 
 

@@ -47,14 +47,13 @@ class MetricsAccumulator:
     final_clusters: int = 0
     time_to_target_s: float | None = None
     last_attack_end: float = 0.0
-    spacing_held_at: float | None = 0.0
-    survivors: int = 0
-    _pred_left_zone: BoolArray = field(default_factory=lambda: np.zeros(0, dtype=bool))
+    spacing_held_at: float | None = None
+    survivors: int = field(init=False)
+    _pred_left_zone: BoolArray = field(init=False)
 
     def __post_init__(self) -> None:
-        self._pred_left_zone = np.zeros(self.n_predators, dtype=bool)
-        self.spacing_held_at = None
         self.survivors = self.fleet_size
+        self._pred_left_zone = np.zeros(self.n_predators, dtype=bool)
 
     def update(
         self,
