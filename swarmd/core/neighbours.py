@@ -26,9 +26,13 @@ class NeighbourGraph:
     dist: FloatArray
     offset: FloatArray  # (E, 2) x_j - x_i
 
-    def degree(self) -> IntArray:
-        """Neighbours per node."""
-        return np.bincount(self.i, minlength=self.n) + np.bincount(self.j, minlength=self.n)
+    def degree(self, mask: BoolArray | None = None) -> IntArray:
+        """Neighbours per node, counting only the edges in `mask` if given."""
+        w = None if mask is None else mask.astype(np.float64)
+        return (
+            np.bincount(self.i, weights=w, minlength=self.n)
+            + np.bincount(self.j, weights=w, minlength=self.n)
+        ).astype(np.int64)
 
     def nearest_distance(self) -> FloatArray:
         """Distance to the nearest neighbour within `radius`; inf for an isolated node."""
