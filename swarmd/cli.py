@@ -10,6 +10,8 @@ import sys
 from collections.abc import Callable
 
 from swarmd import __version__
+from swarmd.daemon.commands import add_run_command
+from swarmd.daemon.demo import add_demo_command
 from swarmd.errors import LinkError, MissionError, SwarmdError
 from swarmd.mission import load_mission, mission_json_schema
 from swarmd.sim.commands import add_simulate_command
@@ -67,8 +69,10 @@ def add_mission_command(commands: argparse._SubParsersAction[argparse.ArgumentPa
 COMMANDS: dict[str, Builder] = {
     "mission": add_mission_command,
     "simulate": add_simulate_command,
+    "run": add_run_command,
+    "demo": add_demo_command,
 }
-"""Subcommand name -> builder; add ``simulate``, ``run``, ``demo`` here."""
+"""Subcommand name -> builder."""
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -22,7 +22,20 @@ from typing import Any, Protocol, cast
 from pymavlink import mavutil  # type: ignore[import-untyped]
 from pymavlink.dialects.v20 import all as dialect  # type: ignore[import-untyped]
 
-__all__ = ["Codec", "Message", "Parsed", "build", "flt", "integer", "mavutil", "msg_id", "text"]
+__all__ = [
+    "Codec",
+    "Message",
+    "Parsed",
+    "build",
+    "const",
+    "enum_name",
+    "flt",
+    "frame_bytes",
+    "integer",
+    "mavutil",
+    "msg_id",
+    "text",
+]
 
 Field = int | float | str | bytes | Sequence[int] | Sequence[float]
 
@@ -45,6 +58,23 @@ def build(name: str, **fields: Field) -> Message:
 def msg_id(name: str) -> int:
     """The numeric id of a message type name."""
     return int(getattr(dialect, f"MAVLINK_MSG_ID_{name.upper()}"))
+
+
+def const(name: str) -> int:
+    """A MAVLink enum value by its name, e.g. const("MAV_CMD_NAV_TAKEOFF") == 22."""
+    return int(getattr(dialect, name))
+
+
+def enum_name(enum: str, value: int) -> str:
+    """The name of `value` in MAVLink enum `enum` ("MAV_RESULT", 2 -> "MAV_RESULT_DENIED"),
+    or "<enum> <value>" for a value the dialect does not know."""
+    entry = dialect.enums.get(enum, {}).get(value)
+    return str(entry.name) if entry is not None else f"{enum} {value}"
+
+
+def frame_bytes(msg: Message) -> bytes:
+    """The wire bytes of a parsed message (its whole frame, signature included)."""
+    return bytes(cast(Any, msg).get_msgbuf())
 
 
 def has(msg: Message, name: str) -> bool:

@@ -74,6 +74,32 @@ class FleetMemory:
         )
 
 
+def restart(mem: FleetMemory, rows: BoolArray, pose: FloatArray) -> FleetMemory:
+    """The memory with `rows` started afresh at `pose`, as FleetMemory.initial would: for a
+    UAV that rejoins the network after being away (its old reference, group velocity and
+    escape line describe a past it did not fly)."""
+    fresh = FleetMemory.initial(pose, mem.pred_prev.shape[0])
+    m = rows[:, None]
+    return FleetMemory(
+        tracker=Tracker(
+            np.where(m, fresh.tracker.ref, mem.tracker.ref),
+            np.where(rows, fresh.tracker.theta_d, mem.tracker.theta_d),
+            np.where(rows, fresh.tracker.primed, mem.tracker.primed),
+        ),
+        vg=np.where(m, fresh.vg, mem.vg),
+        v_prev=np.where(m, fresh.v_prev, mem.v_prev),
+        mode=np.where(rows, fresh.mode, mem.mode),
+        escaping=np.where(rows, fresh.escaping, mem.escaping),
+        esc_origin=np.where(m, fresh.esc_origin, mem.esc_origin),
+        esc_heading=np.where(rows, fresh.esc_heading, mem.esc_heading),
+        esc_step=np.where(rows, fresh.esc_step, mem.esc_step),
+        pred_prev=mem.pred_prev,
+        pred_prev_seen=mem.pred_prev_seen,
+        target_prev=mem.target_prev,
+        target_prev_valid=mem.target_prev_valid,
+    )
+
+
 @dataclass(frozen=True, slots=True, eq=False)
 class FleetInfo:
     """Diagnostics of a tick, per UAV (N,), for metrics and telemetry."""

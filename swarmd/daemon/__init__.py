@@ -1,0 +1,1 @@
+"""The live daemon: the guidance flying MAVLink vehicles (swarmd run, swarmd demo)."""

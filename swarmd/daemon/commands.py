@@ -1,0 +1,252 @@
+"""``swarmd run`` and ``swarmd demo``: fly a mission live over MAVLink and write its outputs."""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import contextlib
+import logging
+import os
+import signal
+import sys
+import time
+from collections.abc import Callable
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+from swarmd.addresses import udp_address
+from swarmd.daemon.daemon import IDS_PER_NETWORK, Daemon, LiveResult, Settings, Status
+from swarmd.daemon.tlog import Tlog
+from swarmd.errors import ConfigError
+from swarmd.mavlink import signing_key
+from swarmd.mission import Mission, load_mission
+from swarmd.sim.figures import write_figures
+from swarmd.sim.output import summary, trajectory_arrays, write_metrics, write_npz
+
+SIGNING_ENV = "SWARMD_SIGNING_PASSPHRASE"
+EXIT_OK, EXIT_FAILURE, EXIT_INTERRUPTED = 0, 1, 130
+DEFAULT_MISSION = "attack.json"
+PROGRESS_PERIOD = 10.0  # mission seconds between progress lines when not on a terminal
+
+
+def builtin_mission(name: str = DEFAULT_MISSION) -> Path:
+    """A mission shipped with swarmd (the files of missions/)."""
+    return Path(str(resources.files("swarmd.mission") / "scenarios" / name))
+
+
+def _number(low: float, high: float, unit: str) -> Callable[[str], float]:
+    def parse(text: str) -> float:
+        try:
+            value = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"must be a number of {unit}, got {text!r}") from None
+        if not low < value <= high:
+            raise argparse.ArgumentTypeError(f"must be in ({low:g}, {high:g}] {unit}, got {text}")
+        return value
+
+    return parse
+
+
+def _ids(text: str) -> int:
+    if not text.isdigit() or not 1 <= int(text) <= IDS_PER_NETWORK:
+        raise argparse.ArgumentTypeError(
+            f"must be an integer in 1..{IDS_PER_NETWORK}, got {text!r}"
+        )
+    return int(text)
+
+
+def _out_dir(text: str | None) -> Path | None:
+    if text is None:
+        return None
+    out = Path(text)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ConfigError(f"--out: cannot create directory {text!r}: {exc.strerror}") from None
+    return out
+
+
+def _key(passphrase: str | None) -> bytes | None:
+    if passphrase is None:
+        return None
+    if not passphrase:
+        raise ConfigError("--signing-passphrase: must not be empty")
+    return signing_key(passphrase)
+
+
+class Progress:
+    """A status line: rewritten in place on a terminal, a line every PROGRESS_PERIOD otherwise."""
+
+    def __init__(self, enabled: bool) -> None:
+        self.enabled = enabled
+        self.tty = sys.stderr.isatty()
+        self.next_t = 0.0
+        self.next_wall = 0.0
+
+    def __call__(self, s: Status) -> None:
+        if not self.enabled:
+            return
+        wall = time.monotonic()
+        if (self.tty and wall < self.next_wall) or (not self.tty and s.t < self.next_t):
+            return
+        self.next_wall, self.next_t = wall + 0.25, s.t + PROGRESS_PERIOD
+        modes = " ".join(f"{k} {v}" for k, v in s.modes.items() if v)
+        line = (
+            f"t {s.t:6.1f} s | {modes} | clusters {s.clusters} | survivors {s.survivors}/{s.fleet}"
+        )
+        if self.tty:
+            print(f"\r{line:<100}", end="", file=sys.stderr, flush=True)
+        else:
+            print(line, file=sys.stderr, flush=True)
+
+    def close(self) -> None:
+        if self.enabled and self.tty:
+            print(file=sys.stderr)
+
+
+async def fly(settings: Settings, progress: Progress) -> tuple[LiveResult, str]:
+    """Run the daemon with SIGINT/SIGTERM ending the mission (hold, no landing)."""
+    daemon = Daemon(settings, progress)
+    loop = asyncio.get_running_loop()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        with contextlib.suppress(NotImplementedError):
+            loop.add_signal_handler(sig, daemon.stop, f"signal {signal.Signals(sig).name}")
+    try:
+        result = await daemon.run()
+    finally:
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            with contextlib.suppress(NotImplementedError):
+                loop.remove_signal_handler(sig)
+    return result, daemon.ended
+
+
+def write_outputs(
+    result: LiveResult, mission: Mission, out: Path | None, figures: bool
+) -> list[Path]:
+    """metrics.json, trajectory.npz and the figures (if any tick was flown) in `out`."""
+    if out is None:
+        return []
+    written = [out / "metrics.json"]
+    write_metrics(written[0], result.metrics)
+    traj = result.trajectory
+    if traj.t.size:
+        written.append(out / "trajectory.npz")
+        write_npz(written[-1], trajectory_arrays(traj))
+        if figures:
+            spacing, target = mission.spacing, mission.target
+            title = f"{mission.name} (live)"
+            written += write_figures(traj, spacing.r, spacing.eps, target.r_ft, title, out)
+    return written
+
+
+def print_summary(result: LiveResult, mission: Mission, written: list[Path]) -> None:
+    m: dict[str, Any] = result.metrics
+    if m.get("steps"):
+        print(summary(m, mission.spacing.r, mission.spacing.eps, mission.target.r_ft))
+    print(
+        f"live       ended: {m['ended']}; {m['vehicles_flown']}/{m['vehicles_discovered']} "
+        f"vehicles flown, {m['terminated']} terminated; {m['ticks']} ticks, "
+        f"{m['late_ticks']} late, latency p50 {m['tick_latency_ms_p50']} ms, "
+        f"p99 {m['tick_latency_ms_p99']} ms"
+    )
+    for label, why in m["bring_up_failures"].items():
+        print(f"failed     {label}: {why}")
+    if written:
+        print(f"outputs    {', '.join(str(p) for p in written)}")
+
+
+def _exit_code(ended: str) -> int:
+    if ended == "signal SIGINT":
+        return EXIT_INTERRUPTED
+    if ended in ("fleet lost", "not started"):
+        return EXIT_FAILURE
+    return EXIT_OK
+
+
+def live(args: argparse.Namespace, mission: Mission, listen: tuple[str, int]) -> int:
+    """Fly `mission` with the daemon listening on `listen`; outputs, summary, exit code."""
+    out = _out_dir(args.out)
+    logging.basicConfig(
+        level=logging.WARNING if args.quiet else logging.INFO,
+        format="%(levelname)s %(name)s: %(message)s",
+    )
+    progress = Progress(not args.quiet)
+    with contextlib.ExitStack() as stack:
+        tlog = None if out is None else stack.enter_context(Tlog(out / "flight.tlog"))
+        settings = Settings(
+            mission,
+            listen=listen,
+            ids_per_network=args.ids_per_network,
+            time_scale=args.time_scale,
+            discovery_timeout=args.discovery_timeout,
+            signing_key=_key(args.signing_passphrase),
+            tlog=tlog,
+        )
+        start = time.perf_counter()
+        try:
+            result, ended = asyncio.run(fly(settings, progress))
+        finally:
+            progress.close()
+        result.metrics["wall_time_s"] = time.perf_counter() - start
+    written = write_outputs(result, mission, out, not args.no_figures)
+    if out is not None:
+        written.append(out / "flight.tlog")
+    print_summary(result, mission, written)
+    return _exit_code(ended)
+
+
+def run_live(args: argparse.Namespace) -> int:
+    """Handler of ``swarmd run``."""
+    return live(args, load_mission(args.mission), args.listen)
+
+
+def add_live_options(parser: argparse.ArgumentParser, time_scale: float) -> None:
+    """The options `run` and `demo` share."""
+    parser.add_argument(
+        "--time-scale",
+        type=_number(0.0, 50.0, "x real time"),
+        default=time_scale,
+        help=f"mission seconds per wall second; the vehicles must run the same (default "
+        f"{time_scale:g})",
+    )
+    parser.add_argument(
+        "--ids-per-network",
+        type=_ids,
+        default=IDS_PER_NETWORK,
+        help="system ids per MAVLink network; network k listens on PORT + k (default 254)",
+    )
+    parser.add_argument(
+        "--discovery-timeout",
+        type=_number(0.0, 3600.0, "seconds"),
+        default=30.0,
+        help="mission seconds to wait for the whole fleet's heartbeats (default 30)",
+    )
+    parser.add_argument(
+        "--signing-passphrase",
+        default=os.environ.get(SIGNING_ENV),
+        metavar="TEXT",
+        help=f"MAVLink 2 signing, key = SHA-256 of TEXT; default from ${SIGNING_ENV}",
+    )
+    parser.add_argument("--no-figures", action="store_true", help="skip the two PNG figures")
+    parser.add_argument("--quiet", action="store_true", help="no progress line, warnings only")
+
+
+def add_run_command(commands: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    """``swarmd run --mission MISSION [--listen udp:127.0.0.1:14540] [--out DIR]``."""
+    parser = commands.add_parser(
+        "run", help="fly a mission live: guidance over MAVLink to the fleet's autopilots"
+    )
+    parser.add_argument("--mission", required=True, metavar="MISSION", help="mission JSON file")
+    parser.add_argument(
+        "--listen",
+        type=udp_address,
+        default=("127.0.0.1", 14540),
+        metavar="udp:HOST:PORT",
+        help="where the vehicles send (default udp:127.0.0.1:14540)",
+    )
+    parser.add_argument(
+        "--out", metavar="DIR", help="directory for metrics, trajectory, figures, flight.tlog"
+    )
+    add_live_options(parser, 1.0)
+    parser.set_defaults(handler=run_live)

@@ -1,0 +1,494 @@
+"""The live daemon: the paper's guidance flying MAVLink vehicles.
+
+Phases: discover the fleet by heartbeat; bring every vehicle up (rates, arm, takeoff, setpoint
+stream, OFFBOARD) concurrently; fly the mission, one guidance tick per mission dt on the newest
+telemetry, with the core unchanged; end (gathered on the target, the mission's duration, the
+fleet lost, or a signal): hold, then land (a signal: hold only). From the first bring-up on, a
+setpoint goes every dt to every vehicle in the stream: its (u1, u2) while it flies in the
+network, zero velocity otherwise, with the altitude held by the vertical speed.
+
+Vehicles come and go: one whose heartbeat or pose goes stale leaves the network (the guidance
+sees it inactive, the clusters are recomputed); once fresh again, and back in OFFBOARD (swarmd
+flies it back there from whatever failsafe it chose), it rejoins with its guidance memory
+restarted at its pose. A vehicle that reports flight termination is out for good.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import logging
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from swarmd import mavlink as mav
+from swarmd.clock import Clock
+from swarmd.core.fleet import FleetInfo, FleetMemory, FleetObservation, fleet_guidance, restart
+from swarmd.core.geometry import norm
+from swarmd.core.modes import FleetMode
+from swarmd.daemon import protocol
+from swarmd.daemon.commander import Commander
+from swarmd.daemon.contacts import Contacts
+from swarmd.daemon.flight import BringUp, FlightError, Pilot
+from swarmd.daemon.geo import Geodesy
+from swarmd.daemon.link import Addr, MavlinkLink
+from swarmd.daemon.record import Recorder, Timing, accumulate
+from swarmd.daemon.roster import Roster
+from swarmd.daemon.tlog import Tlog
+from swarmd.errors import LinkError
+from swarmd.mission import Mission, target_pose, world_params
+from swarmd.sim.metrics import MetricsAccumulator
+from swarmd.sim.runner import Trajectory
+
+log = logging.getLogger(__name__)
+
+IDS_PER_NETWORK = 254
+LATE = 0.1  # of a period: setpoints out later than this after the deadline make a late tick
+ALT_GAIN = 0.5  # 1/s: vertical speed per metre of altitude error
+ALT_SPEED = 1.0  # m/s: the most the altitude hold asks for
+HEARTBEAT_PERIOD = 1.0
+SUPERVISE_PERIOD = 0.5  # mission seconds between checks for vehicles to fly back
+RECOVER_BACKOFF = 5.0  # mission seconds before a failed recovery is tried again
+
+
+@dataclass(frozen=True, slots=True)
+class Settings:
+    """Everything `swarmd run` is told, built once at the edge."""
+
+    mission: Mission
+    listen: Addr = ("127.0.0.1", 14540)
+    ids_per_network: int = IDS_PER_NETWORK
+    time_scale: float = 1.0
+    discovery_timeout: float = 30.0  # mission seconds to wait for the whole fleet
+    signing_key: bytes | None = None
+    link_timeout: float = 1.5  # mission seconds without a heartbeat: out of the network
+    pose_timeout: float = 0.5  # mission seconds without position or attitude: same
+    hold_s: float = 2.0  # mission seconds of hold before landing at the end
+    tlog: Tlog | None = None
+
+    @property
+    def networks(self) -> int:
+        return max(1, math.ceil(self.mission.fleet.count / self.ids_per_network))
+
+    @property
+    def telemetry_hz(self) -> float:
+        """Position and attitude at twice the guidance rate: a pose at most half a tick old."""
+        return 2.0 / self.mission.dt
+
+
+@dataclass(frozen=True, slots=True)
+class Status:
+    """A tick's one-line view, for progress displays."""
+
+    t: float
+    modes: dict[str, int]
+    clusters: int
+    survivors: int
+    fleet: int
+
+
+@dataclass(slots=True)
+class LiveResult:
+    metrics: dict[str, Any]
+    trajectory: Trajectory
+    events: list[str] = field(default_factory=list)
+
+
+class Daemon:
+    """One mission flown live. `await Daemon(settings).run()`; `stop(reason)` ends it early."""
+
+    def __init__(self, settings: Settings, progress: Callable[[Status], None] | None = None):
+        self.s = settings
+        m = settings.mission
+        self.mission = m
+        self.params = world_params(m)
+        self.clock = Clock(settings.time_scale)
+        self.geodesy = Geodesy.of(m)
+        self.n_pred = len(m.predators.agents)
+        self.contacts = Contacts(self.n_pred, target_pose(m)[:2], self.geodesy)
+        self.roster = Roster(self.geodesy, self.contacts)
+        self.link = MavlinkLink(
+            settings.listen,
+            settings.networks,
+            self._inbound,
+            self.clock,
+            key=settings.signing_key,
+            tlog=settings.tlog,
+        )
+        self.commander = Commander(self._send_to, self._sysid)
+        self.roster.on_ack = self.commander.on_ack
+        self.roster.on_text = self._vehicle_text
+        self.pilot = Pilot(self.roster, self.commander, self.clock, self._start_stream)
+        self.progress = progress
+        self.streaming = np.zeros(0, dtype=bool)
+        self.flying = np.zeros(0, dtype=bool)  # brought up at least once
+        self.recovering: set[int] = set()
+        self._tasks: set[asyncio.Task[None]] = set()
+        self.retry_at: dict[int, float] = {}
+        self.failures: dict[str, str] = {}  # vehicle label -> why it never flew
+        self.events: list[str] = []
+        self.end = asyncio.Event()
+        self.ended = ""
+        self.mission_t0: float | None = None
+        self.timing = Timing()
+        self._unused_logged: set[str] = set()
+
+    # Plumbing ----------------------------------------------------------------------------
+
+    def _inbound(self, network: int, addr: Addr, msg: mav.Message) -> None:
+        self.roster.handle(network, addr, msg, self.clock.now())
+        for kind in self.roster.counts.unused_types.keys() - self._unused_logged:
+            self._unused_logged.add(kind)
+            log.info("not used by the guidance: %s (counted)", kind)
+
+    def _sysid(self, index: int) -> int:
+        return self.roster.keys[index][1]
+
+    def _send_to(self, index: int, msg: mav.Message) -> None:
+        network = self.roster.keys[index][0]
+        self.link.send(network, self.roster.addr[index], msg)
+
+    def _start_stream(self, index: int) -> None:
+        self.streaming[index] = True
+
+    def _vehicle_text(self, index: int, severity: int, text: str) -> None:
+        level = logging.WARNING if severity <= 4 else logging.INFO  # MAV_SEVERITY_WARNING
+        log.log(level, "%s says: %s", self.roster.label(index), text)
+
+    def _event(self, text: str) -> None:
+        stamp = self.clock.now() - (self.mission_t0 or 0.0)
+        line = f"t={stamp:7.1f} s  {text}"
+        self.events.append(line)
+        log.info("%s", text)
+
+    def stop(self, reason: str) -> None:
+        """End the mission early (e.g. on a signal): hold every vehicle, no landing."""
+        if not self.end.is_set():
+            self.ended = reason
+            self.end.set()
+
+    # Phases ------------------------------------------------------------------------------
+
+    async def run(self) -> LiveResult:
+        async with self.link:
+            background = [
+                asyncio.create_task(self._heartbeats()),
+                asyncio.create_task(self._setpoint_loop()),
+            ]
+            try:
+                await self._discover()
+                if not self.end.is_set():
+                    await self._bring_up_all()
+                if not self.end.is_set():
+                    await self._fly()
+                await self._finish()
+            finally:
+                for task in background:
+                    task.cancel()
+                await asyncio.gather(*background, return_exceptions=True)
+        return self._result()
+
+    async def _heartbeats(self) -> None:
+        beat = protocol.heartbeat()
+        while True:
+            for network, codec_addrs in self._peers_by_network().items():
+                for addr in codec_addrs:
+                    self.link.send(network, addr, beat)
+            await self.clock.sleep(HEARTBEAT_PERIOD)
+
+    def _peers_by_network(self) -> dict[int, list[Addr]]:
+        out: dict[int, list[Addr]] = {}
+        if self.roster.keys:
+            for (network, _), addr in zip(self.roster.keys, self.roster.addr, strict=True):
+                out.setdefault(network, []).append(addr)
+        else:
+            for (network, _), c in self.roster.candidates.items():
+                out.setdefault(network, []).append(c.addr)
+        return out
+
+    async def _discover(self) -> None:
+        want = self.mission.fleet.count
+        where = ", ".join(f"udp:{self.s.listen[0]}:{p}" for p in self.link.ports)
+        log.info("waiting for %d vehicles on %s", want, where)
+        await self.pilot.until(
+            lambda: len(self.roster.candidates) >= want or self.end.is_set(),
+            self.s.discovery_timeout,
+        )
+        if self.end.is_set():
+            return
+        heard = len(self.roster.candidates)
+        if heard == 0:
+            raise LinkError(
+                f"no vehicle heartbeat on {where} within {self.s.discovery_timeout:g} s: is "
+                "sim-autopilot (or the fleet) sending there?"
+            )
+        extra = self.roster.assign(want)
+        n = self.roster.size
+        self.streaming = np.zeros(n, dtype=bool)
+        self.flying = np.zeros(n, dtype=bool)
+        if extra:
+            self._event(f"{len(extra)} vehicles beyond the mission's {want} left out: {extra}")
+        if n < want:
+            self._event(f"only {n} of {want} vehicles answered; flying with them")
+        else:
+            self._event(f"discovered {n} vehicles")
+
+    def _bring_up_plan(self) -> BringUp:
+        return BringUp(self.s.telemetry_hz, self.mission.fleet.altitude, self.mission.dt)
+
+    async def _bring_up_all(self) -> None:
+        plan = self._bring_up_plan()
+
+        async def one(i: int) -> None:
+            try:
+                await self.pilot.bring_up(i, plan)
+                self.flying[i] = True
+            except FlightError as exc:
+                self.failures[self.roster.label(i)] = str(exc)
+                self._event(f"{self.roster.label(i)}: not flying: {exc}")
+
+        await asyncio.gather(*(one(i) for i in range(self.roster.size)))
+        if not self.flying.any():
+            raise LinkError(
+                "no vehicle reached OFFBOARD: "
+                + "; ".join(f"{k}: {v}" for k, v in self.failures.items())
+            )
+        self._event(f"{int(self.flying.sum())} vehicles in OFFBOARD, mission starts")
+
+    # The mission -------------------------------------------------------------------------
+
+    async def _fly(self) -> None:
+        m = self.mission
+        n = self.roster.size
+        self.recorder = Recorder(n, self.n_pred)
+        p = self.params
+        self.acc = MetricsAccumulator(
+            r=p.spacing.r,
+            eps=p.spacing.eps,
+            r_ft=p.predators.r_ft,
+            dt=m.dt,
+            fleet_size=n,
+            n_predators=self.n_pred,
+        )
+        self.memory = FleetMemory.initial(self.roster.poses(), self.n_pred)
+        self.was_active = np.zeros(n, dtype=bool)
+        self.ever_active = np.zeros(n, dtype=bool)
+        self.u1 = np.zeros(n)
+        self.u2 = np.zeros(n)
+        self.mission_t0 = self.clock.now()
+        self.k_last = -1
+        supervisor = asyncio.create_task(self._supervise())
+        try:
+            await self.end.wait()
+        finally:
+            supervisor.cancel()
+            await asyncio.gather(supervisor, return_exceptions=True)
+
+    async def _setpoint_loop(self) -> None:
+        """Every dt: a guidance tick once the mission runs, the setpoints in any case."""
+        dt = self.mission.dt
+        due = self.clock.now()
+        while True:
+            due += dt
+            await self.clock.sleep_until(due)
+            behind = math.floor((self.clock.now() - due) / dt)
+            if behind > 0:  # a stall: resynchronise rather than fly a burst of ticks
+                self.timing.skipped += behind
+                due += behind * dt
+            if self.mission_t0 is not None and not self.end.is_set():
+                self._tick(due)
+            else:
+                self._send_setpoints(np.zeros(self.streaming.size, dtype=bool))
+
+    def _tick(self, due: float) -> None:
+        wall0 = time.perf_counter()
+        m, p = self.mission, self.params
+        assert self.mission_t0 is not None
+        k = round((due - self.mission_t0) / m.dt)
+        elapsed = (k - self.k_last) * m.dt if self.k_last >= 0 else m.dt
+        self.k_last = k
+        now = self.clock.now()
+        r = self.roster
+        active = (
+            r.fresh(now, self.s.link_timeout, self.s.pose_timeout)
+            & self.flying
+            & (r.custom_mode == protocol.OFFBOARD)
+            & ~r.terminated
+        )
+        pose = r.poses()
+        back = active & ~self.was_active & self.ever_active
+        if back.any():
+            self.memory = restart(self.memory, back, pose)
+        self._report_changes(active)
+        self.was_active = active
+        self.ever_active |= active
+        picture = self.contacts.picture(now)
+        obs = FleetObservation(pose, active, picture.pred_pos, picture.pred_seen, picture.target)
+        u1, u2, self.memory, info = fleet_guidance(
+            obs,
+            self.memory,
+            elapsed,
+            p.spacing,
+            p.fleet,
+            p.control,
+            p.target.mobile,
+        )
+        self.u1, self.u2 = u1, u2
+        self._send_setpoints(active)
+        self.timing.latency.append(time.perf_counter() - wall0)
+        if self.clock.now() - due > LATE * m.dt:
+            self.timing.late += 1
+        t = k * m.dt
+        self._record(t, pose, info, picture)
+        if t + m.dt >= m.duration - 1e-9:
+            self.stop("duration")
+        elif not active.any() and not (self.flying & ~r.terminated).any():
+            self.stop("fleet lost")
+        elif self._gathered(pose, active, info):
+            self.stop("gathered on the target")
+
+    def _send_setpoints(self, active: np.ndarray) -> None:
+        """One setpoint to every vehicle in the stream: the guidance's command in the
+        network, zero velocity outside it; altitude held by the vertical speed."""
+        r = self.roster
+        alt = self.mission.fleet.altitude
+        boot_ms = int(self.clock.now() * 1000) & 0xFFFFFFFF
+        for i in np.flatnonzero(self.streaming).tolist():
+            down = -min(max(ALT_GAIN * (alt - r.rel_alt[i]), -ALT_SPEED), ALT_SPEED)
+            on = bool(active[i]) if i < active.size else False
+            forward = float(self.u1[i]) if on else 0.0
+            turn_cw = -float(self.u2[i]) if on else 0.0  # MAVLink yaw rate is clockwise
+            self._send_to(
+                i,
+                protocol.velocity_setpoint(self._sysid(i), boot_ms, forward, turn_cw, float(down)),
+            )
+
+    def _record(self, t: float, pose: np.ndarray, info: FleetInfo, picture: Any) -> None:
+        mode = self.memory.mode
+        accumulate(
+            self.acc, t, pose, mode, info, picture.pred_pos, picture.pred_seen, picture.target
+        )
+        pred_pose = np.column_stack((picture.pred_pos, picture.pred_heading))
+        target = np.array([picture.target[0], picture.target[1], 0.0])
+        self.recorder.put(t, pose, mode, info.cluster, pred_pose, target)
+        if self.progress is not None:
+            names = {FleetMode(c).name.lower(): int((mode == c).sum()) for c in FleetMode}
+            self.progress(Status(t, names, info.n_clusters, self.acc.survivors, mode.size))
+
+    def _gathered(self, pose: np.ndarray, active: np.ndarray, info: FleetInfo) -> bool:
+        """The survivors are on the target: their centroid within r of it, one cluster, no
+        one evading."""
+        if not active.any() or info.n_clusters != 1:
+            return False
+        if (self.memory.mode[active] == FleetMode.EVADING).any():
+            return False
+        target = self.contacts.picture(self.clock.now()).target
+        centroid = pose[active, :2].mean(axis=0)
+        return float(norm(centroid - target)) <= self.params.spacing.r
+
+    def _report_changes(self, active: np.ndarray) -> None:
+        left = self.was_active & ~active
+        joined = active & ~self.was_active & self.ever_active
+        for i in np.flatnonzero(left).tolist():
+            why = "flight terminated" if self.roster.terminated[i] else "link or OFFBOARD lost"
+            self._event(f"{self.roster.label(i)} left the network ({why})")
+        for i in np.flatnonzero(joined).tolist():
+            self._event(f"{self.roster.label(i)} rejoined the network")
+
+    async def _supervise(self) -> None:
+        """Fly back to OFFBOARD any vehicle that is heard again but not in OFFBOARD."""
+        plan = self._bring_up_plan()
+        r = self.roster
+        while True:
+            await self.clock.sleep(SUPERVISE_PERIOD)
+            now = self.clock.now()
+            linked = r.linked(now, self.s.link_timeout)
+            lost = self.flying & linked & ~r.terminated & (r.custom_mode != protocol.OFFBOARD)
+            for i in np.flatnonzero(lost).tolist():
+                if i in self.recovering or self.retry_at.get(i, -math.inf) > now:
+                    continue
+                self.recovering.add(i)
+                task = asyncio.create_task(self._recover(i, plan))
+                self._tasks.add(task)
+                task.add_done_callback(self._tasks.discard)
+
+    async def _recover(self, i: int, plan: BringUp) -> None:
+        label = self.roster.label(i)
+        self._event(
+            f"{label} is in {protocol.mode_name(int(self.roster.custom_mode[i]))}: "
+            "flying it back to OFFBOARD"
+        )
+        try:
+            await self.pilot.bring_up(i, plan)
+        except FlightError as exc:
+            self.retry_at[i] = self.clock.now() + RECOVER_BACKOFF
+            self._event(f"{label}: recovery failed: {exc}; retrying in {RECOVER_BACKOFF:g} s")
+        finally:
+            self.recovering.discard(i)
+
+    # The end -----------------------------------------------------------------------------
+
+    async def _finish(self) -> None:
+        """Hold everyone in the air; then, unless stopped by a signal, land them."""
+        self.end.set()
+        if self.roster.size == 0:
+            return
+        r = self.roster
+        up = np.flatnonzero(self.streaming & ~r.terminated).tolist()
+        self.streaming[:] = False
+        self._event(f"mission ended ({self.ended}): holding {len(up)} vehicles")
+        await asyncio.gather(*(self._try(i, self.pilot.hold(i)) for i in up))
+        if self.ended.startswith("signal"):
+            return
+        await self.clock.sleep(self.s.hold_s)
+        timeout = self.mission.fleet.altitude / 0.5 + 10.0
+        await asyncio.gather(*(self._try(i, self.pilot.land(i, timeout)) for i in up))
+        self._event("landed")
+
+    async def _try(self, i: int, step: Any) -> None:
+        try:
+            await step
+        except FlightError as exc:
+            self._event(f"{self.roster.label(i)}: {exc}")
+
+    def _result(self) -> LiveResult:
+        m = self.mission
+        recorder = getattr(self, "recorder", None) or Recorder(self.roster.size, self.n_pred)
+        acc = getattr(self, "acc", None)
+        metrics: dict[str, Any] = {"mission": m.name, "seed": m.seed}
+        if acc is not None:
+            metrics.update(acc.result())
+        metrics["shared_prey_ticks"] = None  # not observable over MAVLink
+        metrics.update(self._live_metrics())
+        return LiveResult(metrics, recorder.trajectory(), self.events)
+
+    def _live_metrics(self) -> dict[str, Any]:
+        r = self.roster
+        counts = r.counts
+        link = self.link.counts
+        return {
+            "wall_time_s": None,
+            "ended": self.ended or "not started",
+            "vehicles_discovered": r.size,
+            "vehicles_flown": int(self.flying.sum()),
+            "terminated": int(r.terminated.sum()),
+            "bring_up_failures": dict(self.failures),
+            **self.timing.result(),
+            "telemetry": {
+                "frames_in": link.frames_in,
+                "frames_out": link.frames_out,
+                "parse_errors": link.parse_errors,
+                "bad_signatures": link.bad_signatures,
+                "unknown_system": counts.unknown_system,
+                "other_component": counts.other_component,
+                "out_of_order": counts.out_of_order,
+                "bad_values": counts.bad_values,
+                "adsb_reports": self.contacts.reports,
+                "adsb_unknown": self.contacts.unknown,
+            },
+            "events": list(self.events),
+        }

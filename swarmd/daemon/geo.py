@@ -1,0 +1,41 @@
+"""Geodetic <-> the mission's world frame (x east, y north, metres from the mission's origin),
+vectorised with pymap3d. Vehicles report WGS-84 positions; each real flight controller has its
+own local (EKF) origin, so swarmd never trusts LOCAL_POSITION_NED across vehicles."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pymap3d  # type: ignore[import-untyped]
+
+from swarmd.core.geometry import FloatArray
+from swarmd.mission import Mission
+
+
+class Geodesy:
+    """The mission's geodetic origin and the conversions around it."""
+
+    def __init__(self, lat: float, lon: float, alt: float) -> None:
+        self.lat, self.lon, self.alt = lat, lon, alt
+
+    @staticmethod
+    def of(mission: Mission) -> Geodesy:
+        o = mission.origin
+        return Geodesy(o.lat, o.lon, o.alt)
+
+    def world(self, lat: FloatArray, lon: FloatArray, amsl: FloatArray) -> FloatArray:
+        """(n, 2) world x, y of geodetic points in degrees and metres AMSL."""
+        n, e, _ = pymap3d.geodetic2ned(lat, lon, amsl, self.lat, self.lon, self.alt)
+        return np.stack((np.atleast_1d(e), np.atleast_1d(n)), axis=1).astype(np.float64)
+
+
+def heading_of_yaw(yaw: FloatArray) -> FloatArray:
+    """World heading (ccw from east) of a NED yaw (cw from north), wrapped to (-pi, pi]."""
+    a = np.pi / 2.0 - yaw
+    return np.asarray(np.pi - np.mod(np.pi - a, 2.0 * np.pi))
+
+
+def yaw_of_heading(heading: float) -> float:
+    """NED yaw of a world heading."""
+    return math.remainder(math.pi / 2.0 - heading, 2.0 * math.pi)

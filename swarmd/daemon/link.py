@@ -1,0 +1,125 @@
+"""swarmd's MAVLink links: one UDP socket per MAVLink network (network k listens on the base
+port + k, as sim_autopilot's vehicles of network k send there), one codec per network (its own
+sequence numbers and signing streams). Vehicles are answered at the address they send from.
+
+`async with MavlinkLink(...) as link:` opens the sockets; every parsed frame goes to
+`on_message(network, addr, msg)` and to the tlog, every frame sent too.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import functools
+from collections.abc import Callable
+from dataclasses import dataclass
+from types import TracebackType
+
+from swarmd import mavlink as mav
+from swarmd.clock import Clock
+from swarmd.daemon.tlog import Tlog
+from swarmd.errors import LinkError
+
+Addr = tuple[str, int]
+OnMessage = Callable[[int, Addr, mav.Message], None]
+
+SYSID = 255  # the ground-station id: vehicles take 1..254 of each network
+COMPID = 191  # MAV_COMP_ID_ONBOARD_COMPUTER: swarmd is a mission computer, not a GCS UI
+
+
+@dataclass(slots=True)
+class LinkCounts:
+    datagrams_in: int = 0
+    frames_in: int = 0
+    frames_out: int = 0
+    parse_errors: int = 0
+    bad_signatures: int = 0
+    send_errors: int = 0
+
+
+class _Protocol(asyncio.DatagramProtocol):
+    def __init__(self, link: MavlinkLink, network: int) -> None:
+        self.link = link
+        self.network = network
+
+    def datagram_received(self, data: bytes, addr: tuple[str | int, ...]) -> None:
+        self.link._received(self.network, data, (str(addr[0]), int(addr[1])))
+
+    def error_received(self, exc: Exception) -> None:
+        del exc  # ICMP unreachable from a vehicle that went away: UDP is fire and forget
+        self.link.counts.send_errors += 1
+
+
+class MavlinkLink:
+    """The sockets, codecs and tlog of every MAVLink network swarmd speaks on."""
+
+    def __init__(
+        self,
+        listen: Addr,
+        networks: int,
+        on_message: OnMessage,
+        clock: Clock,
+        *,
+        key: bytes | None = None,
+        tlog: Tlog | None = None,
+    ) -> None:
+        self.listen = listen
+        self.on_message = on_message
+        self.clock = clock
+        self.tlog = tlog
+        self.codecs = [mav.Codec(SYSID, COMPID, key=key, link_id=k) for k in range(networks)]
+        self.counts = LinkCounts()
+        self._transports: list[asyncio.DatagramTransport] = []
+
+    async def __aenter__(self) -> MavlinkLink:
+        loop = asyncio.get_running_loop()
+        host, port = self.listen
+        try:
+            for k in range(len(self.codecs)):
+                transport, _ = await loop.create_datagram_endpoint(
+                    functools.partial(_Protocol, self, k), local_addr=(host, port + k)
+                )
+                self._transports.append(transport)
+        except OSError as exc:
+            self._close()
+            where = f"udp:{host}:{port + len(self._transports)}"
+            raise LinkError(f"--listen: cannot bind {where}: {exc.strerror}") from None
+        return self
+
+    async def __aexit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        tb: TracebackType | None,
+    ) -> None:
+        self._close()
+
+    def _close(self) -> None:
+        for transport in self._transports:
+            transport.close()
+        self._transports = []
+
+    @property
+    def ports(self) -> list[int]:
+        return [int(t.get_extra_info("sockname")[1]) for t in self._transports]
+
+    def _received(self, network: int, data: bytes, addr: Addr) -> None:
+        self.counts.datagrams_in += 1
+        parsed = self.codecs[network].parse(data)
+        self.counts.parse_errors += parsed.errors
+        self.counts.bad_signatures += parsed.bad_signatures
+        stamp = self.clock.unix(self.clock.now())
+        for msg in parsed.messages:
+            self.counts.frames_in += 1
+            if self.tlog is not None:
+                self.tlog.write(mav.frame_bytes(msg), stamp)
+            self.on_message(network, addr, msg)
+
+    def send(self, network: int, addr: Addr, msg: mav.Message) -> None:
+        """Encode `msg` on `network`'s codec and send it to `addr`."""
+        if network >= len(self._transports):
+            return
+        frame = self.codecs[network].encode(msg)
+        self._transports[network].sendto(frame, addr)
+        self.counts.frames_out += 1
+        if self.tlog is not None:
+            self.tlog.write(frame, self.clock.unix(self.clock.now()))

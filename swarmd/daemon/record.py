@@ -1,0 +1,119 @@
+"""What a live run keeps: the trajectory as swarmd saw it (the same arrays as the offline
+simulator's), the metrics accumulated from it, and the loop's timing."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from swarmd.core.fleet import FleetInfo
+from swarmd.core.geometry import BoolArray, FloatArray, IntArray
+from swarmd.sim.metrics import MetricsAccumulator
+from swarmd.sim.runner import Trajectory
+
+UNKNOWN_MODE = -1  # predators' and the target's modes are not observable over MAVLink
+
+
+@dataclass(slots=True)
+class Recorder:
+    """Per guidance tick: what the fleet saw and decided."""
+
+    n: int
+    n_pred: int
+    t: list[float] = field(default_factory=list)
+    fleet_pose: list[FloatArray] = field(default_factory=list)
+    fleet_mode: list[IntArray] = field(default_factory=list)
+    fleet_cluster: list[IntArray] = field(default_factory=list)
+    predator_pose: list[FloatArray] = field(default_factory=list)
+    target_pose: list[FloatArray] = field(default_factory=list)
+
+    def put(
+        self,
+        t: float,
+        pose: FloatArray,
+        mode: IntArray,
+        cluster: IntArray,
+        pred_pose: FloatArray,
+        target_pose: FloatArray,
+    ) -> None:
+        self.t.append(t)
+        self.fleet_pose.append(pose.copy())
+        self.fleet_mode.append(mode.copy())
+        self.fleet_cluster.append(cluster.copy())
+        self.predator_pose.append(pred_pose.copy())
+        self.target_pose.append(target_pose.copy())
+
+    def trajectory(self) -> Trajectory:
+        k = len(self.t)
+
+        def stack(rows: list[np.ndarray], shape: tuple[int, ...], dtype: type) -> np.ndarray:
+            return np.array(rows, dtype=dtype) if rows else np.zeros((0, *shape), dtype=dtype)
+
+        return Trajectory(
+            t=np.array(self.t, dtype=np.float64),
+            fleet_pose=stack(self.fleet_pose, (self.n, 3), np.float64),
+            fleet_mode=stack(self.fleet_mode, (self.n,), np.int64),
+            fleet_cluster=stack(self.fleet_cluster, (self.n,), np.int64),
+            predator_pose=stack(self.predator_pose, (self.n_pred, 3), np.float64),
+            predator_mode=np.full((k, self.n_pred), UNKNOWN_MODE, dtype=np.int64),
+            target_pose=stack(self.target_pose, (3,), np.float64),
+            target_mode=np.full(k, UNKNOWN_MODE, dtype=np.int64),
+        )
+
+
+@dataclass(slots=True)
+class Timing:
+    """The guidance loop's deadline record: latency (telemetry snapshot to the last setpoint
+    sent, wall seconds) and lateness (setpoints out later than LATE of a period after the
+    tick's deadline)."""
+
+    latency: list[float] = field(default_factory=list)
+    late: int = 0
+    skipped: int = 0  # whole periods missed (the loop resynchronises instead of bursting)
+
+    def result(self) -> dict[str, Any]:
+        lat = np.array(self.latency) * 1e3
+        ticks = len(self.latency)
+
+        def pct(q: float) -> float | None:
+            return round(float(np.percentile(lat, q)), 4) if ticks else None
+
+        return {
+            "ticks": ticks,
+            "late_ticks": self.late,
+            "late_tick_fraction": self.late / ticks if ticks else None,
+            "skipped_periods": self.skipped,
+            "tick_latency_ms_p50": pct(50),
+            "tick_latency_ms_p99": pct(99),
+            "tick_latency_ms_max": round(float(lat.max()), 4) if ticks else None,
+        }
+
+
+def accumulate(
+    acc: MetricsAccumulator,
+    t: float,
+    pose: FloatArray,
+    mode: IntArray,
+    info: FleetInfo,
+    pred_pos: FloatArray,
+    pred_seen: BoolArray,
+    target: FloatArray,
+) -> None:
+    """Fold one live tick into the offline metrics. Predator distances count only predators
+    the fleet sees this tick (the others are NaN, which no comparison takes); which prey a
+    predator hunts is not observable, so no prey is passed (the shared-prey count stays 0 and
+    is reported as unknown)."""
+    pred = np.where(pred_seen[:, None], pred_pos, np.nan)
+    acc.update(
+        t,
+        pose[:, :2],
+        mode,
+        info.nearest,
+        (info.edge_i, info.edge_j, info.edge_dist),
+        info.n_clusters,
+        pred,
+        np.full(pred.shape[0], -1, dtype=np.int64),
+        target,
+    )

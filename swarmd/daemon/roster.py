@@ -1,0 +1,278 @@
+"""The fleet as swarmd hears it: discovery by heartbeat, then the newest state of each vehicle,
+kept in arrays indexed by fleet index so a tick reads the whole fleet at once.
+
+Inbound messages go through a dispatch table (`Roster.handle`). What is done with odd input:
+- from a system id that is not in the fleet (another ground station, a vehicle that appeared
+  after discovery, a component other than the autopilot): not used, counted (`unknown_system`,
+  `other_component`);
+- a position or attitude whose time_boot_ms is not newer than the last one used from that
+  vehicle: discarded as out of order or duplicated (`out_of_order`), unless it is more than
+  REBOOT_JUMP older, which is a reboot: used, and the vehicle's clock restarts there;
+- non-finite or out-of-range values: discarded (`bad_values`);
+- stale data is kept but flagged: the guidance leaves out a vehicle whose heartbeat or position
+  is older than its timeout (see `Roster.fresh`), and takes it back once fresh again;
+- a message type swarmd does not use: counted per type, logged once by the caller.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import Counter
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from types import MappingProxyType
+
+import numpy as np
+
+from swarmd import mavlink as mav
+from swarmd.core.geometry import BoolArray, FloatArray
+from swarmd.daemon import protocol
+from swarmd.daemon.contacts import Contacts
+from swarmd.daemon.geo import Geodesy, heading_of_yaw
+
+Addr = tuple[str, int]
+Key = tuple[int, int]  # (MAVLink network, system id): a system id is unique per network only
+AckHook = Callable[[int, int, int], None]  # (fleet index, command, result)
+TextHook = Callable[[int, int, str], None]  # (fleet index, severity, text)
+
+REBOOT_JUMP_MS = 10_000
+IGNORED = frozenset(  # streamed by a PX4 vehicle, not needed by the guidance
+    {
+        "SYS_STATUS",
+        "GPS_RAW_INT",
+        "LOCAL_POSITION_NED",
+        "VFR_HUD",
+        "HOME_POSITION",
+        "BATTERY_STATUS",
+        "PARAM_VALUE",
+        "TIMESYNC",
+        "AUTOPILOT_VERSION",
+        "MESSAGE_INTERVAL",
+        "PING",
+        "SYSTEM_TIME",
+    }
+)
+
+
+@dataclass(slots=True)
+class Counts:
+    """Input that was not used, by reason."""
+
+    unknown_system: int = 0
+    other_component: int = 0
+    out_of_order: int = 0
+    bad_values: int = 0
+    unused_types: Counter[str] = field(default_factory=Counter)
+
+
+@dataclass(slots=True)
+class Candidate:
+    """A vehicle heard during discovery."""
+
+    addr: Addr
+    first: float
+    last: float
+
+
+class Roster:
+    """Discovered vehicles and their newest telemetry (arrays of length N once assigned)."""
+
+    def __init__(self, geodesy: Geodesy, contacts: Contacts) -> None:
+        self.geodesy = geodesy
+        self.contacts = contacts
+        self.candidates: dict[Key, Candidate] = {}
+        self.keys: list[Key] = []
+        self.index: dict[Key, int] = {}
+        self.counts = Counts()
+        self.on_ack: AckHook | None = None
+        self.on_text: TextHook | None = None
+        self._alloc(0)
+
+    def _alloc(self, n: int) -> None:
+        self.addr: list[Addr] = [("", 0)] * n
+        self.heartbeat_t = np.full(n, -math.inf)
+        self.custom_mode = np.zeros(n, dtype=np.int64)
+        self.armed = np.zeros(n, dtype=bool)
+        self.terminated = np.zeros(n, dtype=bool)
+        self.landed = np.full(n, -1, dtype=np.int64)  # MAV_LANDED_STATE, -1 unknown
+        self.lat = np.zeros(n)
+        self.lon = np.zeros(n)
+        self.amsl = np.zeros(n)
+        self.rel_alt = np.zeros(n)  # m above home
+        self.position_t = np.full(n, -math.inf)
+        self.position_ms = np.full(n, -1, dtype=np.int64)
+        self.yaw = np.zeros(n)
+        self.attitude_t = np.full(n, -math.inf)
+        self.attitude_ms = np.full(n, -1, dtype=np.int64)
+
+    # Discovery ---------------------------------------------------------------------------
+
+    def assign(self, count: int) -> list[Key]:
+        """Close discovery: the first `count` vehicles by (network, system id) become fleet
+        indices 0..n-1 (sim_autopilot's layout, so index i is the mission's UAV i). Returns
+        the keys of vehicles heard but left out (more than the mission's fleet)."""
+        ordered = sorted(self.candidates)
+        self.keys = ordered[:count]
+        self.index = {k: i for i, k in enumerate(self.keys)}
+        self._alloc(len(self.keys))
+        for i, k in enumerate(self.keys):
+            self.addr[i] = self.candidates[k].addr
+            self.heartbeat_t[i] = self.candidates[k].last
+        return ordered[count:]
+
+    @property
+    def size(self) -> int:
+        return len(self.keys)
+
+    def label(self, index: int) -> str:
+        """How a vehicle is named in messages: 'sysid 4' (and its network when not 0)."""
+        network, sysid = self.keys[index]
+        return f"sysid {sysid}" if network == 0 else f"sysid {sysid} (network {network})"
+
+    # Inbound -----------------------------------------------------------------------------
+
+    def handle(self, network: int, addr: Addr, msg: mav.Message, now: float) -> None:
+        """Fold one parsed message from `addr` on `network` into the roster."""
+        kind = msg.get_type()
+        key = (network, msg.get_srcSystem())
+        if not self.keys:  # discovering
+            if kind == "HEARTBEAT" and _is_vehicle(msg):
+                c = self.candidates.get(key)
+                if c is None:
+                    self.candidates[key] = Candidate(addr, now, now)
+                else:
+                    c.addr, c.last = addr, now
+            return
+        i = self.index.get(key)
+        if i is None:
+            self.counts.unknown_system += 1
+            return
+        if msg.get_srcComponent() != protocol.AUTOPILOT:
+            self.counts.other_component += 1
+            return
+        handler = _HANDLERS.get(kind)
+        if handler is None:
+            self.counts.unused_types[kind] += 1
+            return
+        self.addr[i] = addr
+        handler(self, i, msg, now)
+
+    def _heartbeat(self, i: int, msg: mav.Message, now: float) -> None:
+        if not _is_vehicle(msg):
+            self.counts.other_component += 1
+            return
+        self.heartbeat_t[i] = now
+        self.custom_mode[i] = mav.integer(msg, "custom_mode")
+        self.armed[i] = bool(mav.integer(msg, "base_mode") & protocol.ARMED_FLAG)
+        if mav.integer(msg, "system_status") == protocol.FLIGHT_TERMINATION:
+            self.terminated[i] = True  # for good: a terminated vehicle never flies again
+
+    def _newer(self, last: np.ndarray, i: int, ms: int) -> bool:
+        prev = int(last[i])
+        if prev >= 0 and ms <= prev and prev - ms <= REBOOT_JUMP_MS:
+            self.counts.out_of_order += 1
+            return False
+        last[i] = ms
+        return True
+
+    def _position(self, i: int, msg: mav.Message, now: float) -> None:
+        lat, lon = mav.integer(msg, "lat") * 1e-7, mav.integer(msg, "lon") * 1e-7
+        if not (-90.0 <= lat <= 90.0 and -180.0 <= lon <= 180.0) or (lat, lon) == (0.0, 0.0):
+            self.counts.bad_values += 1  # (0, 0) is what a vehicle without a fix sends
+            return
+        if not self._newer(self.position_ms, i, mav.integer(msg, "time_boot_ms")):
+            return
+        self.lat[i], self.lon[i] = lat, lon
+        self.amsl[i] = mav.integer(msg, "alt") * 1e-3
+        self.rel_alt[i] = mav.integer(msg, "relative_alt") * 1e-3
+        self.position_t[i] = now
+
+    def _attitude(self, i: int, msg: mav.Message, now: float) -> None:
+        yaw = mav.flt(msg, "yaw")
+        if not math.isfinite(yaw):
+            self.counts.bad_values += 1
+            return
+        if self._newer(self.attitude_ms, i, mav.integer(msg, "time_boot_ms")):
+            self.yaw[i] = yaw
+            self.attitude_t[i] = now
+
+    def _extended(self, i: int, msg: mav.Message, now: float) -> None:
+        del now
+        self.landed[i] = mav.integer(msg, "landed_state")
+
+    def _ack(self, i: int, msg: mav.Message, now: float) -> None:
+        del now
+        if self.on_ack is not None:
+            self.on_ack(i, mav.integer(msg, "command"), mav.integer(msg, "result"))
+
+    def _text(self, i: int, msg: mav.Message, now: float) -> None:
+        del now
+        if self.on_text is not None:
+            self.on_text(i, mav.integer(msg, "severity"), mav.text(msg, "text"))
+
+    def _adsb(self, i: int, msg: mav.Message, now: float) -> None:
+        del i
+        self.contacts.report(
+            mav.integer(msg, "ICAO_address"),
+            mav.integer(msg, "flags"),
+            mav.integer(msg, "lat"),
+            mav.integer(msg, "lon"),
+            mav.integer(msg, "altitude"),
+            mav.integer(msg, "heading"),
+            mav.integer(msg, "hor_velocity"),
+            now - mav.integer(msg, "tslc"),
+        )
+
+    def _ignore(self, i: int, msg: mav.Message, now: float) -> None:
+        del i, msg, now
+
+    # Reading the fleet -------------------------------------------------------------------
+
+    def fresh(self, now: float, link_timeout: float, pose_timeout: float) -> BoolArray:
+        """Vehicles whose heartbeat and pose are recent enough to fly in the network."""
+        return (
+            (now - self.heartbeat_t <= link_timeout)
+            & (now - self.position_t <= pose_timeout)
+            & (now - self.attitude_t <= pose_timeout)
+        )
+
+    def linked(self, now: float, link_timeout: float) -> BoolArray:
+        return np.asarray(now - self.heartbeat_t <= link_timeout)
+
+    def has_pose(self) -> BoolArray:
+        known: BoolArray = np.isfinite(self.position_t) & np.isfinite(self.attitude_t)
+        return known
+
+    def poses(self) -> FloatArray:
+        """(N, 3) world x, y, heading from the newest position and attitude of each vehicle
+        (zeros for one never heard)."""
+        out = np.zeros((self.size, 3))
+        known = self.has_pose()
+        if known.any():
+            out[known, :2] = self.geodesy.world(self.lat[known], self.lon[known], self.amsl[known])
+            out[known, 2] = heading_of_yaw(self.yaw[known])
+        return out
+
+
+def _is_vehicle(msg: mav.Message) -> bool:
+    """A HEARTBEAT from a flight controller: the autopilot component, not a GCS."""
+    return (
+        msg.get_srcComponent() == protocol.AUTOPILOT
+        and mav.integer(msg, "type") != protocol.GCS_TYPE
+        and mav.integer(msg, "autopilot") != protocol.NO_AUTOPILOT
+    )
+
+
+_Handler = Callable[[Roster, int, mav.Message, float], None]
+_HANDLERS: Mapping[str, _Handler] = MappingProxyType(
+    {
+        "HEARTBEAT": Roster._heartbeat,
+        "GLOBAL_POSITION_INT": Roster._position,
+        "ATTITUDE": Roster._attitude,
+        "EXTENDED_SYS_STATE": Roster._extended,
+        "COMMAND_ACK": Roster._ack,
+        "STATUSTEXT": Roster._text,
+        "ADSB_VEHICLE": Roster._adsb,
+        **dict.fromkeys(IGNORED, Roster._ignore),
+    }
+)
