@@ -26,6 +26,7 @@ __all__ = [
     "Codec",
     "Message",
     "Parsed",
+    "assign",
     "build",
     "const",
     "enum_name",
@@ -58,6 +59,12 @@ def build(name: str, **fields: Field) -> Message:
 def msg_id(name: str) -> int:
     """The numeric id of a message type name."""
     return int(getattr(dialect, f"MAVLINK_MSG_ID_{name.upper()}"))
+
+
+def assign(msg: Message, **fields: float) -> None:
+    """Overwrite numeric fields of a message object, to send it again."""
+    for name, value in fields.items():
+        setattr(msg, name, value)
 
 
 def const(name: str) -> int:

@@ -111,7 +111,7 @@ async def fly(settings: Settings, progress: Progress) -> tuple[LiveResult, str]:
     loop = asyncio.get_running_loop()
     for sig in (signal.SIGINT, signal.SIGTERM):
         with contextlib.suppress(NotImplementedError):
-            loop.add_signal_handler(sig, daemon.stop, f"signal {signal.Signals(sig).name}")
+            loop.add_signal_handler(sig, daemon.stop, f"signal {signal.Signals(sig).name}", False)
     try:
         result = await daemon.run()
     finally:

@@ -125,6 +125,9 @@ class Daemon:
         self.pilot = Pilot(self.roster, self.commander, self.clock, self._start_stream)
         self.progress = progress
         self.streaming = np.zeros(0, dtype=bool)
+        self.setpoints = protocol.SetpointStream()
+        self.u1 = np.zeros(0)  # the latest guidance command, per fleet index
+        self.u2 = np.zeros(0)
         self.flying = np.zeros(0, dtype=bool)  # brought up at least once
         self.recovering: set[int] = set()
         self._tasks: set[asyncio.Task[None]] = set()
@@ -133,6 +136,7 @@ class Daemon:
         self.events: list[str] = []
         self.end = asyncio.Event()
         self.ended = ""
+        self.land = True
         self.mission_t0: float | None = None
         self.timing = Timing()
         self._unused_logged: set[str] = set()
@@ -165,10 +169,12 @@ class Daemon:
         self.events.append(line)
         log.info("%s", text)
 
-    def stop(self, reason: str) -> None:
-        """End the mission early (e.g. on a signal): hold every vehicle, no landing."""
+    def stop(self, reason: str, land: bool = True) -> None:
+        """End the mission: hold every vehicle, then land them unless `land` is False (a
+        signal: the operator takes over from the hold)."""
         if not self.end.is_set():
             self.ended = reason
+            self.land = land
             self.end.set()
 
     # Phases ------------------------------------------------------------------------------
@@ -230,6 +236,7 @@ class Daemon:
         n = self.roster.size
         self.streaming = np.zeros(n, dtype=bool)
         self.flying = np.zeros(n, dtype=bool)
+        self.u1, self.u2 = np.zeros(n), np.zeros(n)
         if extra:
             self._event(f"{len(extra)} vehicles beyond the mission's {want} left out: {extra}")
         if n < want:
@@ -277,10 +284,9 @@ class Daemon:
         self.memory = FleetMemory.initial(self.roster.poses(), self.n_pred)
         self.was_active = np.zeros(n, dtype=bool)
         self.ever_active = np.zeros(n, dtype=bool)
-        self.u1 = np.zeros(n)
-        self.u2 = np.zeros(n)
         self.mission_t0 = self.clock.now()
         self.k_last = -1
+        self.k0 = 0
         supervisor = asyncio.create_task(self._supervise())
         try:
             await self.end.wait()
@@ -308,7 +314,10 @@ class Daemon:
         wall0 = time.perf_counter()
         m, p = self.mission, self.params
         assert self.mission_t0 is not None
-        k = round((due - self.mission_t0) / m.dt)
+        slot = round((due - self.mission_t0) / m.dt)
+        if self.k_last < 0:
+            self.k0 = slot  # the first tick is mission time 0
+        k = slot - self.k0
         elapsed = (k - self.k_last) * m.dt if self.k_last >= 0 else m.dt
         self.k_last = k
         now = self.clock.now()
@@ -355,17 +364,18 @@ class Daemon:
         """One setpoint to every vehicle in the stream: the guidance's command in the
         network, zero velocity outside it; altitude held by the vertical speed."""
         r = self.roster
-        alt = self.mission.fleet.altitude
+        on = active if active.size == self.streaming.size else np.zeros_like(self.streaming)
+        err = self.mission.fleet.altitude - r.rel_alt
+        down = -np.clip(ALT_GAIN * err, -ALT_SPEED, ALT_SPEED)
+        forward = np.where(on, self.u1, 0.0)
+        turn_cw = np.where(on, -self.u2, 0.0)  # MAVLink yaw rate is clockwise
         boot_ms = int(self.clock.now() * 1000) & 0xFFFFFFFF
+        keys, addrs, send = r.keys, r.addr, self.link.send
+        message = self.setpoints.message
         for i in np.flatnonzero(self.streaming).tolist():
-            down = -min(max(ALT_GAIN * (alt - r.rel_alt[i]), -ALT_SPEED), ALT_SPEED)
-            on = bool(active[i]) if i < active.size else False
-            forward = float(self.u1[i]) if on else 0.0
-            turn_cw = -float(self.u2[i]) if on else 0.0  # MAVLink yaw rate is clockwise
-            self._send_to(
-                i,
-                protocol.velocity_setpoint(self._sysid(i), boot_ms, forward, turn_cw, float(down)),
-            )
+            network, sysid = keys[i]
+            msg = message(sysid, boot_ms, float(forward[i]), float(turn_cw[i]), float(down[i]))
+            send(network, addrs[i], msg)
 
     def _record(self, t: float, pose: np.ndarray, info: FleetInfo, picture: Any) -> None:
         mode = self.memory.mode
@@ -442,7 +452,7 @@ class Daemon:
         self.streaming[:] = False
         self._event(f"mission ended ({self.ended}): holding {len(up)} vehicles")
         await asyncio.gather(*(self._try(i, self.pilot.hold(i)) for i in up))
-        if self.ended.startswith("signal"):
+        if not self.land:
             return
         await self.clock.sleep(self.s.hold_s)
         timeout = self.mission.fleet.altitude / 0.5 + 10.0

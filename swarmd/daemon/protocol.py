@@ -144,6 +144,25 @@ def velocity_setpoint(
     )
 
 
+class SetpointStream:
+    """One reusable velocity_setpoint message per vehicle: a tick only rewrites its numbers
+    (building a pymavlink message costs more than packing it)."""
+
+    def __init__(self) -> None:
+        self._msgs: dict[int, mav.Message] = {}
+
+    def message(
+        self, sysid: int, time_boot_ms: int, forward: float, yaw_rate_cw: float, down: float
+    ) -> mav.Message:
+        msg = self._msgs.get(sysid)
+        if msg is None:
+            msg = velocity_setpoint(sysid, time_boot_ms, forward, yaw_rate_cw, down)
+            self._msgs[sysid] = msg
+        else:
+            mav.assign(msg, time_boot_ms=time_boot_ms, vx=forward, yaw_rate=yaw_rate_cw, vz=down)
+        return msg
+
+
 def heartbeat() -> mav.Message:
     """swarmd's own HEARTBEAT: an onboard-computer-like controller, not an autopilot."""
     return mav.build(

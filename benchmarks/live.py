@@ -1,0 +1,133 @@
+"""The live daemon at 10 Hz in real time: how late its ticks are and how long they take.
+
+For each fleet size N, a fresh process starts sim-autopilot (its own process, as in the field)
+with the attack scenario's fleet grown to N on its grid, and flies it with `swarmd run`'s
+Daemon on loopback. Once the mission has started (every vehicle in OFFBOARD), the guidance
+loop is measured for `--seconds` of wall time: late ticks (setpoints out more than a tenth of
+a period after the deadline), tick latency (newest telemetry read to the last setpoint sent)
+p50 / p99, and the CPU of swarmd and of the simulator (process time over wall time; one core
+= 100 %). The mission is then stopped with a hold. Targets (issue 4) at N = 254: < 0.1 % late
+ticks, p99 <= 5 ms. Run: `.venv/bin/python benchmarks/live.py [--seconds S]`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+from swarmd.daemon.daemon import Daemon, Settings
+from swarmd.daemon.demo import free_ports, stop_fleet
+from swarmd.mission import load_mission, mission_from_data
+
+SIZES = [25, 100, 254]
+TARGET_LATE_PCT = 0.1
+TARGET_P99_MS = 5.0
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def proc_cpu_s(pid: int) -> float:
+    """User + system CPU seconds of process `pid` (Linux /proc)."""
+    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+def one(n: int, seconds: float) -> dict[str, Any]:
+    data = load_mission(ROOT / "missions" / "attack.json").model_dump(mode="json")
+    data["fleet"]["count"] = n
+    data["fleet"]["altitude"] = 5.0  # a short climb: the loop is what is measured
+    data["duration"] = 3600.0
+    mission = mission_from_data(data)
+    port = free_ports(1, 15540)
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "mission.json"
+        path.write_text(json.dumps(data))
+        sim = subprocess.Popen(
+            [sys.executable, "-m", "sim_autopilot.cli", "--mission", str(path),
+             "--connect", f"udp:127.0.0.1:{port}"],
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+        )  # fmt: skip
+        try:
+            return asyncio.run(_measure(mission, port, sim.pid, n, seconds))
+        finally:
+            stop_fleet(sim)
+
+
+async def _measure(mission: Any, port: int, pid: int, n: int, seconds: float) -> dict[str, Any]:
+    daemon = Daemon(Settings(mission, listen=("127.0.0.1", port), discovery_timeout=60.0))
+    task = asyncio.create_task(daemon.run())
+    while daemon.mission_t0 is None:
+        if task.done():
+            task.result()
+        await asyncio.sleep(0.05)
+    await asyncio.sleep(1.0)  # warm-up
+    t0 = daemon.timing
+    ticks0, late0 = len(t0.latency), t0.late
+    cpu0, sim0, wall0 = time.process_time(), proc_cpu_s(pid), time.perf_counter()
+    await asyncio.sleep(seconds)
+    wall = time.perf_counter() - wall0
+    cpu, sim_cpu = time.process_time() - cpu0, proc_cpu_s(pid) - sim0
+    lat = sorted(daemon.timing.latency[ticks0:])
+    late = daemon.timing.late - late0
+    daemon.stop("benchmark", land=False)
+    await task
+
+    def pct(q: float) -> float:
+        return lat[min(len(lat) - 1, round(q * (len(lat) - 1)))] * 1e3
+
+    return {
+        "n": n,
+        "flown": int(daemon.flying.sum()),
+        "ticks": len(lat),
+        "rate": len(lat) / wall,
+        "late_pct": 100.0 * late / max(len(lat), 1),
+        "p50_ms": pct(0.50),
+        "p99_ms": pct(0.99),
+        "swarmd_cpu_pct": 100.0 * cpu / wall,
+        "sim_cpu_pct": 100.0 * sim_cpu / wall,
+    }
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--seconds", type=float, default=20.0, help="measured wall time per size")
+    parser.add_argument("--sizes", type=int, nargs="+", default=SIZES, help="fleet sizes")
+    parser.add_argument("--one", type=int, help=argparse.SUPPRESS)
+    args = parser.parse_args()
+    if args.one:
+        print(json.dumps(one(args.one, args.seconds)))
+        return
+    print(f"# swarmd run on loopback, guidance at 10 Hz in real time, {args.seconds:g} s "
+          "measured per size after the fleet is in OFFBOARD")  # fmt: skip
+    header = (
+        f"{'N':>5} {'flown':>6} {'ticks/s':>8} {'late %':>7} {'p50 ms':>7} {'p99 ms':>7} "
+        f"{'swarmd CPU %':>13} {'sim CPU %':>10}   target (N = 254)"
+    )
+    print(header)
+    print("-" * len(header))
+    for n in args.sizes:
+        out = subprocess.run(
+            [sys.executable, __file__, "--one", str(n), "--seconds", str(args.seconds)],
+            capture_output=True,
+            text=True,
+            check=True,
+        )
+        r = json.loads(out.stdout.strip().splitlines()[-1])
+        target = f"late < {TARGET_LATE_PCT} %, p99 <= {TARGET_P99_MS} ms" if n == 254 else ""
+        print(
+            f"{r['n']:5d} {r['flown']:6d} {r['rate']:8.2f} {r['late_pct']:7.2f} "
+            f"{r['p50_ms']:7.2f} {r['p99_ms']:7.2f} {r['swarmd_cpu_pct']:13.1f} "
+            f"{r['sim_cpu_pct']:10.1f}   {target}"
+        )
+
+
+if __name__ == "__main__":
+    main()
