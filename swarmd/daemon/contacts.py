@@ -32,8 +32,8 @@ VALID_HEADING = 4  # ADSB_FLAGS_VALID_HEADING
 class Picture:
     """What the fleet knows at one instant."""
 
-    pred_pos: FloatArray  # (P, 2) world x, y
-    pred_seen: BoolArray  # (P,)
+    pred_pos: FloatArray  # (P, 2) world x, y (NaN for a predator never reported)
+    pred_seen: BoolArray  # (P,) reported within the timeout
     pred_heading: FloatArray  # (P,) ccw from east, from the reported track
     target: FloatArray  # (2,)
     target_seen: bool  # reported within the timeout (else the last known or a-priori one)
@@ -104,7 +104,7 @@ class Contacts:
         age = now - self.t
         seen = age <= self.timeout
         known = np.isfinite(self.t)
-        pos = np.zeros((self.n_predators + 1, 2))
+        pos = np.full((self.n_predators + 1, 2), np.nan)
         if known.any():
             pos[known] = self.geodesy.world(self.lat[known], self.lon[known], self.amsl[known])
             ahead = np.clip(age[known], 0.0, self.timeout)

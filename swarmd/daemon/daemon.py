@@ -336,7 +336,8 @@ class Daemon:
         self.was_active = active
         self.ever_active |= active
         picture = self.contacts.picture(now)
-        obs = FleetObservation(pose, active, picture.pred_pos, picture.pred_seen, picture.target)
+        pred_pos = np.nan_to_num(picture.pred_pos)  # the core ignores what is not seen
+        obs = FleetObservation(pose, active, pred_pos, picture.pred_seen, picture.target)
         u1, u2, self.memory, info = fleet_guidance(
             obs,
             self.memory,
