@@ -1,0 +1,266 @@
+"""The daemon's Contacts: which ADSB_VEHICLE traffic is a predator or the target, which report
+wins, and the picture brought to a tick's time. Positions are put on the wire through
+sim_autopilot's frames (an independent geodetic conversion), velocities as ADS-B carries them:
+cm/s and centidegrees clockwise from north."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import assume, given, settings
+from hypothesis import strategies as st
+
+from sim_autopilot import perception
+from sim_autopilot.frames import Origin, geodetic, heading_of
+from swarmd import mavlink as mav
+from swarmd.daemon.contacts import ICAO_PREDATOR, ICAO_TARGET, Contacts
+from swarmd.daemon.geo import Geodesy
+from swarmd.daemon.roster import Roster
+
+ORIGIN = Origin(47.397742, 8.545594, 488.0)
+GEO = Geodesy(ORIGIN.lat, ORIGIN.lon, ORIGIN.alt)
+N_PRED = 3
+PRIOR = np.array([50.0, -20.0])
+TIMEOUT = 2.0
+ALL_FLAGS = perception.FLAGS  # coords, altitude, heading, velocity, callsign valid
+COORDS_ONLY = 1
+
+
+def contacts() -> Contacts:
+    return Contacts(N_PRED, PRIOR, GEO, timeout=TIMEOUT)
+
+
+def report(
+    c: Contacts,
+    icao: int,
+    x: float,
+    y: float,
+    now: float,
+    alt: float = 30.0,
+    heading_cdeg: int = 0,
+    speed_cms: int = 0,
+    flags: int = ALL_FLAGS,
+) -> bool:
+    """An ADSB_VEHICLE at world (x, y), its lat/lon from sim_autopilot's frames."""
+    lat, lon, amsl = geodetic(ORIGIN, x, y, alt)
+    return c.report(
+        icao,
+        flags,
+        round(lat * 1e7),
+        round(lon * 1e7),
+        round(amsl * 1000),
+        heading_cdeg,
+        speed_cms,
+        now,
+    )
+
+
+def velocity(heading_cdeg: int, speed_cms: int) -> tuple[float, float]:
+    """World (east, north) velocity of an ADS-B track: the track is a NED yaw."""
+    h = heading_of(math.radians(heading_cdeg / 100.0))
+    speed = speed_cms / 100.0
+    return speed * math.cos(h), speed * math.sin(h)
+
+
+@pytest.mark.parametrize(
+    ("icao", "row"),
+    [(ICAO_PREDATOR, 0), (ICAO_PREDATOR + 1, 1), (ICAO_PREDATOR + N_PRED - 1, N_PRED - 1),
+     (ICAO_TARGET, N_PRED), (ICAO_PREDATOR + N_PRED, None), (ICAO_PREDATOR - 1, None),
+     (ICAO_TARGET + 1, None), (0x4840D6, None), (0, None)],
+)  # fmt: skip
+def test_icao_addresses_name_predators_and_the_target(icao: int, row: int | None) -> None:
+    assert contacts().row(icao) == row
+
+
+def test_predator_and_target_reports_land_in_their_rows() -> None:
+    c = contacts()
+    assert report(c, ICAO_PREDATOR + 2, 100.0, 200.0, 10.0)
+    assert report(c, ICAO_TARGET, -300.0, 40.0, 10.0)
+    pic = c.picture(10.0)
+    assert list(pic.pred_seen) == [False, False, True]
+    assert pic.pred_pos[2] == pytest.approx([100.0, 200.0], abs=0.02)
+    assert pic.target == pytest.approx([-300.0, 40.0], abs=0.02)
+    assert pic.target_seen
+    assert c.reports == 2
+    assert (c.unknown, c.invalid) == (0, 0)
+
+
+@pytest.mark.parametrize("icao", [0x4840D6, ICAO_PREDATOR + N_PRED, ICAO_TARGET + 1])
+def test_other_traffic_is_counted_unknown_and_left_out(icao: int) -> None:
+    c = contacts()
+    before = c.picture(10.0)
+    assert not report(c, icao, 10.0, 10.0, 10.0)
+    after = c.picture(10.0)
+    assert (c.unknown, c.invalid, c.reports) == (1, 0, 0)
+    assert not after.pred_seen.any()
+    assert not after.target_seen
+    assert np.array_equal(after.pred_pos, before.pred_pos, equal_nan=True)
+    assert np.array_equal(after.target, PRIOR)
+
+
+@pytest.mark.parametrize(
+    ("flags", "lat_e7", "lon_e7"),
+    [(ALL_FLAGS & ~1, 473977420, 85455940), (0, 473977420, 85455940),
+     (ALL_FLAGS, 900_000_001, 85455940), (ALL_FLAGS, -900_000_001, 85455940),
+     (ALL_FLAGS, 473977420, 1_800_000_001), (ALL_FLAGS, 473977420, -1_800_000_001)],
+    ids=["coords-flag-off", "no-flags", "lat-high", "lat-low", "lon-high", "lon-low"],
+)  # fmt: skip
+def test_reports_without_valid_coordinates_are_counted_invalid(
+    flags: int, lat_e7: int, lon_e7: int
+) -> None:
+    c = contacts()
+    assert report(c, ICAO_PREDATOR, 10.0, 20.0, 5.0)
+    before = c.picture(5.0)
+    assert not c.report(ICAO_PREDATOR, flags, lat_e7, lon_e7, 500_000, 0, 0, 6.0)
+    assert not c.report(ICAO_TARGET, flags, lat_e7, lon_e7, 500_000, 0, 0, 6.0)
+    assert (c.invalid, c.unknown, c.reports) == (2, 0, 1)
+    after = c.picture(5.0)
+    assert np.array_equal(after.pred_pos, before.pred_pos, equal_nan=True)
+    assert np.array_equal(after.target, PRIOR)
+    assert not after.target_seen
+
+
+def test_the_newest_report_wins_and_an_older_one_does_not_overwrite() -> None:
+    c = contacts()
+    report(c, ICAO_PREDATOR + 1, 100.0, 100.0, 10.0)
+    report(c, ICAO_PREDATOR + 1, 200.0, 200.0, 12.0)  # newer, from another vehicle
+    report(c, ICAO_PREDATOR + 1, 300.0, 300.0, 11.0)  # older: arrived late
+    assert c.picture(12.0).pred_pos[1] == pytest.approx([200.0, 200.0], abs=0.02)
+    report(c, ICAO_PREDATOR + 1, 400.0, -50.0, 12.5)
+    assert c.picture(12.5).pred_pos[1] == pytest.approx([400.0, -50.0], abs=0.02)
+    # The late report's age does not make the contact look seen longer either.
+    report(c, ICAO_PREDATOR + 1, 0.0, 0.0, 14.0)
+    report(c, ICAO_PREDATOR + 1, 9.0, 9.0, 13.0)
+    assert c.picture(14.0).pred_pos[1] == pytest.approx([0.0, 0.0], abs=0.02)
+    assert not c.picture(16.5).pred_seen[1]
+
+
+def test_the_target_is_the_a_priori_one_until_reported() -> None:
+    c = contacts()
+    pic = c.picture(0.0)
+    assert np.array_equal(pic.target, PRIOR)
+    assert not pic.target_seen
+    report(c, ICAO_PREDATOR, 5.0, 5.0, 1.0)  # a predator report does not move the target
+    assert np.array_equal(c.picture(1.0).target, PRIOR)
+    report(c, ICAO_TARGET, -10.0, 70.0, 2.0)
+    assert c.picture(2.0).target == pytest.approx([-10.0, 70.0], abs=0.02)
+    late = c.picture(2.0 + 10 * TIMEOUT)
+    assert not late.target_seen
+    assert late.target == pytest.approx([-10.0, 70.0], abs=0.02)  # the last report's, held
+
+
+def test_a_picture_does_not_alias_the_prior() -> None:
+    c = contacts()
+    c.picture(0.0).target[:] = 999.0
+    assert np.array_equal(c.picture(0.0).target, PRIOR)
+
+
+def test_velocity_is_used_only_when_flagged_valid() -> None:
+    c = contacts()
+    report(c, ICAO_PREDATOR, 0.0, 0.0, 1.0, heading_cdeg=9000, speed_cms=500, flags=COORDS_ONLY)
+    assert c.picture(2.0).pred_pos[0] == pytest.approx([0.0, 0.0], abs=0.02)
+    report(c, ICAO_PREDATOR, 0.0, 0.0, 3.0, heading_cdeg=9000, speed_cms=500)
+    assert c.picture(4.0).pred_pos[0] == pytest.approx([5.0, 0.0], abs=0.02)  # due east
+
+
+@pytest.mark.parametrize(
+    ("cdeg", "east", "north"),
+    [(0, 0.0, 1.0), (9000, 1.0, 0.0), (18000, 0.0, -1.0), (27000, -1.0, 0.0),
+     (4500, math.sqrt(0.5), math.sqrt(0.5))],
+)  # fmt: skip
+def test_heading_is_clockwise_from_north(cdeg: int, east: float, north: float) -> None:
+    c = contacts()
+    report(c, ICAO_PREDATOR, 0.0, 0.0, 0.0, heading_cdeg=cdeg, speed_cms=1000)
+    pic = c.picture(1.0)
+    assert pic.pred_pos[0] == pytest.approx([10.0 * east, 10.0 * north], abs=0.02)
+    err = math.remainder(pic.pred_heading[0] - math.atan2(north, east), math.tau)
+    assert abs(err) < 1e-9
+
+
+def test_seen_until_exactly_the_timeout() -> None:
+    c = contacts()
+    report(c, ICAO_PREDATOR, 0.0, 0.0, 100.0)
+    report(c, ICAO_TARGET, 0.0, 0.0, 100.0)
+    at = c.picture(100.0 + TIMEOUT)
+    assert at.pred_seen[0]
+    assert at.target_seen
+    after = c.picture(math.nextafter(100.0 + TIMEOUT, math.inf))
+    assert not after.pred_seen[0]
+    assert not after.target_seen
+
+
+@settings(max_examples=80, deadline=None)
+@given(
+    st.integers(0, N_PRED),  # N_PRED: the target
+    st.floats(-3000.0, 3000.0),
+    st.floats(-3000.0, 3000.0),
+    st.floats(0.0, 120.0),
+    st.integers(0, 35999),
+    st.integers(0, 3000),
+    st.floats(0.0, 4.0 * TIMEOUT),
+    st.floats(0.0, 1e5),
+)
+def test_picture_moves_a_report_on_by_its_velocity_for_at_most_the_timeout(
+    row: int,
+    x: float,
+    y: float,
+    alt: float,
+    cdeg: int,
+    speed_cms: int,
+    tau: float,
+    t0: float,
+) -> None:
+    """picture(t0 + tau) = reported position + reported velocity * min(tau, timeout); a
+    predator is seen iff tau <= timeout."""
+    now = t0 + tau
+    assume(abs((now - t0) - TIMEOUT) > 1e-6)  # the boundary itself: test_seen_until_...
+    c = contacts()
+    icao = ICAO_TARGET if row == N_PRED else ICAO_PREDATOR + row
+    assert report(c, icao, x, y, t0, alt=alt, heading_cdeg=cdeg, speed_cms=speed_cms)
+    pic = c.picture(now)
+    ve, vn = velocity(cdeg, speed_cms)
+    ahead = min(tau, TIMEOUT)
+    expect = np.array([x + ve * ahead, y + vn * ahead])
+    seen = tau <= TIMEOUT
+    if row == N_PRED:
+        got = pic.target
+        assert pic.target_seen == seen
+        assert not pic.pred_seen.any()
+    else:
+        got = pic.pred_pos[row]
+        assert list(pic.pred_seen) == [r == row and seen for r in range(N_PRED)]
+        assert np.array_equal(pic.target, PRIOR)
+        if speed_cms > 0:
+            assert abs(math.remainder(pic.pred_heading[row] - math.atan2(vn, ve), math.tau)) < 1e-9
+    assert float(np.hypot(*(got - expect))) <= 0.02
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    st.floats(-2000.0, 2000.0),
+    st.floats(-2000.0, 2000.0),
+    st.floats(-15.0, 15.0),
+    st.floats(-15.0, 15.0),
+    st.floats(0.0, TIMEOUT),
+)
+def test_adsb_from_sim_autopilot_through_the_roster(
+    x: float, y: float, vx: float, vy: float, tau: float
+) -> None:
+    """An ADSB_VEHICLE as sim_autopilot's perception builds it, arriving from a fleet vehicle,
+    is the contact moving on at its velocity."""
+    c = contacts()
+    r = Roster(GEO, c)
+    rx, tx = mav.Codec(255, 190), mav.Codec(4)
+    hb = mav.build("HEARTBEAT", type=2, autopilot=12, base_mode=0, custom_mode=0,
+                   system_status=4, mavlink_version=3)  # fmt: skip
+    r.handle(0, ("127.0.0.1", 1), rx.parse(tx.encode(hb)).messages[0], 0.0)
+    r.assign(1)
+    contact = perception.Contact(ICAO_PREDATOR + 1, "PRED2", x, y, vx, vy, 40.0)
+    (msg,) = rx.parse(tx.encode(perception.adsb_vehicle(ORIGIN, contact))).messages
+    r.handle(0, ("127.0.0.1", 1), msg, 50.0)
+    pic = c.picture(50.0 + tau)
+    assert list(pic.pred_seen) == [False, True, False]
+    # cm/s and centidegree quantisation of the track: under a centimetre over the timeout
+    assert pic.pred_pos[1] == pytest.approx([x + vx * tau, y + vy * tau], abs=0.03)

@@ -1,0 +1,482 @@
+"""The daemon's Roster: discovery by autopilot HEARTBEAT, fleet order, what odd input is counted
+and dropped, flight termination, and the world poses it reads off WGS-84 telemetry (checked
+against sim_autopilot's frames, an independent implementation). Every message goes through the
+wire format, so its source system and component are the ones a real frame carries."""
+
+from __future__ import annotations
+
+import math
+import random
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from sim_autopilot import telemetry
+from sim_autopilot.frames import Origin, Pose, wrap
+from sim_autopilot.state import initial
+from swarmd import mavlink as mav
+from swarmd.daemon.contacts import Contacts
+from swarmd.daemon.geo import Geodesy
+from swarmd.daemon.roster import REBOOT_JUMP_MS, Roster
+
+ORIGIN = Origin(47.397742, 8.545594, 488.0)
+GEO = Geodesy(ORIGIN.lat, ORIGIN.lon, ORIGIN.alt)
+ADDR = ("127.0.0.1", 14580)
+QUAD, PX4 = 2, 12  # MAV_TYPE_QUADROTOR, MAV_AUTOPILOT_PX4
+ACTIVE = mav.const("MAV_STATE_ACTIVE")
+_RX = mav.Codec(255, 190)  # the daemon end: parses only
+_TX: dict[tuple[int, int], mav.Codec] = {}
+
+
+def wire(msg: mav.Message, sysid: int, compid: int = 1) -> mav.Message:
+    """`msg` framed by system `sysid`, component `compid`, and parsed back: as it arrives."""
+    codec = _TX.setdefault((sysid, compid), mav.Codec(sysid, compid))
+    parsed = _RX.parse(codec.encode(msg))
+    assert parsed.errors == 0
+    (out,) = parsed.messages
+    return out
+
+
+def heartbeat(
+    type_: int = QUAD,
+    autopilot: int = PX4,
+    status: int = ACTIVE,
+    custom_mode: int = 0,
+    base_mode: int = 0,
+) -> mav.Message:
+    return mav.build(
+        "HEARTBEAT",
+        type=type_,
+        autopilot=autopilot,
+        base_mode=base_mode,
+        custom_mode=custom_mode,
+        system_status=status,
+        mavlink_version=3,
+    )
+
+
+def position(ms: int, lat_e7: int = 473977420, lon_e7: int = 85455940) -> mav.Message:
+    return mav.build(
+        "GLOBAL_POSITION_INT",
+        time_boot_ms=ms,
+        lat=lat_e7,
+        lon=lon_e7,
+        alt=500_000,
+        relative_alt=12_000,
+        vx=0,
+        vy=0,
+        vz=0,
+        hdg=0,
+    )
+
+
+def attitude(ms: int, yaw: float = 0.5) -> mav.Message:
+    return mav.build(
+        "ATTITUDE",
+        time_boot_ms=ms,
+        roll=0.0,
+        pitch=0.0,
+        yaw=yaw,
+        rollspeed=0.0,
+        pitchspeed=0.0,
+        yawspeed=0.0,
+    )
+
+
+def new_roster() -> Roster:
+    return Roster(GEO, Contacts(2, np.zeros(2), GEO))
+
+
+def fleet(*sysids: int, now: float = 0.0) -> Roster:
+    """A roster that heard PX4 heartbeats from `sysids` (network 0) and assigned them all."""
+    r = new_roster()
+    for s in sysids:
+        r.handle(0, ADDR, wire(heartbeat(), s), now)
+    assert r.assign(len(sysids)) == []
+    return r
+
+
+ARRAYS = ("heartbeat_t", "custom_mode", "armed", "terminated", "landed", "lat", "lon", "amsl",
+          "rel_alt", "position_t", "position_ms", "yaw", "attitude_t", "attitude_ms")  # fmt: skip
+
+
+def snapshot(r: Roster) -> dict[str, object]:
+    out: dict[str, object] = {name: np.copy(getattr(r, name)) for name in ARRAYS}
+    out["addr"] = list(r.addr)
+    out["keys"] = list(r.keys)
+    out["candidates"] = dict(r.candidates)
+    return out
+
+
+def assert_same(a: dict[str, object], b: dict[str, object]) -> None:
+    assert a.keys() == b.keys()
+    for name, value in a.items():
+        if isinstance(value, np.ndarray):
+            assert np.array_equal(value, np.asarray(b[name])), name
+        else:
+            assert value == b[name], name
+
+
+# Discovery --------------------------------------------------------------------------------
+
+
+def test_discovery_hears_a_px4_autopilot_heartbeat() -> None:
+    r = new_roster()
+    r.handle(0, ADDR, wire(heartbeat(), 7), 1.0)
+    r.handle(0, ("127.0.0.1", 14581), wire(heartbeat(), 7), 2.5)
+    assert list(r.candidates) == [(0, 7)]
+    c = r.candidates[(0, 7)]
+    assert (c.first, c.last) == (1.0, 2.5)
+    assert c.addr == ("127.0.0.1", 14581)  # the newest address the vehicle was heard from
+
+
+@pytest.mark.parametrize(
+    ("msg", "compid"),
+    [
+        (heartbeat(), 190),  # a companion computer on the vehicle's system id
+        (heartbeat(), 100),  # a camera
+        (heartbeat(type_=mav.const("MAV_TYPE_GCS")), 1),  # a ground station
+        (heartbeat(autopilot=mav.const("MAV_AUTOPILOT_INVALID")), 1),  # not a flight controller
+        (position(1000), 1),  # telemetry is not a heartbeat
+        (attitude(1000), 1),
+    ],
+    ids=["companion", "camera", "gcs", "no-autopilot", "position", "attitude"],
+)
+def test_discovery_ignores_everything_but_autopilot_heartbeats(
+    msg: mav.Message, compid: int
+) -> None:
+    r = new_roster()
+    r.handle(0, ADDR, wire(msg, 5, compid), 1.0)
+    assert r.candidates == {}
+    assert r.assign(4) == []
+    assert r.size == 0
+
+
+def test_assign_orders_by_network_then_sysid_and_returns_the_extras() -> None:
+    r = new_roster()
+    heard = [(1, 2), (0, 9), (0, 3), (1, 1), (0, 200)]
+    for t, (network, sysid) in enumerate(heard):
+        r.handle(network, ("10.0.0.1", 14500 + t), wire(heartbeat(), sysid), float(t))
+    extras = r.assign(3)
+    assert r.keys == [(0, 3), (0, 9), (0, 200)]
+    assert extras == [(1, 1), (1, 2)]
+    assert r.size == 3
+    assert r.index == {(0, 3): 0, (0, 9): 1, (0, 200): 2}
+    assert r.addr == [("10.0.0.1", 14502), ("10.0.0.1", 14501), ("10.0.0.1", 14504)]
+    assert list(r.heartbeat_t) == [2.0, 1.0, 4.0]  # when each was last heard
+    assert r.label(0) == "sysid 3"
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    st.sets(st.tuples(st.integers(0, 3), st.integers(1, 254)), min_size=1, max_size=12),
+    st.integers(0, 14),
+    st.randoms(use_true_random=False),
+)
+def test_assign_keeps_the_first_count_by_key_whatever_the_order_heard(
+    keys: set[tuple[int, int]], count: int, rnd: random.Random
+) -> None:
+    order = sorted(keys)
+    heard = list(order)
+    rnd.shuffle(heard)
+    r = new_roster()
+    for network, sysid in heard:
+        r.handle(network, ADDR, wire(heartbeat(), sysid), 0.0)
+    extras = r.assign(count)
+    assert r.keys == order[:count]
+    assert extras == order[count:]
+    assert r.size == min(count, len(order))
+    assert all(r.index[k] == i for i, k in enumerate(r.keys))
+
+
+# After assignment: input that is not used ------------------------------------------------
+
+
+def _noise() -> list[mav.Message]:
+    return [
+        heartbeat(custom_mode=393216, base_mode=128),
+        position(9_000, 473980000, 85460000),
+        attitude(9_000, 1.0),
+        mav.build("COMMAND_ACK", command=400, result=0),
+        mav.build("EXTENDED_SYS_STATE", vtol_state=0, landed_state=2),
+    ]
+
+
+def _heard_once(r: Roster) -> None:
+    r.handle(0, ADDR, wire(position(1_000), 1), 1.0)
+    r.handle(0, ADDR, wire(attitude(1_000), 1), 1.0)
+
+
+def test_messages_from_unknown_systems_are_counted_and_change_nothing() -> None:
+    r = fleet(1, 2)
+    _heard_once(r)
+    acks: list[tuple[int, int, int]] = []
+    r.on_ack = lambda i, c, res: acks.append((i, c, res))
+    before = snapshot(r)
+    noise = _noise()
+    for msg in noise:  # system 3 appeared after discovery; 255 is another ground station
+        r.handle(0, ("127.0.0.1", 9), wire(msg, 3), 5.0)
+        r.handle(0, ("127.0.0.1", 9), wire(msg, 255, 190), 5.0)
+        r.handle(1, ("127.0.0.1", 9), wire(msg, 1), 5.0)  # sysid 1 of another network
+    assert r.counts.unknown_system == 3 * len(noise)
+    assert r.counts.other_component == 0
+    assert acks == []
+    assert_same(before, snapshot(r))
+
+
+def test_messages_from_other_components_are_counted_and_change_nothing() -> None:
+    r = fleet(1, 2)
+    _heard_once(r)
+    acks: list[tuple[int, int, int]] = []
+    r.on_ack = lambda i, c, res: acks.append((i, c, res))
+    before = snapshot(r)
+    noise = _noise()
+    for msg in noise:  # a companion computer and a camera on fleet vehicle 1
+        r.handle(0, ("127.0.0.1", 9), wire(msg, 1, 191), 5.0)
+        r.handle(0, ("127.0.0.1", 9), wire(msg, 1, 100), 5.0)
+    assert r.counts.other_component == 2 * len(noise)
+    assert r.counts.unknown_system == 0
+    assert acks == []
+    assert_same(before, snapshot(r))
+
+
+def test_a_non_vehicle_heartbeat_on_the_autopilot_id_changes_no_state() -> None:
+    r = fleet(1)
+    before = snapshot(r)
+    gcs = heartbeat(type_=mav.const("MAV_TYPE_GCS"), custom_mode=393216, base_mode=128)
+    r.handle(0, ADDR, wire(gcs, 1), 5.0)
+    assert r.counts.other_component == 1
+    after = snapshot(r)
+    assert_same(before, after)
+
+
+def test_unused_message_types_are_counted_per_type() -> None:
+    r = fleet(1)
+    hud = mav.build("VFR_HUD", airspeed=0, groundspeed=0, heading=0, throttle=0, alt=0, climb=0)
+    for _ in range(2):
+        r.handle(0, ADDR, wire(mav.build("RADIO_STATUS", rssi=1, remrssi=1, txbuf=1, noise=1,
+                                         remnoise=1, rxerrors=0, fixed=0), 1), 1.0)  # fmt: skip
+    r.handle(0, ADDR, wire(hud, 1), 1.0)  # streamed by PX4, ignored without a count
+    assert r.counts.unused_types == {"RADIO_STATUS": 2}
+
+
+# Heartbeats -------------------------------------------------------------------------------
+
+
+def test_heartbeat_sets_mode_armed_and_link_time() -> None:
+    r = fleet(1)
+    r.handle(0, ADDR, wire(heartbeat(custom_mode=393216, base_mode=128 | 1), 1), 3.0)
+    assert (r.custom_mode[0], bool(r.armed[0]), r.heartbeat_t[0]) == (393216, True, 3.0)
+    r.handle(0, ADDR, wire(heartbeat(custom_mode=196608, base_mode=1), 1), 4.0)
+    assert (r.custom_mode[0], bool(r.armed[0]), r.heartbeat_t[0]) == (196608, False, 4.0)
+
+
+def test_flight_termination_is_sticky() -> None:
+    r = fleet(1, 2)
+    terminated = mav.const("MAV_STATE_FLIGHT_TERMINATION")
+    r.handle(0, ADDR, wire(heartbeat(), 2), 1.0)
+    assert not r.terminated.any()
+    r.handle(0, ADDR, wire(heartbeat(status=terminated), 2), 2.0)
+    assert list(r.terminated) == [False, True]
+    for t, status in enumerate([ACTIVE, mav.const("MAV_STATE_STANDBY"), ACTIVE]):
+        r.handle(0, ADDR, wire(heartbeat(status=status, base_mode=128), 2), 3.0 + t)
+    assert list(r.terminated) == [False, True]  # a terminated vehicle never flies again
+    assert r.heartbeat_t[1] == 5.0  # still linked: it is heard, just never used again
+
+
+# Position and attitude order --------------------------------------------------------------
+
+
+def _timed(kind: str, ms: int, marker: int) -> mav.Message:
+    """A position or attitude at `ms` whose value tells which message it was."""
+    if kind == "position":
+        return position(ms, 473977420 + marker, 85455940)
+    return attitude(ms, 0.01 * marker)
+
+
+def _marker(r: Roster, kind: str) -> int:
+    if kind == "position":
+        return round(float(r.lat[0]) * 1e7) - 473977420
+    return round(float(r.yaw[0]) / 0.01)
+
+
+def _ms(r: Roster, kind: str) -> int:
+    return int(r.position_ms[0] if kind == "position" else r.attitude_ms[0])
+
+
+@pytest.mark.parametrize("kind", ["position", "attitude"])
+def test_stale_or_duplicated_telemetry_is_out_of_order(kind: str) -> None:
+    r = fleet(1)
+    r.handle(0, ADDR, wire(_timed(kind, 20_000, 1), 1), 1.0)
+    assert (_marker(r, kind), _ms(r, kind)) == (1, 20_000)
+    for i, ms in enumerate([20_000, 19_999, 15_000, 20_000 - REBOOT_JUMP_MS]):
+        r.handle(0, ADDR, wire(_timed(kind, ms, 10 + i), 1), 2.0)
+    assert r.counts.out_of_order == 4
+    assert (_marker(r, kind), _ms(r, kind)) == (1, 20_000)
+    t = r.position_t[0] if kind == "position" else r.attitude_t[0]
+    assert t == 1.0  # the time it was last used, not last heard
+    r.handle(0, ADDR, wire(_timed(kind, 20_001, 2), 1), 3.0)
+    assert (_marker(r, kind), _ms(r, kind)) == (2, 20_001)
+    assert r.counts.out_of_order == 4
+
+
+@pytest.mark.parametrize("kind", ["position", "attitude"])
+def test_a_jump_back_beyond_reboot_jump_is_a_reboot(kind: str) -> None:
+    r = fleet(1)
+    r.handle(0, ADDR, wire(_timed(kind, 600_000, 1), 1), 1.0)
+    reboot_ms = 600_000 - REBOOT_JUMP_MS - 1
+    r.handle(0, ADDR, wire(_timed(kind, reboot_ms, 2), 1), 2.0)
+    assert (_marker(r, kind), _ms(r, kind)) == (2, reboot_ms)
+    r.handle(0, ADDR, wire(_timed(kind, 150, 3), 1), 3.0)  # a fresh boot: far back again
+    assert (_marker(r, kind), _ms(r, kind)) == (3, 150)
+    r.handle(0, ADDR, wire(_timed(kind, 100, 4), 1), 4.0)  # the clock restarted at 150
+    assert (_marker(r, kind), _ms(r, kind)) == (3, 150)
+    assert r.counts.out_of_order == 1
+
+
+def test_position_and_attitude_keep_their_own_order() -> None:
+    r = fleet(1)
+    r.handle(0, ADDR, wire(position(5_000), 1), 1.0)
+    r.handle(0, ADDR, wire(attitude(4_000), 1), 1.0)  # older than the position: still new
+    assert (r.position_ms[0], r.attitude_ms[0]) == (5_000, 4_000)
+    assert r.counts.out_of_order == 0
+
+
+def test_each_vehicle_keeps_its_own_order() -> None:
+    r = fleet(1, 2)
+    r.handle(0, ADDR, wire(position(5_000), 1), 1.0)
+    r.handle(0, ADDR, wire(position(1_000), 2), 1.0)
+    assert list(r.position_ms) == [5_000, 1_000]
+    assert r.counts.out_of_order == 0
+
+
+# Bad values -------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    ("lat_e7", "lon_e7"),
+    [(0, 0), (900_000_001, 85455940), (-900_000_001, 85455940), (473977420, 1_800_000_001),
+     (473977420, -1_800_000_001), (2_000_000_000, 2_000_000_000)],
+    ids=["no-fix", "north-of-pole", "south-of-pole", "east-of-180", "west-of-180", "far-out"],
+)  # fmt: skip
+def test_positions_without_a_fix_or_out_of_range_are_bad_values(lat_e7: int, lon_e7: int) -> None:
+    r = fleet(1)
+    r.handle(0, ADDR, wire(position(1_000), 1), 1.0)
+    before = snapshot(r)
+    r.handle(0, ADDR, wire(position(2_000, lat_e7, lon_e7), 1), 2.0)
+    assert r.counts.bad_values == 1
+    assert_same(before, snapshot(r))
+    # A bad message does not use up its time_boot_ms: a good one of the same instant is taken.
+    r.handle(0, ADDR, wire(position(2_000, 473980000, 85460000), 1), 3.0)
+    assert (r.position_ms[0], r.position_t[0]) == (2_000, 3.0)
+    assert r.counts.out_of_order == 0
+
+
+def test_extreme_but_valid_coordinates_are_used() -> None:
+    r = fleet(1)
+    r.handle(0, ADDR, wire(position(1_000, 900_000_000, -1_800_000_000), 1), 1.0)
+    assert r.counts.bad_values == 0
+    assert (r.lat[0], r.lon[0]) == pytest.approx((90.0, -180.0))
+
+
+@pytest.mark.parametrize("yaw", [math.nan, math.inf, -math.inf])
+def test_non_finite_yaw_is_a_bad_value(yaw: float) -> None:
+    r = fleet(1)
+    r.handle(0, ADDR, wire(attitude(1_000, 0.25), 1), 1.0)
+    before = snapshot(r)
+    r.handle(0, ADDR, wire(attitude(2_000, yaw), 1), 2.0)
+    assert r.counts.bad_values == 1
+    assert_same(before, snapshot(r))
+    assert r.yaw[0] == pytest.approx(0.25)
+
+
+# Poses ------------------------------------------------------------------------------------
+
+poses_st = st.lists(
+    st.builds(
+        Pose,
+        st.floats(-4000.0, 4000.0),
+        st.floats(-4000.0, 4000.0),
+        st.floats(-math.pi, math.pi),
+        st.floats(0.5, 150.0),
+    ),
+    min_size=1,
+    max_size=5,
+)
+
+
+@settings(max_examples=60, deadline=None)
+@given(poses_st)
+def test_poses_are_the_world_poses_sim_autopilot_reported(poses: list[Pose]) -> None:
+    """World x east, y north and heading ccw from east, back from the WGS-84 position and NED
+    yaw that sim_autopilot's telemetry builders put on the wire."""
+    sysids = [10 + i for i in range(len(poses))]
+    r = fleet(*sysids)
+    for sysid, pose in zip(sysids, poses, strict=True):
+        state = initial(sysid, ORIGIN, pose, 0.0)
+        r.handle(0, ADDR, wire(telemetry.global_position_int(state, pose, 2.0), sysid), 2.0)
+        r.handle(0, ADDR, wire(telemetry.attitude(state, pose, 2.0), sysid), 2.0)
+    out = r.poses()
+    assert out.shape == (len(poses), 3)
+    assert r.has_pose().all()
+    for (x, y, heading), pose in zip(out, poses, strict=True):
+        assert math.hypot(x - pose.x, y - pose.y) <= 0.02
+        assert abs(wrap(heading - pose.heading)) <= 1e-6
+        assert -math.pi < heading <= math.pi
+
+
+def test_poses_are_zero_for_a_vehicle_not_fully_heard() -> None:
+    r = fleet(1, 2, 3)
+    pose = Pose(120.0, -80.0, 1.0, 20.0)
+    state = initial(1, ORIGIN, pose, 0.0)
+    r.handle(0, ADDR, wire(telemetry.global_position_int(state, pose, 1.0), 1), 1.0)
+    r.handle(0, ADDR, wire(telemetry.attitude(state, pose, 1.0), 1), 1.0)
+    r.handle(0, ADDR, wire(telemetry.global_position_int(state, pose, 1.0), 2), 1.0)  # no yaw
+    assert list(r.has_pose()) == [True, False, False]
+    out = r.poses()
+    assert out[0] == pytest.approx([120.0, -80.0, 1.0], abs=0.02)
+    assert np.array_equal(out[1:], np.zeros((2, 3)))
+
+
+# Freshness --------------------------------------------------------------------------------
+
+
+def _feed(r: Roster, sysid: int, hb: float, pos: float, att: float, ms: int) -> None:
+    r.handle(0, ADDR, wire(heartbeat(), sysid), hb)
+    r.handle(0, ADDR, wire(position(ms), sysid), pos)
+    r.handle(0, ADDR, wire(attitude(ms), sysid), att)
+
+
+def test_fresh_needs_a_recent_heartbeat_position_and_attitude() -> None:
+    r = fleet(1, 2, 3, 4, now=10.0)
+    assert not r.fresh(10.0, 3.0, 1.0).any()  # linked, but no pose yet
+    assert r.linked(10.0, 3.0).all()
+    _feed(r, 1, hb=20.0, pos=20.0, att=20.0, ms=1_000)  # all recent
+    _feed(r, 2, hb=16.0, pos=20.0, att=20.0, ms=1_000)  # heartbeat 4 s old
+    _feed(r, 3, hb=20.0, pos=18.5, att=20.0, ms=1_000)  # position 1.5 s old
+    _feed(r, 4, hb=20.0, pos=20.0, att=18.5, ms=1_000)  # attitude 1.5 s old
+    assert list(r.fresh(20.0, 3.0, 1.0)) == [True, False, False, False]
+    assert list(r.linked(20.0, 3.0)) == [True, False, True, True]
+    # Longer timeouts take them all; a timeout exactly equal to the age still counts.
+    assert r.fresh(20.0, 4.0, 1.5).all()
+    # Stale vehicles come back once heard again.
+    _feed(r, 2, hb=20.5, pos=20.5, att=20.5, ms=2_000)
+    _feed(r, 3, hb=20.5, pos=20.5, att=20.5, ms=2_000)
+    assert list(r.fresh(21.0, 3.0, 1.0)) == [True, True, True, False]
+
+
+def test_fresh_goes_stale_with_time_alone() -> None:
+    r = fleet(1, now=0.0)
+    _feed(r, 1, hb=4.0, pos=4.0, att=4.0, ms=1_000)
+    assert r.fresh(5.0, 3.0, 1.0)[0]
+    assert not r.fresh(5.5, 3.0, 1.0)[0]  # pose older than 1 s
+    assert r.fresh(5.5, 3.0, 2.0)[0]
+    assert not r.fresh(7.5, 3.0, 10.0)[0]  # no heartbeat for 3.5 s
+    assert not r.linked(7.5, 3.0)[0]
+    # A stale out-of-order pose does not refresh it.
+    r.handle(0, ADDR, wire(heartbeat(), 1), 7.5)
+    r.handle(0, ADDR, wire(position(1_000), 1), 7.5)
+    r.handle(0, ADDR, wire(attitude(900), 1), 7.5)
+    assert not r.fresh(7.5, 3.0, 1.0)[0]
