@@ -494,6 +494,7 @@ class Daemon:
                 "frames_out": link.frames_out,
                 "parse_errors": link.parse_errors,
                 "bad_signatures": link.bad_signatures,
+                "handler_errors": link.handler_errors,
                 "unknown_system": counts.unknown_system,
                 "other_component": counts.other_component,
                 "out_of_order": counts.out_of_order,

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import asyncio
 import functools
+import logging
 from collections.abc import Callable
 from dataclasses import dataclass
 from types import TracebackType
@@ -18,6 +19,8 @@ from swarmd import mavlink as mav
 from swarmd.clock import Clock
 from swarmd.daemon.tlog import Tlog
 from swarmd.errors import LinkError
+
+log = logging.getLogger(__name__)
 
 Addr = tuple[str, int]
 OnMessage = Callable[[int, Addr, mav.Message], None]
@@ -34,6 +37,7 @@ class LinkCounts:
     parse_errors: int = 0
     bad_signatures: int = 0
     send_errors: int = 0
+    handler_errors: int = 0  # messages that made a handler raise (a bug, logged once)
 
 
 class _Protocol(asyncio.DatagramProtocol):
@@ -112,7 +116,12 @@ class MavlinkLink:
             self.counts.frames_in += 1
             if self.tlog is not None:
                 self.tlog.write(mav.frame_bytes(msg), stamp)
-            self.on_message(network, addr, msg)
+            try:
+                self.on_message(network, addr, msg)
+            except Exception:  # a trust boundary: no frame may stop the daemon
+                self.counts.handler_errors += 1
+                if self.counts.handler_errors == 1:
+                    log.exception("handling %s from %s failed (counted)", msg.get_type(), addr)
 
     def send(self, network: int, addr: Addr, msg: mav.Message) -> None:
         """Encode `msg` on `network`'s codec and send it to `addr`."""

@@ -77,7 +77,8 @@ class Candidate:
 class Roster:
     """Discovered vehicles and their newest telemetry (arrays of length N once assigned)."""
 
-    def __init__(self, geodesy: Geodesy, contacts: Contacts) -> None:
+    def __init__(self, geodesy: Geodesy, contacts: Contacts, own_sysid: int = 255) -> None:
+        self.own_sysid = own_sysid  # swarmd's system id, that acks are addressed to
         self.geodesy = geodesy
         self.contacts = contacts
         self.candidates: dict[Key, Candidate] = {}
@@ -201,7 +202,10 @@ class Roster:
         self.landed[i] = mav.integer(msg, "landed_state")
 
     def _ack(self, i: int, msg: mav.Message, now: float) -> None:
+        """An ack addressed to another station on a shared link is not swarmd's answer."""
         del now
+        if mav.integer(msg, "target_system") not in (0, self.own_sysid):
+            return
         if self.on_ack is not None:
             self.on_ack(i, mav.integer(msg, "command"), mav.integer(msg, "result"))
 
