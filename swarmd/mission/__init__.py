@@ -8,9 +8,10 @@ from swarmd.mission.convert import (
     world_params,
 )
 from swarmd.mission.load import load_mission, mission_from_data, parse_mission
-from swarmd.mission.model import Mission, mission_json_schema
+from swarmd.mission.model import LinkSilence, Mission, mission_json_schema
 
 __all__ = [
+    "LinkSilence",
     "Mission",
     "fleet_poses",
     "load_mission",

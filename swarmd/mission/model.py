@@ -489,6 +489,40 @@ class Disturbance(_Model):
     )
 
 
+_MISSION_TIME = (
+    "mission seconds, counted from the moment the first vehicle of the fleet enters OFFBOARD "
+    "(the live mission's start)"
+)
+
+
+class LinkSilence(_Model):
+    """A link fault: one vehicle's MAVLink link carries nothing, either way, for a while.
+
+    Applied by sim-autopilot to the vehicle's UDP socket (its physics go on, so PX4's
+    offboard-loss failsafe takes over once its setpoints stop arriving); the offline simulator
+    has no links and ignores it."""
+
+    kind: Literal["link_silence"] = Field(description="Fault kind: 'link_silence'.")
+    vehicle: int = Field(ge=0, description="Fleet index of the vehicle, >= 0; < fleet.count.")
+    start_s: float = Field(ge=0, description=f"When the link falls silent, {_MISSION_TIME}; >= 0.")
+    end_s: float | None = Field(
+        description=(
+            f"When traffic resumes both ways, {_MISSION_TIME}; > start_s; null = the link never "
+            "comes back."
+        ),
+    )
+
+    @model_validator(mode="after")
+    def _check(self) -> Self:
+        """The link comes back after it falls silent, if it does."""
+        errors: list[InitErrorDetails] = []
+        if self.end_s is not None and self.end_s <= self.start_s:
+            text = f"must be > start_s ({self.start_s!r}), got {show(self.end_s)}"
+            errors.append(_rule(("end_s",), text, self.end_s))
+        _raise_if_any("LinkSilence", errors)
+        return self
+
+
 class Mission(_Model):
     """A swarmd mission: the fleet, its target, the predators and every gain of the paper."""
 
@@ -524,6 +558,13 @@ class Mission(_Model):
     )
     disturbance: Disturbance = Field(
         default=Disturbance(), description="The bounded disturbance Δ of eq. (38)."
+    )
+    faults: tuple[LinkSilence, ...] = Field(
+        default=(),
+        description=(
+            "Link faults sim-autopilot applies to the live mission (times in mission seconds from "
+            "the first vehicle entering OFFBOARD); the offline simulator ignores them."
+        ),
     )
 
     @property
@@ -561,6 +602,11 @@ class Mission(_Model):
                 f"must be < guidance.r_p ({self.guidance.r_p!r}), got {show(self.predators.r_down)}"
             )
             errors.append(_rule(("predators", "r_down"), text, self.predators.r_down))
+        count = self.fleet.count
+        for i, fault in enumerate(self.faults):
+            if fault.vehicle >= count:
+                text = f"must be < fleet.count ({count}), got {fault.vehicle}"
+                errors.append(_rule(("faults", i, "vehicle"), text, fault.vehicle))
         _raise_if_any("Mission", errors)
         return self
 
