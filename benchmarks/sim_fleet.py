@@ -72,7 +72,7 @@ def one(n: int, seconds: float) -> dict[str, Any]:
         ready = asyncio.Event()
         task = asyncio.create_task(host.run(ready))
         await ready.wait()
-        now = asyncio.get_running_loop().time()
+        now = host.clock.now()
         for sim in host.vehicles:
             for name in ("GLOBAL_POSITION_INT", "LOCAL_POSITION_NED"):
                 sim.state = telemetry.reschedule(sim.state, msg_id(name), 1 / POSITION_HZ, now)

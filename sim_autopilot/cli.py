@@ -1,6 +1,7 @@
 """The ``sim-autopilot`` command line: host a mission's simulated fleet, predators and target.
 
 sim-autopilot --mission MISSION [--connect udp:127.0.0.1:14540] [--gcs udp:HOST:PORT]
+              [--time-scale S]
 """
 
 from __future__ import annotations
@@ -13,6 +14,7 @@ import os
 import signal
 import sys
 
+from sim_autopilot.clock import MAX_SCALE
 from sim_autopilot.fleet import IDS_PER_NETWORK, FleetHost
 from sim_autopilot.transport import Addr
 from swarmd.errors import SwarmdError
@@ -42,6 +44,16 @@ def _positive_rate(text: str) -> float:
         raise argparse.ArgumentTypeError(f"must be a number of hertz > 0, got {text!r}") from None
     if not 0 < value <= 1000:
         raise argparse.ArgumentTypeError(f"must be in (0, 1000] Hz, got {value:g}")
+    return value
+
+
+def _time_scale(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a number > 0, got {text!r}") from None
+    if not 0 < value <= MAX_SCALE:  # NaN fails this too
+        raise argparse.ArgumentTypeError(f"must be in (0, {MAX_SCALE:g}], got {value:g}")
     return value
 
 
@@ -77,6 +89,16 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--rate", type=_positive_rate, default=50.0, help="physics rate, Hz")
     parser.add_argument(
+        "--time-scale",
+        type=_time_scale,
+        default=1.0,
+        metavar="S",
+        help=(
+            "simulated seconds per wall second, in (0, 50] (default 1): physics, telemetry, "
+            "timeouts, time_boot_ms and fault times all run on the simulated clock"
+        ),
+    )
+    parser.add_argument(
         "--signing-passphrase",
         default=os.environ.get(SIGNING_ENV),
         metavar="TEXT",
@@ -88,7 +110,7 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-STATS_PERIOD = 10.0  # s between the stats lines on stderr
+STATS_PERIOD = 10.0  # simulated s between the stats lines on stderr
 
 
 def _stats_line(host: FleetHost) -> str:
@@ -104,7 +126,7 @@ async def _serve(host: FleetHost) -> None:
 
     async def stats() -> None:
         while True:
-            await asyncio.sleep(STATS_PERIOD)
+            await host.clock.sleep(STATS_PERIOD)
             print(_stats_line(host), file=sys.stderr, flush=True)
 
     reporter = asyncio.create_task(stats())
@@ -139,13 +161,15 @@ def main(argv: list[str] | None = None) -> int:
         ids_per_network=args.ids_per_network,
         rate_hz=args.rate,
         signing_key=key,
+        time_scale=args.time_scale,
     )
     n_networks = host.slots[-1].network + 1
     print(
         f"sim-autopilot: {mission.name}: {len(host.slots)} vehicles on {n_networks} MAVLink "
         f"network(s), sending to {args.connect[0]}:{args.connect[1]}"
         + (f"..{args.connect[1] + n_networks - 1}" if n_networks > 1 else "")
-        + (", signed" if key is not None else ""),
+        + (", signed" if key is not None else "")
+        + (f", time scale {args.time_scale:g}x" if args.time_scale != 1.0 else ""),
         file=sys.stderr,
     )
     asyncio.run(_serve(host))

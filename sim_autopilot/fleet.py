@@ -10,6 +10,9 @@ is planar); a vehicle on the ground neither moves nor feels the disturbance.
 Fleet index i flies on MAVLink network i // ids_per_network with system id
 i % ids_per_network + 1: a system id is one byte, so more than 254 vehicles need several
 networks, each with its own id space. Network k sends to the --connect port + k.
+
+All time comes from one Clock (sim_autopilot.clock), which may run faster than the wall clock:
+physics, telemetry, timeouts and time_boot_ms are simulated seconds.
 """
 
 from __future__ import annotations
@@ -23,6 +26,7 @@ from dataclasses import asdict, dataclass, field, replace
 import numpy as np
 
 from sim_autopilot import control, perception, state
+from sim_autopilot.clock import Clock
 from sim_autopilot.frames import Origin, Pose, with_geodetic
 from sim_autopilot.runner import SimVehicle
 from sim_autopilot.transport import Addr, UdpEndpoint
@@ -82,8 +86,10 @@ class FleetHost:
         ids_per_network: int = IDS_PER_NETWORK,
         rate_hz: float = 50.0,
         signing_key: bytes | None = None,
+        time_scale: float = 1.0,
     ) -> None:
         self.mission = mission
+        self.clock = Clock(time_scale)  # the only source of time: simulated seconds
         self.signing_key = signing_key  # MAVLink 2 signing on every vehicle's link if set
         self.params = world_params(mission)
         self.world = World.initial(
@@ -97,6 +103,7 @@ class FleetHost:
         # The physics step is at least as fine as the mission's dt.
         self.dt = mission.dt / max(1, math.ceil(mission.dt * rate_hz - 1e-9))
         self.vehicles: list[SimVehicle] = []
+        self.endpoints: list[UdpEndpoint] = []
         self.stats = Stats()
         self._next_perception = 0.0
         self._pred_prev = self.world.adversaries.pred_pose[:, :2].copy()
@@ -119,7 +126,6 @@ class FleetHost:
 
     async def run(self, ready: asyncio.Event | None = None) -> None:
         """Open every vehicle's socket and serve until cancelled."""
-        loop = asyncio.get_running_loop()
         async with contextlib.AsyncExitStack() as stack:
             endpoints = []
             for slot in self.slots:
@@ -129,7 +135,8 @@ class FleetHost:
                     also=() if self.gcs is None else (self.gcs,),
                 )
                 endpoints.append(await stack.enter_async_context(endpoint))
-            now = loop.time()
+            self.endpoints = endpoints
+            now = self.clock.now()
             self.vehicles = [
                 self._vehicle(s, e, now) for s, e in zip(self.slots, endpoints, strict=True)
             ]
@@ -140,26 +147,24 @@ class FleetHost:
                     group.create_task(self._receive(sim, endpoint))
                 group.create_task(self._physics())
 
-    @staticmethod
-    async def _receive(sim: SimVehicle, endpoint: UdpEndpoint) -> None:
-        loop = asyncio.get_running_loop()
+    async def _receive(self, sim: SimVehicle, endpoint: UdpEndpoint) -> None:
         while True:
             data, sender = await endpoint.recv()
-            sim.receive(data, sender, loop.time())
+            sim.receive(data, sender, self.clock.now())
 
     async def _physics(self) -> None:
-        loop = asyncio.get_running_loop()
-        due = loop.time()
+        clock = self.clock
+        due = clock.now()
         while True:
             due += self.dt
-            await asyncio.sleep(max(0.0, due - loop.time()))
-            behind = int((loop.time() - due) / self.dt)
+            await clock.sleep_until(due)
+            behind = int((clock.now() - due) / self.dt)
             if behind > 0:
                 self.stats.late_ticks += 1
             if behind > MAX_CATCH_UP:  # a stall: resynchronise rather than fly a burst
                 self.stats.skipped_ticks += behind
                 due += behind * self.dt
-            self.step(loop.time())
+            self.step(clock.now())
 
     def step(self, now: float) -> None:
         """One physics tick of the whole world, then each vehicle's transitions and streams."""
@@ -210,7 +215,7 @@ class FleetHost:
         for sim in self.vehicles:
             for name, value in asdict(sim.state.counters).items():
                 out[name] = out.get(name, 0) + int(value)
-        out["udp_dropped"] = sum(getattr(sim.transport, "dropped", 0) for sim in self.vehicles)
+        out["udp_dropped"] = sum(e.dropped for e in self.endpoints)
         return out
 
     def contacts(self, dt: float) -> list[perception.Contact]:

@@ -9,10 +9,14 @@ import asyncio
 import contextlib
 import hashlib
 import os
+import signal
 import socket
+import subprocess
+import sys
 import threading
 import time
 from collections.abc import Callable, Iterator
+from pathlib import Path
 from typing import Any
 
 import pytest
@@ -28,7 +32,10 @@ pytestmark = pytest.mark.integration
 ARM = 400
 
 
-def mission(count: int, predators: list[list[float]] | None = None) -> Mission:
+def mission(
+    count: int,
+    predators: list[list[float]] | None = None,
+) -> Mission:
     return mission_from_data(
         {
             "name": "udp-fleet",
@@ -55,9 +62,11 @@ class Station:
     def port(self) -> int:
         return int(self.sock.getsockname()[1])
 
-    def pump(self) -> None:
+    def pump(self, budget: float = 0.1) -> None:
+        """Read what has come, for at most `budget` seconds (a busy fleet never goes quiet)."""
+        end = time.monotonic() + budget
         with contextlib.suppress(TimeoutError, BlockingIOError):
-            while True:
+            while time.monotonic() < end:
                 data, addr = self.sock.recvfrom(65535)
                 for msg in self.mav.parse_buffer(data) or []:
                     self.heard.append((msg, addr))
@@ -101,11 +110,19 @@ def consecutive_ports() -> tuple[socket.socket, socket.socket]:
 
 @contextlib.contextmanager
 def hosted(
-    m: Mission, port: int, ids_per_network: int, signing_key: bytes | None = None
+    m: Mission,
+    port: int,
+    ids_per_network: int,
+    signing_key: bytes | None = None,
+    time_scale: float = 1.0,
 ) -> Iterator[FleetHost]:
     """The fleet host on its own event loop in a thread, for the test's duration."""
     host = FleetHost(
-        m, ("127.0.0.1", port), ids_per_network=ids_per_network, signing_key=signing_key
+        m,
+        ("127.0.0.1", port),
+        ids_per_network=ids_per_network,
+        signing_key=signing_key,
+        time_scale=time_scale,
     )
     ready = threading.Event()
     box: dict[str, Any] = {}
@@ -300,3 +317,53 @@ def test_connect_sequence_parameters_and_refusals_over_udp() -> None:
         read = next(m for m, _ in gcs.of("PARAM_VALUE") if m.param_id == "COM_OF_LOSS_T")
         assert read.param_value == 2.5
         assert 0 <= read.param_index < read.param_count
+
+
+def test_a_time_scale_runs_the_vehicles_clock_faster_than_the_wall() -> None:
+    """At 4x, a wall second carries about four seconds of time_boot_ms, heartbeats and physics
+    ticks; the ticks keep to the simulated clock's rate."""
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sock.bind(("127.0.0.1", 0))
+    gcs = Station(sock)
+    with sock, hosted(mission(1), gcs.port, ids_per_network=254, time_scale=4.0) as host:
+        gcs.wait(lambda: bool(gcs.of("ATTITUDE")))
+        gcs.heard.clear()
+        wall0, sim0 = time.monotonic(), host.clock.now()
+        ticks0 = host.stats.ticks + host.stats.skipped_ticks
+        end = wall0 + 1.0
+        while time.monotonic() < end:
+            gcs.pump()
+        wall, sim = time.monotonic() - wall0, host.clock.now() - sim0
+        ticks = host.stats.ticks + host.stats.skipped_ticks - ticks0
+    boot = [m.time_boot_ms for m, _ in gcs.of("ATTITUDE")]
+    assert boot == sorted(boot)
+    assert 2.5 <= (boot[-1] - boot[0]) / 1000.0 / wall <= 4.5
+    assert 2.0 <= len(gcs.of("HEARTBEAT")) / wall <= 6.0  # 1 Hz of simulated time
+    assert 3.0 <= sim / wall <= 5.0
+    assert ticks * host.dt == pytest.approx(sim, rel=0.1, abs=0.2)  # 50 Hz of simulated time
+    assert ticks / wall > 100.0  # more than 50 Hz of wall time could give
+
+
+def test_the_command_line_names_its_time_scale(tmp_path: Path) -> None:
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sock.bind(("127.0.0.1", 0))
+    gcs = Station(sock)
+    path = tmp_path / "udp-fleet.json"
+    path.write_text(mission(2).model_dump_json())
+    with sock:
+        sim = subprocess.Popen(
+            [sys.executable, "-m", "sim_autopilot.cli", "--mission", str(path), "--time-scale", "4",
+             "--connect", f"udp:127.0.0.1:{gcs.port}"],
+            stderr=subprocess.PIPE,
+            text=True,
+        )  # fmt: skip
+        try:
+            gcs.wait(lambda: bool(gcs.of("ATTITUDE")), timeout=20.0)
+        finally:
+            sim.send_signal(signal.SIGTERM)
+            _, err = sim.communicate(timeout=10.0)
+    assert sim.returncode == 0
+    lines = err.splitlines()
+    assert lines[0].startswith("sim-autopilot: udp-fleet: 2 vehicles")
+    assert lines[0].endswith(", time scale 4x")
+    assert lines[-1].startswith("sim-autopilot stats: vehicles=2, ticks=")
