@@ -12,7 +12,9 @@ i % ids_per_network + 1: a system id is one byte, so more than 254 vehicles need
 networks, each with its own id space. Network k sends to the --connect port + k.
 
 All time comes from one Clock (sim_autopilot.clock), which may run faster than the wall clock:
-physics, telemetry, timeouts and time_boot_ms are simulated seconds.
+physics, telemetry, timeouts and time_boot_ms are simulated seconds. The mission's link faults
+(sim_autopilot.faults) are timed from the first vehicle entering OFFBOARD and applied to the
+vehicles' sockets at every physics tick.
 """
 
 from __future__ import annotations
@@ -25,9 +27,10 @@ from dataclasses import asdict, dataclass, field, replace
 
 import numpy as np
 
-from sim_autopilot import control, perception, state
+from sim_autopilot import control, faults, perception, state
 from sim_autopilot.clock import Clock
 from sim_autopilot.frames import Origin, Pose, with_geodetic
+from sim_autopilot.px4 import Mode
 from sim_autopilot.runner import SimVehicle
 from sim_autopilot.transport import Addr, UdpEndpoint
 from swarmd.core.plant import disc_disturbance
@@ -105,6 +108,9 @@ class FleetHost:
         self.vehicles: list[SimVehicle] = []
         self.endpoints: list[UdpEndpoint] = []
         self.stats = Stats()
+        self.faults = faults.schedule(mission)
+        self.mission_start: float | None = None  # clock time of the first OFFBOARD entry
+        self.silent: frozenset[int] = frozenset()  # fleet indices whose link is down now
         self._next_perception = 0.0
         self._pred_prev = self.world.adversaries.pred_pose[:, :2].copy()
         self._target_prev = self.world.adversaries.target_pose[:2].copy()
@@ -150,7 +156,10 @@ class FleetHost:
     async def _receive(self, sim: SimVehicle, endpoint: UdpEndpoint) -> None:
         while True:
             data, sender = await endpoint.recv()
-            sim.receive(data, sender, self.clock.now())
+            now = self.clock.now()
+            sim.receive(data, sender, now)
+            if self.mission_start is None and sim.state.mode is Mode.OFFBOARD:
+                self._start_mission(sim, now)
 
     async def _physics(self) -> None:
         clock = self.clock
@@ -166,8 +175,40 @@ class FleetHost:
                 due += behind * self.dt
             self.step(clock.now())
 
+    def mission_time(self, now: float) -> float | None:
+        """Mission seconds at clock time `now`: since the first vehicle entered OFFBOARD."""
+        return None if self.mission_start is None else now - self.mission_start
+
+    def _start_mission(self, sim: SimVehicle, now: float) -> None:
+        self.mission_start = now
+        index = self.vehicles.index(sim)
+        log.info("%s entered OFFBOARD: the mission starts", self._name(index))
+        self._apply_faults(now)
+
+    def _name(self, index: int) -> str:
+        """'vehicle 3 (sysid 4)', with its network when that is not the first."""
+        slot = self.slots[index]
+        net = f", network {slot.network}" if slot.network else ""
+        return f"vehicle {index} (sysid {slot.sysid}{net})"
+
+    def _apply_faults(self, now: float) -> None:
+        """Silence the links the schedule says are silent at `now`, restore the others."""
+        silent = faults.silent(self.faults, self.mission_time(now))
+        if silent == self.silent:
+            return
+        for index in sorted(silent - self.silent):
+            self.endpoints[index].silent = True
+            log.info("%s: link silent (mission fault)", self._name(index))
+        for index in sorted(self.silent - silent):
+            self.endpoints[index].silent = False
+            log.info("%s: link back (mission fault over)", self._name(index))
+        self.silent = silent
+
     def step(self, now: float) -> None:
-        """One physics tick of the whole world, then each vehicle's transitions and streams."""
+        """One physics tick of the whole world, then each vehicle's transitions and streams;
+        the links silent at `now` first."""
+        if self.faults:
+            self._apply_faults(now)
         dt = self.dt
         n = len(self.vehicles)
         commands = [control.command(v.state, v.pose) for v in self.vehicles]
@@ -204,7 +245,9 @@ class FleetHost:
 
     def report(self) -> dict[str, int]:
         """The process's stats: physics ticks, late and skipped ticks, catches, and every
-        vehicle's counters of dropped, rejected or ignored input, summed."""
+        vehicle's counters of dropped, rejected or ignored input, summed; datagrams a link fault
+        dropped (fault_dropped, of which _in to the vehicles and _out from them) and the links
+        silent now."""
         out = {
             "vehicles": len(self.vehicles),
             "ticks": self.stats.ticks,
@@ -216,6 +259,12 @@ class FleetHost:
             for name, value in asdict(sim.state.counters).items():
                 out[name] = out.get(name, 0) + int(value)
         out["udp_dropped"] = sum(e.dropped for e in self.endpoints)
+        fault_in = sum(e.fault_dropped_in for e in self.endpoints)
+        fault_out = sum(e.fault_dropped_out for e in self.endpoints)
+        out["fault_dropped"] = fault_in + fault_out
+        out["fault_dropped_in"] = fault_in
+        out["fault_dropped_out"] = fault_out
+        out["silent_links"] = len(self.silent)
         return out
 
     def contacts(self, dt: float) -> list[perception.Contact]:

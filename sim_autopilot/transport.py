@@ -1,6 +1,7 @@
 """Where bytes go. `Transport` is the interface the runner talks to; `MemoryTransport` keeps
 what was sent (tests); `UdpEndpoint` is one vehicle's UDP socket, answering whoever talks to it
-plus a fixed remote (where swarmd or a ground station listens)."""
+plus a fixed remote (where swarmd or a ground station listens). A silent endpoint (a link
+fault) drops and counts every datagram either way, as a radio out of range would."""
 
 from __future__ import annotations
 
@@ -60,6 +61,9 @@ class UdpEndpoint:
         self._transport: asyncio.DatagramTransport | None = None
         self.dropped = 0
         self.send_errors = 0
+        self.silent = False  # a link fault: nothing arrives, nothing leaves
+        self.fault_dropped_in = 0
+        self.fault_dropped_out = 0
 
     async def __aenter__(self) -> UdpEndpoint:
         loop = asyncio.get_running_loop()
@@ -93,6 +97,9 @@ class UdpEndpoint:
         return fixed + tuple(p for p in self._peers if p not in fixed)
 
     def _received(self, data: bytes, addr: Addr) -> None:
+        if self.silent:  # never arrived: nor is its sender heard from
+            self.fault_dropped_in += 1
+            return
         self._peers.pop(addr, None)
         self._peers[addr] = None
         if len(self._peers) > MAX_PEERS:
@@ -107,6 +114,9 @@ class UdpEndpoint:
         return await self._queue.get()
 
     def send(self, data: bytes, addr: Addr) -> None:
+        if self.silent:
+            self.fault_dropped_out += 1
+            return
         if self._transport is not None:
             self._transport.sendto(data, addr)
 

@@ -8,6 +8,7 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import hashlib
+import logging
 import os
 import signal
 import socket
@@ -25,6 +26,7 @@ os.environ["MAVLINK20"] = "1"
 from pymavlink.dialects.v20 import all as dialect
 
 from sim_autopilot.fleet import FleetHost
+from sim_autopilot.px4 import Mode
 from swarmd.mission import Mission, mission_from_data
 
 pytestmark = pytest.mark.integration
@@ -35,9 +37,11 @@ ARM = 400
 def mission(
     count: int,
     predators: list[list[float]] | None = None,
+    faults: list[dict[str, Any]] | None = None,
 ) -> Mission:
     return mission_from_data(
         {
+            "faults": faults or [],
             "name": "udp-fleet",
             "fleet": {
                 "count": count,
@@ -319,6 +323,139 @@ def test_connect_sequence_parameters_and_refusals_over_udp() -> None:
         assert 0 <= read.param_index < read.param_count
 
 
+MAIN_MODE_OFFBOARD = 6
+MAIN_MODE_POSCTL = 3
+SET_MODE = 176
+
+
+def main_mode(heartbeat: Any) -> int:
+    return int(heartbeat.custom_mode >> 16) & 0xFF
+
+
+def body_velocity(sysid: int) -> Any:
+    """What MAVSDK's Offboard.set_velocity_body sends: 0.5 m/s forward."""
+    return dialect.MAVLink_set_position_target_local_ned_message(
+        0, sysid, 1, dialect.MAV_FRAME_BODY_NED, 1479, 0, 0, 0, 0.5, 0, 0, 0, 0, 0, 0, 0.0
+    )
+
+
+class Streamer:
+    """The daemon's part: setpoints at 10 Hz to every vehicle (and a PING request to each),
+    counting the datagrams sent to each, while the station listens."""
+
+    def __init__(self, gcs: Station, addrs: dict[int, tuple[str, int]]) -> None:
+        self.gcs = gcs
+        self.addrs = addrs
+        self.sent = dict.fromkeys(addrs, 0)
+        self.pings = 0
+        self._last = 0.0
+
+    def tick(self) -> None:
+        self.gcs.pump()
+        if time.monotonic() - self._last < 0.1:
+            return
+        self._last = time.monotonic()
+        self.pings += 1
+        for sysid, addr in self.addrs.items():
+            ping = dialect.MAVLink_ping_message(self.pings, self.pings, 0, 0)
+            for msg in (body_velocity(sysid), ping):
+                self.gcs.sock.sendto(msg.pack(self.gcs.mav), addr)
+                self.sent[sysid] += 1
+
+    def until(self, pred: Callable[[], bool], timeout: float = 5.0) -> None:
+        deadline = time.monotonic() + timeout
+        while not pred():
+            assert time.monotonic() < deadline, "timed out"
+            self.tick()
+
+    def settle(self, seconds: float) -> None:
+        """Listen only, so that what was sent last has arrived."""
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            self.gcs.pump()
+
+    def during(self, seconds: float) -> None:
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            self.tick()
+
+
+def test_a_link_fault_silences_a_vehicle_both_ways_while_it_flies_on(
+    caplog: pytest.LogCaptureFixture,
+) -> None:
+    """Vehicle 1's link falls silent 0.5 s into the mission (when the first vehicle enters
+    OFFBOARD) until 3 s: nothing of it is heard, nothing sent to it is handled; its setpoints
+    stop, so its offboard-loss failsafe flies it into POSCTL; then traffic resumes both ways."""
+    caplog.set_level(logging.INFO, logger="sim_autopilot.fleet")
+    faults = [{"kind": "link_silence", "vehicle": 1, "start_s": 0.5, "end_s": 3.0}]
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sock.bind(("127.0.0.1", 0))
+    gcs = Station(sock)
+    with sock, hosted(mission(2, faults=faults), gcs.port, ids_per_network=254) as host:
+        gcs.wait(lambda: gcs.sysids() == {1, 2})
+        daemon = Streamer(gcs, {m.get_srcSystem(): a for m, a in gcs.of("HEARTBEAT")})
+        daemon.during(0.3)
+        assert host.mission_start is None
+        assert host.report()["fault_dropped"] == 0
+        offboard = dialect.MAVLink_command_long_message(0, 1, SET_MODE, 0, 1, 6, 0, 0, 0, 0, 0)
+        for addr in daemon.addrs.values():
+            sock.sendto(offboard.pack(gcs.mav), addr)
+
+        def accepted() -> set[int]:
+            return {
+                m.get_srcSystem()
+                for m, _ in gcs.of("COMMAND_ACK")
+                if m.command == SET_MODE and m.result == dialect.MAV_RESULT_ACCEPTED
+            }
+
+        daemon.until(lambda: accepted() == {1, 2})
+        assert host.mission_start is not None
+        daemon.until(lambda: host.silent == {1})
+        silenced = host.clock.now()
+        assert host.mission_time(silenced) == pytest.approx(0.5, abs=0.1)
+        daemon.during(0.1)  # what left before the silence, still on its way
+        gcs.heard.clear()
+        sent0 = daemon.sent[2]
+        fault_in = host.endpoints[1].fault_dropped_in
+        fault_out = host.endpoints[1].fault_dropped_out
+        daemon.during(1.5)  # past COM_OF_LOSS_T (1 s), well inside the window
+        daemon.settle(0.1)  # the last datagrams sent reach the vehicle's socket
+        assert host.silent == {1}
+        assert gcs.sysids() == {1}  # vehicle 0 talks on, vehicle 1 says nothing at all
+        assert gcs.sysids("PING") == {1}
+        assert all(main_mode(m) == MAIN_MODE_OFFBOARD for m, _ in gcs.of("HEARTBEAT"))
+        # Nothing sent to vehicle 1 arrived: every datagram dropped, no setpoint handled.
+        assert host.endpoints[1].fault_dropped_in - fault_in >= daemon.sent[2] - sent0 > 0
+        assert host.endpoints[1].fault_dropped_out > fault_out
+        v1 = host.vehicles[1].state
+        assert v1.setpoint is not None
+        assert v1.setpoint.t < silenced
+        assert v1.mode is Mode.POSCTL  # its physics went on: the failsafe took over
+        assert host.vehicles[0].state.mode is Mode.OFFBOARD
+        # The fault ends: vehicle 1 is heard again and answers again.
+        daemon.until(lambda: host.silent == frozenset(), timeout=3.0)
+        gcs.heard.clear()
+        pings = daemon.pings
+        daemon.until(lambda: 2 in gcs.sysids())
+        daemon.until(lambda: any(m.seq > pings for m in _from(gcs, "PING", 2)))
+        assert all(main_mode(m) == MAIN_MODE_POSCTL for m in _from(gcs, "HEARTBEAT", 2))
+        stats = host.report()
+        assert stats["fault_dropped"] == stats["fault_dropped_in"] + stats["fault_dropped_out"]
+        assert stats["silent_links"] == 0
+    lines = [r.getMessage() for r in caplog.records if r.name == "sim_autopilot.fleet"]
+    starts = {f"vehicle {i} (sysid {i + 1}) entered OFFBOARD: the mission starts" for i in (0, 1)}
+    assert len(lines) == 3
+    assert lines[0] in starts  # whichever handled the broadcast command first
+    assert lines[1:] == [
+        "vehicle 1 (sysid 2): link silent (mission fault)",
+        "vehicle 1 (sysid 2): link back (mission fault over)",
+    ]
+
+
+def _from(gcs: Station, kind: str, sysid: int) -> list[Any]:
+    return [m for m, _ in gcs.of(kind) if m.get_srcSystem() == sysid]
+
+
 def test_a_time_scale_runs_the_vehicles_clock_faster_than_the_wall() -> None:
     """At 4x, a wall second carries about four seconds of time_boot_ms, heartbeats and physics
     ticks; the ticks keep to the simulated clock's rate."""
@@ -344,7 +481,7 @@ def test_a_time_scale_runs_the_vehicles_clock_faster_than_the_wall() -> None:
     assert ticks / wall > 100.0  # more than 50 Hz of wall time could give
 
 
-def test_the_command_line_names_its_time_scale(tmp_path: Path) -> None:
+def test_the_command_line_names_its_time_scale_and_reports_fault_drops(tmp_path: Path) -> None:
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     sock.bind(("127.0.0.1", 0))
     gcs = Station(sock)
@@ -366,4 +503,4 @@ def test_the_command_line_names_its_time_scale(tmp_path: Path) -> None:
     lines = err.splitlines()
     assert lines[0].startswith("sim-autopilot: udp-fleet: 2 vehicles")
     assert lines[0].endswith(", time scale 4x")
-    assert lines[-1].startswith("sim-autopilot stats: vehicles=2, ticks=")
+    assert "fault_dropped=0" in lines[-1]
