@@ -14,9 +14,9 @@ import os
 import signal
 import sys
 
-from sim_autopilot.clock import MAX_SCALE
 from sim_autopilot.fleet import IDS_PER_NETWORK, FleetHost
-from sim_autopilot.transport import Addr
+from swarmd.addresses import udp_address
+from swarmd.clock import MAX_SCALE
 from swarmd.errors import SwarmdError
 from swarmd.mavlink import signing_key
 from swarmd.mission import load_mission
@@ -24,17 +24,6 @@ from swarmd.mission import load_mission
 EXIT_OK = 0
 EXIT_USAGE = 2
 SIGNING_ENV = "SIM_AUTOPILOT_SIGNING_PASSPHRASE"
-
-
-def udp_address(text: str) -> Addr:
-    """argparse type: 'udp:HOST:PORT' (or 'HOST:PORT') -> (host, port)."""
-    body = text.removeprefix("udp:")
-    host, sep, port = body.rpartition(":")
-    if not sep or not host or not port.isdigit() or not 0 < int(port) < 65536:
-        raise argparse.ArgumentTypeError(
-            f"expected udp:HOST:PORT with a port in 1..65535, got {text!r}"
-        )
-    return host, int(port)
 
 
 def _positive_rate(text: str) -> float:

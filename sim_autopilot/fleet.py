@@ -11,7 +11,7 @@ Fleet index i flies on MAVLink network i // ids_per_network with system id
 i % ids_per_network + 1: a system id is one byte, so more than 254 vehicles need several
 networks, each with its own id space. Network k sends to the --connect port + k.
 
-All time comes from one Clock (sim_autopilot.clock), which may run faster than the wall clock:
+All time comes from one Clock (swarmd.clock), which may run faster than the wall clock:
 physics, telemetry, timeouts and time_boot_ms are simulated seconds. The mission's link faults
 (sim_autopilot.faults) are timed from the first vehicle entering OFFBOARD and applied to the
 vehicles' sockets at every physics tick.
@@ -28,11 +28,11 @@ from dataclasses import asdict, dataclass, field, replace
 import numpy as np
 
 from sim_autopilot import control, faults, perception, state
-from sim_autopilot.clock import Clock
 from sim_autopilot.frames import Origin, Pose, with_geodetic
 from sim_autopilot.px4 import Mode
 from sim_autopilot.runner import SimVehicle
 from sim_autopilot.transport import Addr, UdpEndpoint
+from swarmd.clock import Clock
 from swarmd.core.plant import disc_disturbance
 from swarmd.core.world import World, advance
 from swarmd.mission import Mission, fleet_poses, predator_poses, target_pose, world_params

@@ -16,6 +16,7 @@ from pathlib import Path
 from typing import Any
 
 from swarmd.addresses import udp_address
+from swarmd.clock import MAX_SCALE
 from swarmd.daemon.daemon import IDS_PER_NETWORK, Daemon, LiveResult, Settings, Status
 from swarmd.daemon.tlog import Tlog
 from swarmd.errors import ConfigError
@@ -205,7 +206,7 @@ def add_live_options(parser: argparse.ArgumentParser, time_scale: float) -> None
     """The options `run` and `demo` share."""
     parser.add_argument(
         "--time-scale",
-        type=_number(0.0, 50.0, "x real time"),
+        type=_number(0.0, MAX_SCALE, "x real time"),
         default=time_scale,
         help=f"mission seconds per wall second; the vehicles must run the same (default "
         f"{time_scale:g})",

@@ -1,4 +1,4 @@
-"""The simulated clock (sim_autopilot.clock) and the ``--time-scale`` flag."""
+"""The simulated clock (swarmd.clock) and the ``--time-scale`` flag."""
 
 from __future__ import annotations
 
@@ -11,8 +11,8 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from sim_autopilot.cli import build_parser, main
-from sim_autopilot.clock import MAX_SCALE, Clock
 from sim_autopilot.fleet import FleetHost
+from swarmd.clock import MAX_SCALE, Clock
 from swarmd.mission import load_mission
 
 MISSION = Path(__file__).resolve().parents[2] / "missions" / "fig11-spread.json"
