@@ -93,6 +93,7 @@ async def _measure(mission: Any, port: int, pid: int, n: int, seconds: float) ->
         "p99_ms": pct(0.99),
         "swarmd_cpu_pct": 100.0 * cpu / wall,
         "sim_cpu_pct": 100.0 * sim_cpu / wall,
+        "failures": sorted(set(daemon.failures.values())),
     }
 
 
@@ -127,6 +128,8 @@ def main() -> None:
             f"{r['p50_ms']:7.2f} {r['p99_ms']:7.2f} {r['swarmd_cpu_pct']:13.1f} "
             f"{r['sim_cpu_pct']:10.1f}   {target}"
         )
+        if r["failures"]:
+            print(f"      not flown: {'; '.join(r['failures'])}")
 
 
 if __name__ == "__main__":

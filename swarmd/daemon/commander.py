@@ -14,6 +14,8 @@ from swarmd.daemon.protocol import Command
 
 ACK_TIMEOUT = 0.5  # wall seconds per try
 TRIES = 3
+IN_FLIGHT = 32  # commands awaiting their ack at once, fleet-wide: a fleet's bring-up is a
+# burst of hundreds of commands, and acks lost in a burst cost a whole timeout each
 NO_ACK = -1  # the result of a command that was never acknowledged
 
 
@@ -32,6 +34,7 @@ class Commander:
         self._send = send
         self._sysid_of = sysid_of
         self._waiting: dict[tuple[int, int], asyncio.Queue[int]] = {}
+        self._slots = asyncio.Semaphore(IN_FLIGHT)
 
     def on_ack(self, index: int, command: int, result: int) -> None:
         """Roster hook: an ack from fleet vehicle `index`."""
@@ -41,6 +44,10 @@ class Commander:
 
     async def run(self, index: int, cmd: Command) -> int:
         """Send `cmd` to vehicle `index` until acknowledged; the MAV_RESULT, or NO_ACK."""
+        async with self._slots:
+            return await self._run(index, cmd)
+
+    async def _run(self, index: int, cmd: Command) -> int:
         key = (index, cmd.command)
         queue: asyncio.Queue[int] = asyncio.Queue()
         self._waiting[key] = queue

@@ -290,9 +290,10 @@ class Daemon:
         supervisor = asyncio.create_task(self._supervise())
         try:
             await self.end.wait()
-        finally:
-            supervisor.cancel()
-            await asyncio.gather(supervisor, return_exceptions=True)
+        finally:  # no recovery may fly a vehicle back to OFFBOARD after the end
+            for task in (supervisor, *self._tasks):
+                task.cancel()
+            await asyncio.gather(supervisor, *self._tasks, return_exceptions=True)
 
     async def _setpoint_loop(self) -> None:
         """Every dt: a guidance tick once the mission runs, the setpoints in any case."""
@@ -373,7 +374,7 @@ class Daemon:
         boot_ms = int(self.clock.now() * 1000) & 0xFFFFFFFF
         keys, addrs, send = r.keys, r.addr, self.link.send
         message = self.setpoints.message
-        for i in np.flatnonzero(self.streaming).tolist():
+        for i in np.flatnonzero(self.streaming & ~r.terminated).tolist():
             network, sysid = keys[i]
             msg = message(sysid, boot_ms, float(forward[i]), float(turn_cw[i]), float(down[i]))
             send(network, addrs[i], msg)

@@ -11,6 +11,7 @@ from __future__ import annotations
 import asyncio
 import functools
 import logging
+import socket
 from collections.abc import Callable
 from dataclasses import dataclass
 from types import TracebackType
@@ -38,6 +39,22 @@ class LinkCounts:
     bad_signatures: int = 0
     send_errors: int = 0
     handler_errors: int = 0  # messages that made a handler raise (a bug, logged once)
+
+
+RECEIVE_BUFFER = 4 << 20  # bytes: a whole fleet's telemetry burst of one physics tick
+
+
+def _grow_receive_buffer(transport: asyncio.DatagramTransport) -> None:
+    """Every vehicle of a network sends on one physics tick, so hundreds of datagrams arrive
+    at once; the default socket buffer (~200 KiB, ~300 small datagrams) would drop some. The
+    kernel caps the size at net.core.rmem_max."""
+    sock = transport.get_extra_info("socket")
+    if sock is None:
+        return
+    sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, RECEIVE_BUFFER)
+    got = sock.getsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF)
+    if got < RECEIVE_BUFFER:
+        log.info("UDP receive buffer %d bytes (net.core.rmem_max caps it)", got)
 
 
 class _Protocol(asyncio.DatagramProtocol):
@@ -83,6 +100,7 @@ class MavlinkLink:
                     functools.partial(_Protocol, self, k), local_addr=(host, port + k)
                 )
                 self._transports.append(transport)
+                _grow_receive_buffer(transport)
         except OSError as exc:
             self._close()
             where = f"udp:{host}:{port + len(self._transports)}"
