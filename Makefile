@@ -14,8 +14,8 @@ $(STAMP): pyproject.toml
 	$(BIN)/python -m pip install --quiet -e '.[dev]'
 	touch $(STAMP)
 
-demo: $(STAMP)  ## the paper's attack scenario, offline: summary on stdout, outputs in out/attack
-	$(BIN)/swarmd simulate missions/attack.json --out $(OUT)/attack
+demo: $(STAMP)  ## the paper's attack scenario flown live over MAVLink: outputs in out/demo
+	$(BIN)/swarmd demo --out $(OUT)/demo
 
 test: $(STAMP)  ## the whole test suite
 	$(BIN)/python -m pytest
