@@ -7,7 +7,13 @@ loop is measured for `--seconds` of wall time: late ticks (setpoints out more th
 a period after the deadline), tick latency (newest telemetry read to the last setpoint sent)
 p50 / p99, and the CPU of swarmd and of the simulator (process time over wall time; one core
 = 100 %). The mission is then stopped with a hold. Targets (issue 4) at N = 254: < 0.1 % late
-ticks, p99 <= 5 ms. Run: `.venv/bin/python benchmarks/live.py [--seconds S]`.
+ticks, p99 <= 5 ms.
+
+On a machine with two cores or more each process gets a core of its own (sched_setaffinity:
+swarmd on CPU 0, the simulator on CPU 1), as they would have on separate machines in the field;
+`--shared` lets the scheduler move them, which on this 2-core machine costs the tail: the
+simulator's 254 sockets and the daemon's loop then take turns on the same caches.
+Run: `.venv/bin/python benchmarks/live.py [--seconds S] [--shared]`.
 """
 
 from __future__ import annotations
@@ -39,10 +45,18 @@ def proc_cpu_s(pid: int) -> float:
     return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
-def one(n: int, seconds: float) -> dict[str, Any]:
+def pinned() -> bool:
+    """Whether swarmd and the simulator can each have a core."""
+    return len(os.sched_getaffinity(0)) >= 2
+
+
+def one(n: int, seconds: float, pin: bool) -> dict[str, Any]:
     data = load_mission(ROOT / "missions" / "attack.json").model_dump(mode="json")
     data["fleet"]["count"] = n
     data["fleet"]["altitude"] = 5.0  # a short climb: the loop is what is measured
+    # No predators: in the grown grid they start among the vehicles and catch some still on
+    # the ground, and "flown" would measure the scenario instead of the daemon.
+    data["predators"]["agents"] = []
     data["duration"] = 3600.0
     mission = mission_from_data(data)
     port = free_ports(1, 15540)
@@ -55,6 +69,10 @@ def one(n: int, seconds: float) -> dict[str, Any]:
             stdout=subprocess.DEVNULL,
             stderr=subprocess.DEVNULL,
         )  # fmt: skip
+        if pin:
+            cpus = sorted(os.sched_getaffinity(0))
+            os.sched_setaffinity(0, {cpus[0]})
+            os.sched_setaffinity(sim.pid, {cpus[1]})
         try:
             return asyncio.run(_measure(mission, port, sim.pid, n, seconds))
         finally:
@@ -76,12 +94,13 @@ async def _measure(mission: Any, port: int, pid: int, n: int, seconds: float) ->
     wall = time.perf_counter() - wall0
     cpu, sim_cpu = time.process_time() - cpu0, proc_cpu_s(pid) - sim0
     lat = sorted(daemon.timing.latency[ticks0:])
+    sending = sorted(daemon.timing.sending[ticks0:])
     late = daemon.timing.late - late0
     daemon.stop("benchmark", land=False)
     await task
 
-    def pct(q: float) -> float:
-        return lat[min(len(lat) - 1, round(q * (len(lat) - 1)))] * 1e3
+    def pct(q: float, xs: list[float] = lat) -> float:
+        return xs[min(len(xs) - 1, round(q * (len(xs) - 1)))] * 1e3
 
     return {
         "n": n,
@@ -91,6 +110,8 @@ async def _measure(mission: Any, port: int, pid: int, n: int, seconds: float) ->
         "late_pct": 100.0 * late / max(len(lat), 1),
         "p50_ms": pct(0.50),
         "p99_ms": pct(0.99),
+        "send_p50_ms": pct(0.50, sending),
+        "send_p99_ms": pct(0.99, sending),
         "swarmd_cpu_pct": 100.0 * cpu / wall,
         "sim_cpu_pct": 100.0 * sim_cpu / wall,
         "failures": sorted(set(daemon.failures.values())),
@@ -101,13 +122,18 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seconds", type=float, default=20.0, help="measured wall time per size")
     parser.add_argument("--sizes", type=int, nargs="+", default=SIZES, help="fleet sizes")
+    parser.add_argument(
+        "--shared", action="store_true", help="do not give each process a core of its own"
+    )
     parser.add_argument("--one", type=int, help=argparse.SUPPRESS)
     args = parser.parse_args()
+    pin = pinned() and not args.shared
     if args.one:
-        print(json.dumps(one(args.one, args.seconds)))
+        print(json.dumps(one(args.one, args.seconds, pin)))
         return
+    cores = "one core each (swarmd CPU 0, simulator CPU 1)" if pin else "cores shared"
     print(f"# swarmd run on loopback, guidance at 10 Hz in real time, {args.seconds:g} s "
-          "measured per size after the fleet is in OFFBOARD")  # fmt: skip
+          f"measured per size after the fleet is in OFFBOARD; {cores}")  # fmt: skip
     header = (
         f"{'N':>5} {'flown':>6} {'ticks/s':>8} {'late %':>7} {'p50 ms':>7} {'p99 ms':>7} "
         f"{'swarmd CPU %':>13} {'sim CPU %':>10}   target (N = 254)"
@@ -116,7 +142,8 @@ def main() -> None:
     print("-" * len(header))
     for n in args.sizes:
         out = subprocess.run(
-            [sys.executable, __file__, "--one", str(n), "--seconds", str(args.seconds)],
+            [sys.executable, __file__, "--one", str(n), "--seconds", str(args.seconds)]
+            + (["--shared"] if args.shared else []),
             capture_output=True,
             text=True,
             check=True,

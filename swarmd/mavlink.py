@@ -19,6 +19,8 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any, Protocol, cast
 
+import numpy as np
+from fastcrc.crc16 import mcrf4xx  # what pymavlink's own x25crc calls when fastcrc is there
 from pymavlink import mavutil  # type: ignore[import-untyped]
 from pymavlink.dialects.v20 import all as dialect  # type: ignore[import-untyped]
 
@@ -26,7 +28,6 @@ __all__ = [
     "Codec",
     "Message",
     "Parsed",
-    "assign",
     "build",
     "const",
     "enum_name",
@@ -59,12 +60,6 @@ def build(name: str, **fields: Field) -> Message:
 def msg_id(name: str) -> int:
     """The numeric id of a message type name."""
     return int(getattr(dialect, f"MAVLINK_MSG_ID_{name.upper()}"))
-
-
-def assign(msg: Message, **fields: float) -> None:
-    """Overwrite numeric fields of a message object, to send it again."""
-    for name, value in fields.items():
-        setattr(msg, name, value)
 
 
 def const(name: str) -> int:
@@ -123,6 +118,44 @@ class Parsed:
     errors: int  # bad prefix, bad CRC, bad length, truncated tail
     bad_signatures: int = 0  # unsigned, wrongly signed or replayed, with signing on
 
+
+BODY_NED = int(dialect.MAV_FRAME_BODY_NED)
+VELOCITY_YAW_RATE = 0x05C7  # type_mask: use velocity and yaw rate, ignore the rest
+_SETPOINT_ID = int(dialect.MAVLINK_MSG_ID_SET_POSITION_TARGET_LOCAL_NED)
+_SETPOINT_CRC_EXTRA = int(dialect.MAVLink_set_position_target_local_ned_message.crc_extra)
+# The whole MAVLink 2 frame of an unsigned SET_POSITION_TARGET_LOCAL_NED: header, payload in
+# wire order (by field size), CRC. Its last payload byte is the frame (never 0), so MAVLink 2's
+# trailing-zero truncation never shortens it.
+_SETPOINT_FRAME = np.dtype(
+    [
+        ("stx", "u1"),
+        ("len", "u1"),
+        ("incompat", "u1"),
+        ("compat", "u1"),
+        ("seq", "u1"),
+        ("sysid", "u1"),
+        ("compid", "u1"),
+        ("msgid", "<u2"),
+        ("msgid_hi", "u1"),
+        ("time_boot_ms", "<u4"),
+        ("x", "<f4"),
+        ("y", "<f4"),
+        ("z", "<f4"),
+        ("vx", "<f4"),
+        ("vy", "<f4"),
+        ("vz", "<f4"),
+        ("afx", "<f4"),
+        ("afy", "<f4"),
+        ("afz", "<f4"),
+        ("yaw", "<f4"),
+        ("yaw_rate", "<f4"),
+        ("type_mask", "<u2"),
+        ("target_system", "u1"),
+        ("target_component", "u1"),
+        ("frame", "u1"),
+    ]
+)  # fmt: skip  (the CRC, 2 more bytes, is appended per frame)
+_SETPOINT_PAYLOAD = _SETPOINT_FRAME.itemsize - 10
 
 # What PX4 accepts unsigned even with signing on (MAVLINK-VEHICLE.md).
 UNSIGNED_ALLOWED = frozenset({"RADIO_STATUS", "ADSB_VEHICLE", "COLLISION"})
@@ -202,6 +235,60 @@ class Codec:
         buf = bytes(cast(Any, msg).pack(mav))
         mav.seq = (mav.seq + 1) % 256
         return buf
+
+    def encode_velocity_setpoints(
+        self,
+        target_system: Sequence[int],
+        time_boot_ms: int,
+        forward: np.ndarray,
+        yaw_rate: np.ndarray,
+        down: np.ndarray,
+    ) -> list[bytes]:
+        """SET_POSITION_TARGET_LOCAL_NED frames, body frame, velocity + yaw rate (type_mask
+        1479), one per target system, as `encode` would make them one by one (the tests hold
+        the bytes equal) but built for the whole fleet at once: at hundreds of vehicles per
+        tick, pymavlink's per-message packing is most of the daemon's latency. Signed links
+        go through `encode`, whose signature state stays pymavlink's."""
+        n = len(target_system)
+        if self.signed:
+            return [
+                self.encode(
+                    build(
+                        "SET_POSITION_TARGET_LOCAL_NED", time_boot_ms=time_boot_ms,
+                        target_system=int(target_system[k]), target_component=1,
+                        coordinate_frame=BODY_NED, type_mask=VELOCITY_YAW_RATE, x=0.0, y=0.0,
+                        z=0.0, vx=float(forward[k]), vy=0.0, vz=float(down[k]), afx=0.0,
+                        afy=0.0, afz=0.0, yaw=0.0, yaw_rate=float(yaw_rate[k]),
+                    )
+                )
+                for k in range(n)
+            ]  # fmt: skip
+        mav = self._mav
+        rows = np.zeros(n, dtype=_SETPOINT_FRAME)
+        rows["stx"] = 0xFD
+        rows["len"] = _SETPOINT_PAYLOAD
+        rows["seq"] = (mav.seq + np.arange(n)) % 256
+        rows["sysid"] = mav.srcSystem
+        rows["compid"] = mav.srcComponent
+        rows["msgid"] = _SETPOINT_ID
+        rows["time_boot_ms"] = time_boot_ms
+        rows["vx"] = forward
+        rows["vz"] = down
+        rows["yaw_rate"] = yaw_rate
+        rows["type_mask"] = VELOCITY_YAW_RATE
+        rows["target_system"] = target_system
+        rows["target_component"] = 1
+        rows["frame"] = BODY_NED
+        raw = rows.tobytes()
+        size = _SETPOINT_FRAME.itemsize
+        extra = bytes([_SETPOINT_CRC_EXTRA])
+        mav.seq = (mav.seq + n) % 256
+        # CRC-16/MCRF4XX over header and payload, then the CRC extra, little-endian at the end.
+        return [
+            (f := raw[k * size : (k + 1) * size])
+            + mcrf4xx(extra, mcrf4xx(f[1:])).to_bytes(2, "little")
+            for k in range(n)
+        ]
 
     def parse(self, datagram: bytes) -> Parsed:
         """Every frame of one UDP datagram. A frame never spans datagrams, so a partial frame

@@ -160,7 +160,7 @@ def print_summary(result: LiveResult, mission: Mission, written: list[Path]) -> 
 def _exit_code(ended: str) -> int:
     if ended == "signal SIGINT":
         return EXIT_INTERRUPTED
-    if ended in ("fleet lost", "not started"):
+    if ended in ("fleet lost", "not started") or ended.startswith("internal error"):
         return EXIT_FAILURE
     return EXIT_OK
 

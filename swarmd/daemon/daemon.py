@@ -16,6 +16,7 @@ restarted at its pose. A vehicle that reports flight termination is out for good
 from __future__ import annotations
 
 import asyncio
+import gc
 import logging
 import math
 import time
@@ -52,6 +53,8 @@ ALT_GAIN = 0.5  # 1/s: vertical speed per metre of altitude error
 ALT_SPEED = 1.0  # m/s: the most the altitude hold asks for
 HEARTBEAT_PERIOD = 1.0
 SUPERVISE_PERIOD = 0.5  # mission seconds between checks for vehicles to fly back
+GC_MIDDLE_EVERY = 10  # ticks between collections of the middle generation
+GC_FULL_EVERY = 600  # ticks between full collections
 RECOVER_BACKOFF = 5.0  # mission seconds before a failed recovery is tried again
 
 
@@ -125,7 +128,8 @@ class Daemon:
         self.pilot = Pilot(self.roster, self.commander, self.clock, self._start_stream)
         self.progress = progress
         self.streaming = np.zeros(0, dtype=bool)
-        self.setpoints = protocol.SetpointStream()
+        self.network_of = np.zeros(0, dtype=np.int64)  # per fleet index
+        self.sysid_of = np.zeros(0, dtype=np.int64)
         self.u1 = np.zeros(0)  # the latest guidance command, per fleet index
         self.u2 = np.zeros(0)
         self.flying = np.zeros(0, dtype=bool)  # brought up at least once
@@ -185,6 +189,8 @@ class Daemon:
                 asyncio.create_task(self._heartbeats()),
                 asyncio.create_task(self._setpoint_loop()),
             ]
+            for task in background:
+                task.add_done_callback(self._background_done)
             try:
                 await self._discover()
                 if not self.end.is_set():
@@ -197,6 +203,13 @@ class Daemon:
                     task.cancel()
                 await asyncio.gather(*background, return_exceptions=True)
         return self._result()
+
+    def _background_done(self, task: asyncio.Task[None]) -> None:
+        """A loop that must run for the whole flight died: a bug. Hold everyone and say so."""
+        if task.cancelled() or task.exception() is None:
+            return
+        log.error("%s failed", task.get_coro(), exc_info=task.exception())
+        self.stop(f"internal error: {task.exception()!r}", land=False)
 
     async def _heartbeats(self) -> None:
         beat = protocol.heartbeat()
@@ -237,6 +250,8 @@ class Daemon:
         self.streaming = np.zeros(n, dtype=bool)
         self.flying = np.zeros(n, dtype=bool)
         self.u1, self.u2 = np.zeros(n), np.zeros(n)
+        self.network_of = np.array([k[0] for k in self.roster.keys], dtype=np.int64)
+        self.sysid_of = np.array([k[1] for k in self.roster.keys], dtype=np.int64)
         if extra:
             self._event(f"{len(extra)} vehicles beyond the mission's {want} left out: {extra}")
         if n < want:
@@ -284,6 +299,12 @@ class Daemon:
         self.memory = FleetMemory.initial(self.roster.poses(), self.n_pred)
         self.was_active = np.zeros(n, dtype=bool)
         self.ever_active = np.zeros(n, dtype=bool)
+        # The cyclic garbage collector runs when it pleases, so a collection can land inside a
+        # tick (a late tick). During the mission it runs in each tick's slack instead, after
+        # the setpoints are out; what was built before the mission is frozen out of its walks.
+        gc.collect()
+        gc.freeze()
+        gc.disable()
         self.mission_t0 = self.clock.now()
         self.k_last = -1
         self.k0 = 0
@@ -291,6 +312,7 @@ class Daemon:
         try:
             await self.end.wait()
         finally:  # no recovery may fly a vehicle back to OFFBOARD after the end
+            gc.enable()
             for task in (supervisor, *self._tasks):
                 task.cancel()
             await asyncio.gather(supervisor, *self._tasks, return_exceptions=True)
@@ -308,8 +330,14 @@ class Daemon:
                 due += behind * dt
             if self.mission_t0 is not None and not self.end.is_set():
                 self._tick(due)
+                self._collect_garbage()
             else:
                 self._send_setpoints(np.zeros(self.streaming.size, dtype=bool))
+
+    def _collect_garbage(self) -> None:
+        """The youngest generation every tick, older ones now and then: all in the slack."""
+        k = self.k_last
+        gc.collect(2 if k % GC_FULL_EVERY == 0 else 1 if k % GC_MIDDLE_EVERY == 0 else 0)
 
     def _tick(self, due: float) -> None:
         wall0 = time.perf_counter()
@@ -333,9 +361,6 @@ class Daemon:
         back = active & ~self.was_active & self.ever_active
         if back.any():
             self.memory = restart(self.memory, back, pose)
-        self._report_changes(active)
-        self.was_active = active
-        self.ever_active |= active
         picture = self.contacts.picture(now)
         pred_pos = np.nan_to_num(picture.pred_pos)  # the core ignores what is not seen
         obs = FleetObservation(pose, active, pred_pos, picture.pred_seen, picture.target)
@@ -349,17 +374,23 @@ class Daemon:
             p.target.mobile,
         )
         self.u1, self.u2 = u1, u2
+        wall1 = time.perf_counter()
         self._send_setpoints(active)
-        self.timing.latency.append(time.perf_counter() - wall0)
+        wall2 = time.perf_counter()
+        self.timing.latency.append(wall2 - wall0)
+        self.timing.sending.append(wall2 - wall1)
         if self.clock.now() - due > LATE * m.dt:
             self.timing.late += 1
+        self._report_changes(active)  # the bookkeeping waits until the setpoints are out
+        self.was_active = active
+        self.ever_active |= active
         t = k * m.dt
         self._record(t, pose, info, picture)
         if t + m.dt >= m.duration - 1e-9:
             self.stop("duration")
         elif not active.any() and not (self.flying & ~r.terminated).any():
             self.stop("fleet lost")
-        elif self._gathered(pose, active, info):
+        elif self._gathered(pose, active, info, picture.target):
             self.stop("gathered on the target")
 
     def _send_setpoints(self, active: np.ndarray) -> None:
@@ -372,12 +403,14 @@ class Daemon:
         forward = np.where(on, self.u1, 0.0)
         turn_cw = np.where(on, -self.u2, 0.0)  # MAVLink yaw rate is clockwise
         boot_ms = int(self.clock.now() * 1000) & 0xFFFFFFFF
-        keys, addrs, send = r.keys, r.addr, self.link.send
-        message = self.setpoints.message
-        for i in np.flatnonzero(self.streaming & ~r.terminated).tolist():
-            network, sysid = keys[i]
-            msg = message(sysid, boot_ms, float(forward[i]), float(turn_cw[i]), float(down[i]))
-            send(network, addrs[i], msg)
+        to = np.flatnonzero(self.streaming & ~r.terminated)
+        networks = self.network_of[to]
+        for network in np.unique(networks).tolist():
+            rows = to[networks == network]
+            frames = self.link.codecs[network].encode_velocity_setpoints(
+                self.sysid_of[rows].tolist(), boot_ms, forward[rows], turn_cw[rows], down[rows]
+            )
+            self.link.send_frames(network, [r.addr[i] for i in rows.tolist()], frames)
 
     def _record(self, t: float, pose: np.ndarray, info: FleetInfo, picture: Any) -> None:
         mode = self.memory.mode
@@ -391,14 +424,15 @@ class Daemon:
             names = {FleetMode(c).name.lower(): int((mode == c).sum()) for c in FleetMode}
             self.progress(Status(t, names, info.n_clusters, self.acc.survivors, mode.size))
 
-    def _gathered(self, pose: np.ndarray, active: np.ndarray, info: FleetInfo) -> bool:
+    def _gathered(
+        self, pose: np.ndarray, active: np.ndarray, info: FleetInfo, target: np.ndarray
+    ) -> bool:
         """The survivors are on the target: their centroid within r of it, one cluster, no
         one evading."""
         if not active.any() or info.n_clusters != 1:
             return False
         if (self.memory.mode[active] == FleetMode.EVADING).any():
             return False
-        target = self.contacts.picture(self.clock.now()).target
         centroid = pose[active, :2].mean(axis=0)
         return float(norm(centroid - target)) <= self.params.spacing.r
 

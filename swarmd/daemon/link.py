@@ -44,13 +44,10 @@ class LinkCounts:
 RECEIVE_BUFFER = 4 << 20  # bytes: a whole fleet's telemetry burst of one physics tick
 
 
-def _grow_receive_buffer(transport: asyncio.DatagramTransport) -> None:
+def _grow_receive_buffer(sock: socket.socket) -> None:
     """Every vehicle of a network sends on one physics tick, so hundreds of datagrams arrive
     at once; the default socket buffer (~200 KiB, ~300 small datagrams) would drop some. The
     kernel caps the size at net.core.rmem_max."""
-    sock = transport.get_extra_info("socket")
-    if sock is None:
-        return
     sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, RECEIVE_BUFFER)
     got = sock.getsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF)
     if got < RECEIVE_BUFFER:
@@ -90,17 +87,22 @@ class MavlinkLink:
         self.codecs = [mav.Codec(SYSID, COMPID, key=key, link_id=k) for k in range(networks)]
         self.counts = LinkCounts()
         self._transports: list[asyncio.DatagramTransport] = []
+        self._socks: list[socket.socket] = []  # the transports' sockets, for batched sends
 
     async def __aenter__(self) -> MavlinkLink:
         loop = asyncio.get_running_loop()
         host, port = self.listen
         try:
             for k in range(len(self.codecs)):
+                sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+                self._socks.append(sock)
+                sock.setblocking(False)
+                _grow_receive_buffer(sock)
+                sock.bind((host, port + k))
                 transport, _ = await loop.create_datagram_endpoint(
-                    functools.partial(_Protocol, self, k), local_addr=(host, port + k)
+                    functools.partial(_Protocol, self, k), sock=sock
                 )
                 self._transports.append(transport)
-                _grow_receive_buffer(transport)
         except OSError as exc:
             self._close()
             where = f"udp:{host}:{port + len(self._transports)}"
@@ -118,7 +120,10 @@ class MavlinkLink:
     def _close(self) -> None:
         for transport in self._transports:
             transport.close()
+        for sock in self._socks[len(self._transports) :]:
+            sock.close()  # bound but never handed to a transport
         self._transports = []
+        self._socks = []
 
     @property
     def ports(self) -> list[int]:
@@ -140,6 +145,22 @@ class MavlinkLink:
                 self.counts.handler_errors += 1
                 if self.counts.handler_errors == 1:
                     log.exception("handling %s from %s failed (counted)", msg.get_type(), addr)
+
+    def send_frames(self, network: int, addrs: list[Addr], frames: list[bytes]) -> None:
+        """Frames already encoded on `network`'s codec, frame k to addrs[k]: the setpoints of
+        a tick, straight to the socket (a full send buffer drops a frame, as UDP does)."""
+        if network >= len(self._transports):
+            return
+        sock = self._socks[network]
+        stamp = self.clock.unix(self.clock.now())
+        for frame, addr in zip(frames, addrs, strict=True):
+            try:
+                sock.sendto(frame, addr)
+            except (BlockingIOError, InterruptedError, ConnectionRefusedError):
+                self.counts.send_errors += 1
+            if self.tlog is not None:
+                self.tlog.write(frame, stamp)
+        self.counts.frames_out += len(frames)
 
     def send(self, network: int, addr: Addr, msg: mav.Message) -> None:
         """Encode `msg` on `network`'s codec and send it to `addr`."""

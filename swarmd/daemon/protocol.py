@@ -15,7 +15,7 @@ ARMED_FLAG = mav.const("MAV_MODE_FLAG_SAFETY_ARMED")
 CUSTOM_MODE_FLAG = mav.const("MAV_MODE_FLAG_CUSTOM_MODE_ENABLED")
 FLIGHT_TERMINATION = mav.const("MAV_STATE_FLIGHT_TERMINATION")
 ON_GROUND = mav.const("MAV_LANDED_STATE_ON_GROUND")
-BODY_NED = mav.const("MAV_FRAME_BODY_NED")
+BODY_NED = mav.BODY_NED
 
 CMD_ARM = mav.const("MAV_CMD_COMPONENT_ARM_DISARM")
 CMD_TAKEOFF = mav.const("MAV_CMD_NAV_TAKEOFF")
@@ -29,7 +29,7 @@ RESULT_IN_PROGRESS = mav.const("MAV_RESULT_IN_PROGRESS")
 
 # SET_POSITION_TARGET type_mask: ignore position, acceleration and yaw; use velocity and yaw
 # rate (what MAVSDK's Offboard.set_velocity_body sends).
-VELOCITY_YAW_RATE = 0x05C7
+VELOCITY_YAW_RATE = mav.VELOCITY_YAW_RATE
 
 
 def px4_mode(main: int, sub: int = 0) -> int:
@@ -142,25 +142,6 @@ def velocity_setpoint(
         yaw=0.0,
         yaw_rate=yaw_rate_cw,
     )
-
-
-class SetpointStream:
-    """One reusable velocity_setpoint message per vehicle: a tick only rewrites its numbers
-    (building a pymavlink message costs more than packing it)."""
-
-    def __init__(self) -> None:
-        self._msgs: dict[int, mav.Message] = {}
-
-    def message(
-        self, sysid: int, time_boot_ms: int, forward: float, yaw_rate_cw: float, down: float
-    ) -> mav.Message:
-        msg = self._msgs.get(sysid)
-        if msg is None:
-            msg = velocity_setpoint(sysid, time_boot_ms, forward, yaw_rate_cw, down)
-            self._msgs[sysid] = msg
-        else:
-            mav.assign(msg, time_boot_ms=time_boot_ms, vx=forward, yaw_rate=yaw_rate_cw, vz=down)
-        return msg
 
 
 def heartbeat() -> mav.Message:

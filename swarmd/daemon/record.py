@@ -70,6 +70,7 @@ class Timing:
     tick's deadline)."""
 
     latency: list[float] = field(default_factory=list)
+    sending: list[float] = field(default_factory=list)  # the part spent sending setpoints
     late: int = 0
     skipped: int = 0  # whole periods missed (the loop resynchronises instead of bursting)
 
@@ -88,6 +89,9 @@ class Timing:
             "tick_latency_ms_p50": pct(50),
             "tick_latency_ms_p99": pct(99),
             "tick_latency_ms_max": round(float(lat.max()), 4) if ticks else None,
+            "tick_sending_ms_p50": (
+                round(float(np.percentile(self.sending, 50)) * 1e3, 4) if ticks else None
+            ),
         }
 
 

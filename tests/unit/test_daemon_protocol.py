@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
@@ -138,34 +139,41 @@ def test_velocity_setpoint_down_is_a_descent() -> None:
     assert cmd == control.Command(2.0, 0.0, -0.5)
 
 
-def test_setpoint_stream_reuses_one_message_per_vehicle() -> None:
-    stream = protocol.SetpointStream()
-    a = stream.message(3, 100, 1.0, 0.25, 0.0)
-    first = _DAEMON.encode(a)
-    again = stream.message(3, 200, 2.5, -0.5, -0.75)
-    other = stream.message(4, 300, 4.0, 0.125, 0.0)
-    assert again is a
-    assert other is not a
-    assert stream.message(4, 400, 0.5, 0.0, 0.0) is other
+finite = st.floats(-1e6, 1e6, allow_nan=False, width=32)
 
-    def read(frame: bytes) -> tuple[object, ...]:
-        (msg,) = mav.Codec(3).parse(frame).messages
-        f = mav.fields(msg)
-        return tuple(f[k] for k in ("target_system", "time_boot_ms", "vx", "yaw_rate", "vz"))
 
-    assert read(first) == (3, 100, 1.0, 0.25, 0.0)  # a frame sent earlier is not rewritten
-    assert read(_DAEMON.encode(a)) == (3, 200, 2.5, -0.5, -0.75)
-    assert read(_DAEMON.encode(other)) == (4, 400, 0.5, 0.0, 0.0)
-    (msg,) = mav.Codec(3).parse(_DAEMON.encode(a)).messages
-    assert control.decode(target_of(msg), 0.0, DEFAULT_LIMITS).command == control.Command(
-        2.5, 0.5, 0.75
+@settings(max_examples=100, deadline=None)
+@given(
+    st.lists(st.tuples(st.integers(1, 254), finite, finite, finite), min_size=0, max_size=40),
+    st.integers(0, 2**32 - 1),
+    st.integers(0, 255),
+)
+def test_batch_setpoints_are_pymavlinks_frames_byte_for_byte(
+    rows: list[tuple[int, float, float, float]], boot_ms: int, seq: int
+) -> None:
+    """The fleet-at-once encoder gives exactly the frames pymavlink packs one by one, with the
+    sequence numbers running on across calls."""
+    batch, single = mav.Codec(255, 191), mav.Codec(255, 191)
+    for _ in range(seq):  # start both at the same, arbitrary sequence number
+        batch.encode(protocol.heartbeat())
+        single.encode(protocol.heartbeat())
+    ids = [r[0] for r in rows]
+    fwd, turn, down = (np.array([r[k] for r in rows]) for k in (1, 2, 3))
+    for _ in range(2):
+        frames = batch.encode_velocity_setpoints(ids, boot_ms, fwd, turn, down)
+        expected = [
+            single.encode(protocol.velocity_setpoint(i, boot_ms, float(f), float(t), float(d)))
+            for i, f, t, d in zip(ids, fwd, turn, down, strict=True)
+        ]
+        assert frames == expected
+
+
+def test_batch_setpoints_on_a_signed_link_verify_on_the_vehicle() -> None:
+    key = mav.signing_key("batch")
+    daemon, vehicle = mav.Codec(255, 191, key=key), mav.Codec(SYSID, key=key)
+    frames = daemon.encode_velocity_setpoints(
+        [SYSID] * 3, 7, np.array([1.0, 2.0, 3.0]), np.array([0.1, 0.2, 0.3]), np.zeros(3)
     )
-
-
-def test_setpoint_stream_message_equals_a_fresh_one() -> None:
-    """Rewriting the numbers of a reused message gives the frame a new message would have."""
-    stream = protocol.SetpointStream()
-    stream.message(9, 1, 3.0, 0.3, 0.1)
-    reused = stream.message(9, 5000, -1.5, 0.7, -0.2)
-    fresh = protocol.velocity_setpoint(9, 5000, -1.5, 0.7, -0.2)
-    assert mav.Codec(255, 190).encode(reused) == mav.Codec(255, 190).encode(fresh)
+    got = [vehicle.parse(f) for f in frames]
+    assert [p.bad_signatures for p in got] == [0, 0, 0]
+    assert [mav.flt(p.messages[0], "vx") for p in got] == [1.0, 2.0, 3.0]
