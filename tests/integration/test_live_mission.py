@@ -179,8 +179,13 @@ def test_a_silent_link_leaves_the_network_and_rejoins(silenced: Flight) -> None:
     t = silenced.traj["t"]
     mode = silenced.traj["fleet_mode"][:, SILENT]
     start, end = SILENCE
-    during = (t > start + 2.0) & (t < end)  # past the link timeout
-    assert (mode[during] == FleetMode.INACTIVE).all()
+    # The fault is timed from the first vehicle in OFFBOARD, swarmd's mission clock from the
+    # last: the window shows up to a few seconds early in swarmd's trajectory.
+    out = t[mode == FleetMode.INACTIVE]
+    assert out.size, "the silent vehicle never left the network"
+    assert start - 5.0 <= out.min() <= start + 2.0
+    assert end - 5.0 <= out.max() <= end + 2.0
+    assert out.size * silenced.data.get("dt", 0.1) >= end - start - 3.0  # out all along
     assert mode[-1] != FleetMode.INACTIVE
     others = np.delete(silenced.traj["fleet_mode"], SILENT, axis=1)
     assert (others[-1] != FleetMode.INACTIVE).all()
