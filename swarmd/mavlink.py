@@ -50,7 +50,7 @@ class Message(Protocol):
     def get_srcComponent(self) -> int: ...  # noqa: N802
 
 
-def build(name: str, **fields: Field) -> Message:
+def build(name: str, /, **fields: Field) -> Message:
     """A pymavlink message object of type `name` (e.g. "HEARTBEAT"); str fields become char[]."""
     cls = getattr(dialect, f"MAVLink_{name.lower()}_message")
     args = {k: v.encode("ascii", "replace") if isinstance(v, str) else v for k, v in fields.items()}

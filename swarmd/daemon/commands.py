@@ -183,6 +183,7 @@ def live(args: argparse.Namespace, mission: Mission, listen: tuple[str, int]) ->
             discovery_timeout=args.discovery_timeout,
             signing_key=_key(args.signing_passphrase),
             tlog=tlog,
+            gcs=gcs_endpoints(args),
         )
         start = time.perf_counter()
         try:
@@ -197,6 +198,16 @@ def live(args: argparse.Namespace, mission: Mission, listen: tuple[str, int]) ->
     return _exit_code(ended)
 
 
+DEFAULT_GCS = ("127.0.0.1", 14550)  # where QGroundControl listens by default
+
+
+def gcs_endpoints(args: argparse.Namespace) -> tuple[tuple[str, int], ...]:
+    """--gcs endpoints (QGroundControl's default port unless given), none with --no-gcs."""
+    if args.no_gcs:
+        return ()
+    return tuple(dict.fromkeys(args.gcs or [DEFAULT_GCS]))
+
+
 def run_live(args: argparse.Namespace) -> int:
     """Handler of ``swarmd run``."""
     return live(args, load_mission(args.mission), args.listen)
@@ -204,6 +215,20 @@ def run_live(args: argparse.Namespace) -> int:
 
 def add_live_options(parser: argparse.ArgumentParser, time_scale: float) -> None:
     """The options `run` and `demo` share."""
+    parser.add_argument(
+        "--gcs",
+        type=udp_address,
+        action="append",
+        metavar="udp:HOST:PORT",
+        help="a ground station to forward the fleet to and route back from, as a MAVLink "
+        "router does (repeatable; network k goes to PORT + k; default udp:127.0.0.1:14550, "
+        "where QGroundControl listens)",
+    )
+    parser.add_argument(
+        "--no-gcs",
+        action="store_true",
+        help="forward to no ground station (it may still connect to swarmd's port itself)",
+    )
     parser.add_argument(
         "--time-scale",
         type=_number(0.0, MAX_SCALE, "x real time"),

@@ -31,14 +31,17 @@ from swarmd.clock import Clock
 from swarmd.core.fleet import FleetInfo, FleetMemory, FleetObservation, fleet_guidance, restart
 from swarmd.core.geometry import norm
 from swarmd.core.modes import FleetMode
-from swarmd.daemon import protocol
+from swarmd.daemon import gcs, protocol
 from swarmd.daemon.commander import Commander
 from swarmd.daemon.contacts import Contacts
 from swarmd.daemon.flight import BringUp, FlightError, Pilot
+from swarmd.daemon.gcs import GcsReporter
 from swarmd.daemon.geo import Geodesy
 from swarmd.daemon.link import Addr, MavlinkLink
 from swarmd.daemon.record import Recorder, Timing, accumulate
 from swarmd.daemon.roster import Roster
+from swarmd.daemon.router import Router, takeover
+from swarmd.daemon.router import target_of as router_target
 from swarmd.daemon.tlog import Tlog
 from swarmd.errors import LinkError
 from swarmd.mission import Mission, target_pose, world_params
@@ -53,6 +56,8 @@ ALT_GAIN = 0.5  # 1/s: vertical speed per metre of altitude error
 ALT_SPEED = 1.0  # m/s: the most the altitude hold asks for
 HEARTBEAT_PERIOD = 1.0
 SUPERVISE_PERIOD = 0.5  # mission seconds between checks for vehicles to fly back
+HELD_NONE, HELD_COMMANDED, HELD_AWAY = 0, 1, 2  # an operator's takeover of a vehicle
+HOLD_GRACE = 3.0  # mission seconds a commanded vehicle may stay in OFFBOARD (command refused)
 GC_MIDDLE_EVERY = 10  # ticks between collections of the middle generation
 GC_FULL_EVERY = 600  # ticks between full collections
 RECOVER_BACKOFF = 5.0  # mission seconds before a failed recovery is tried again
@@ -72,6 +77,7 @@ class Settings:
     pose_timeout: float = 0.5  # mission seconds without position or attitude: same
     hold_s: float = 2.0  # mission seconds of hold before landing at the end
     tlog: Tlog | None = None
+    gcs: tuple[Addr, ...] = ()  # ground stations to forward the fleet to (network k: port + k)
 
     @property
     def networks(self) -> int:
@@ -114,6 +120,7 @@ class Daemon:
         self.n_pred = len(m.predators.agents)
         self.contacts = Contacts(self.n_pred, target_pose(m)[:2], self.geodesy)
         self.roster = Roster(self.geodesy, self.contacts)
+        self.router = Router(settings.gcs, settings.networks)
         self.link = MavlinkLink(
             settings.listen,
             settings.networks,
@@ -121,13 +128,18 @@ class Daemon:
             self.clock,
             key=settings.signing_key,
             tlog=settings.tlog,
+            router=self.router,
+            on_gcs=self._from_gcs,
         )
+        self.reporter: GcsReporter | None = None
         self.commander = Commander(self._send_to, self._sysid)
         self.roster.on_ack = self.commander.on_ack
         self.roster.on_text = self._vehicle_text
         self.pilot = Pilot(self.roster, self.commander, self.clock, self._start_stream)
         self.progress = progress
         self.streaming = np.zeros(0, dtype=bool)
+        self.held = np.zeros(0, dtype=np.int64)
+        self.held_at = np.zeros(0)
         self.network_of = np.zeros(0, dtype=np.int64)  # per fleet index
         self.sysid_of = np.zeros(0, dtype=np.int64)
         self.u1 = np.zeros(0)  # the latest guidance command, per fleet index
@@ -148,10 +160,61 @@ class Daemon:
     # Plumbing ----------------------------------------------------------------------------
 
     def _inbound(self, network: int, addr: Addr, msg: mav.Message) -> None:
+        if (
+            msg.get_type() == "HEARTBEAT"
+            and mav.integer(msg, "type") == protocol.GCS_TYPE
+            and not self.router.is_gcs(network, addr)
+        ):
+            self.router.learn(network, addr)  # a ground station given a link to swarmd
+            self._event(f"ground station {addr[0]}:{addr[1]} (sysid {msg.get_srcSystem()}) joined")
+            return
         self.roster.handle(network, addr, msg, self.clock.now())
         for kind in self.roster.counts.unused_types.keys() - self._unused_logged:
             self._unused_logged.add(kind)
             log.info("not used by the guidance: %s (counted)", kind)
+
+    def _from_gcs(self, network: int, addr: Addr, msg: mav.Message) -> None:
+        """Route a ground station's message to the vehicle it addresses (to every vehicle of
+        the network for a broadcast), as it came; note an operator's takeover."""
+        del addr
+        frame = mav.frame_bytes(msg)
+        target = router_target(msg)
+        if target == 0:
+            vehicles = [a for (net, _), a in self._vehicle_addrs() if net == network]
+        else:
+            found = self._vehicle_addr(network, target)
+            if found is None:
+                self.router.unroutable += 1
+                return
+            vehicles = [found]
+        for a in vehicles:
+            self.link.send_raw(network, a, frame)
+        self.router.frames_to_vehicles += len(vehicles)
+        what = takeover(msg)
+        i = self.roster.index.get((network, target)) if target else None
+        if what is not None and i is not None and self.mission_t0 is not None:
+            self._take_over(i, what)
+
+    def _vehicle_addrs(self) -> list[tuple[tuple[int, int], Addr]]:
+        r = self.roster
+        if r.keys:
+            return list(zip(r.keys, r.addr, strict=True))
+        return [(k, c.addr) for k, c in r.candidates.items()]
+
+    def _vehicle_addr(self, network: int, sysid: int) -> Addr | None:
+        r = self.roster
+        i = r.index.get((network, sysid))
+        if i is not None:
+            return r.addr[i]
+        c = r.candidates.get((network, sysid))
+        return None if c is None else c.addr
+
+    def _take_over(self, i: int, what: str) -> None:
+        """An operator commanded vehicle i: swarmd holds off until it is back in OFFBOARD."""
+        if self.held[i] == HELD_NONE:
+            self._vehicle_event(i, f"taken over by an operator ({what}): held off", gcs.WARNING)
+        self.held[i] = HELD_COMMANDED
+        self.held_at[i] = self.clock.now()
 
     def _sysid(self, index: int) -> int:
         return self.roster.keys[index][1]
@@ -172,6 +235,14 @@ class Daemon:
         line = f"t={stamp:7.1f} s  {text}"
         self.events.append(line)
         log.info("%s", text)
+
+    def _vehicle_event(self, i: int, text: str, severity: int = gcs.INFO) -> None:
+        """An event of one vehicle: logged, and told to the ground stations as that vehicle's
+        companion."""
+        self._event(f"{self.roster.label(i)} {text}")
+        if self.reporter is not None:
+            network, frame = self.reporter.vehicle(i, gcs.statustext(severity, text))
+            self.link.send_gcs(network, frame)
 
     def stop(self, reason: str, land: bool = True) -> None:
         """End the mission: hold every vehicle, then land them unless `land` is False (a
@@ -217,6 +288,8 @@ class Daemon:
             for network, codec_addrs in self._peers_by_network().items():
                 for addr in codec_addrs:
                     self.link.send(network, addr, beat)
+            for network in range(self.s.networks):  # swarmd is a component of its own
+                self.link.send_gcs(network, self.link.codecs[network].encode(beat))
             await self.clock.sleep(HEARTBEAT_PERIOD)
 
     def _peers_by_network(self) -> dict[int, list[Addr]]:
@@ -246,10 +319,17 @@ class Daemon:
                 "sim-autopilot (or the fleet) sending there?"
             )
         extra = self.roster.assign(want)
+        # A full collection of everything loaded so far, now that nothing waits on it, and
+        # that much out of every later collection's walk.
+        gc.collect()
+        gc.freeze()
         n = self.roster.size
         self.streaming = np.zeros(n, dtype=bool)
         self.flying = np.zeros(n, dtype=bool)
         self.u1, self.u2 = np.zeros(n), np.zeros(n)
+        self.held = np.zeros(n, dtype=np.int64)  # HELD_*: an operator's takeover
+        self.held_at = np.zeros(n)
+        self.reporter = GcsReporter(self.roster.keys, self.s.signing_key)
         self.network_of = np.array([k[0] for k in self.roster.keys], dtype=np.int64)
         self.sysid_of = np.array([k[1] for k in self.roster.keys], dtype=np.int64)
         if extra:
@@ -301,9 +381,8 @@ class Daemon:
         self.ever_active = np.zeros(n, dtype=bool)
         # The cyclic garbage collector runs when it pleases, so a collection can land inside a
         # tick (a late tick). During the mission it runs in each tick's slack instead, after
-        # the setpoints are out; what was built before the mission is frozen out of its walks.
-        gc.collect()
-        gc.freeze()
+        # the setpoints are out (what was built before is frozen out of its walks, see
+        # _discover).
         gc.disable()
         self.mission_t0 = self.clock.now()
         self.k_last = -1
@@ -351,10 +430,13 @@ class Daemon:
         self.k_last = k
         now = self.clock.now()
         r = self.roster
+        offboard = r.custom_mode == protocol.OFFBOARD
+        self._update_held(offboard, now)
         active = (
             r.fresh(now, self.s.link_timeout, self.s.pose_timeout)
             & self.flying
-            & (r.custom_mode == protocol.OFFBOARD)
+            & offboard
+            & (self.held == HELD_NONE)
             & ~r.terminated
         )
         pose = r.poses()
@@ -393,6 +475,17 @@ class Daemon:
         elif self._gathered(pose, active, info, picture.target):
             self.stop("gathered on the target")
 
+    def _update_held(self, offboard: np.ndarray, now: float) -> None:
+        """Taken-over vehicles: away once out of OFFBOARD; handed back once in it again (or
+        never taken at all if a commanded one is still in OFFBOARD after HOLD_GRACE)."""
+        held = self.held
+        held[(held == HELD_COMMANDED) & ~offboard] = HELD_AWAY
+        refused = (held == HELD_COMMANDED) & offboard & (now - self.held_at > HOLD_GRACE)
+        back = (held == HELD_AWAY) & offboard
+        held[refused | back] = HELD_NONE
+        for i in np.flatnonzero(back).tolist():
+            self._vehicle_event(i, "handed back to the swarm")
+
     def _send_setpoints(self, active: np.ndarray) -> None:
         """One setpoint to every vehicle in the stream: the guidance's command in the
         network, zero velocity outside it; altitude held by the vertical speed."""
@@ -420,9 +513,20 @@ class Daemon:
         pred_pose = np.column_stack((picture.pred_pos, picture.pred_heading))
         target = np.array([picture.target[0], picture.target[1], 0.0])
         self.recorder.put(t, pose, mode, info.cluster, pred_pose, target)
+        if self.reporter is not None and self._any_gcs():
+            boot_ms = int(self.clock.now() * 1000) & 0xFFFFFFFF
+            frames, swarm = self.reporter.tick(t, boot_ms, mode, info.cluster, info.n_clusters)
+            for network, frame in frames:
+                self.link.send_gcs(network, frame)
+            for msg in swarm:
+                for network, codec in enumerate(self.link.codecs):
+                    self.link.send_gcs(network, codec.encode(msg))
         if self.progress is not None:
             names = {FleetMode(c).name.lower(): int((mode == c).sum()) for c in FleetMode}
             self.progress(Status(t, names, info.n_clusters, self.acc.survivors, mode.size))
+
+    def _any_gcs(self) -> bool:
+        return any(self.router.endpoints(k) for k in range(self.s.networks))
 
     def _gathered(
         self, pose: np.ndarray, active: np.ndarray, info: FleetInfo, target: np.ndarray
@@ -440,10 +544,15 @@ class Daemon:
         left = self.was_active & ~active
         joined = active & ~self.was_active & self.ever_active
         for i in np.flatnonzero(left).tolist():
-            why = "flight terminated" if self.roster.terminated[i] else "link or OFFBOARD lost"
-            self._event(f"{self.roster.label(i)} left the network ({why})")
+            if self.roster.terminated[i]:
+                why = "flight terminated"
+            elif self.held[i] != HELD_NONE:
+                why = "operator"
+            else:
+                why = "link or OFFBOARD lost"
+            self._vehicle_event(i, f"left the network ({why})", gcs.WARNING)
         for i in np.flatnonzero(joined).tolist():
-            self._event(f"{self.roster.label(i)} rejoined the network")
+            self._vehicle_event(i, "rejoined the network")
 
     async def _supervise(self) -> None:
         """Fly back to OFFBOARD any vehicle that is heard again but not in OFFBOARD."""
@@ -454,6 +563,7 @@ class Daemon:
             now = self.clock.now()
             linked = r.linked(now, self.s.link_timeout)
             lost = self.flying & linked & ~r.terminated & (r.custom_mode != protocol.OFFBOARD)
+            lost &= self.held == HELD_NONE  # an operator's vehicle is not flown back
             for i in np.flatnonzero(lost).tolist():
                 if i in self.recovering or self.retry_at.get(i, -math.inf) > now:
                     continue

@@ -12,8 +12,13 @@ import subprocess
 import sys
 from pathlib import Path
 
-from swarmd.addresses import udp_address
-from swarmd.daemon.commands import DEFAULT_MISSION, add_live_options, builtin_mission, live
+from swarmd.daemon.commands import (
+    DEFAULT_MISSION,
+    add_live_options,
+    builtin_mission,
+    gcs_endpoints,
+    live,
+)
 from swarmd.errors import LinkError
 from swarmd.mission import load_mission
 
@@ -58,8 +63,6 @@ def start_fleet(
         "--time-scale",
         f"{args.time_scale:g}",
     ]
-    if args.gcs is not None:
-        cmd += ["--gcs", f"udp:{args.gcs[0]}:{args.gcs[1]}"]
     env = None
     if args.signing_passphrase is not None:
         env = {**os.environ, "SIM_AUTOPILOT_SIGNING_PASSPHRASE": args.signing_passphrase}
@@ -91,10 +94,10 @@ def run_demo(args: argparse.Namespace) -> int:
         f"loopback, {args.time_scale:g}x real time; vehicles send to udp:{HOST}:{port}",
         file=sys.stderr,
     )
-    if args.gcs is not None:
+    for host, gcs_port in gcs_endpoints(args):
         print(
-            f"QGC        the vehicles also stream to udp:{args.gcs[0]}:{args.gcs[1]}: open "
-            "QGroundControl (it listens on UDP 14550 by default) to watch them",
+            f"QGC        swarmd forwards the fleet to udp:{host}:{gcs_port}: open "
+            "QGroundControl (it listens on UDP 14550 by default) to watch and command it",
             file=sys.stderr,
         )
     proc = start_fleet(path, port, args, out / SIM_LOG)
@@ -116,12 +119,5 @@ def add_demo_command(commands: argparse._SubParsersAction[argparse.ArgumentParse
         help="mission JSON file (default: the paper's attack scenario, built in)",
     )
     parser.add_argument("--out", metavar="DIR", help="outputs directory (default out/demo)")
-    parser.add_argument(
-        "--gcs",
-        type=udp_address,
-        default=(HOST, 14550),
-        metavar="udp:HOST:PORT",
-        help="a ground station the vehicles stream to as well (default udp:127.0.0.1:14550)",
-    )
     add_live_options(parser, 4.0)
     parser.set_defaults(handler=run_demo)

@@ -103,7 +103,12 @@ class Pilot:
             home_amsl = float(r.amsl[index] - r.rel_alt[index])
             await self.command(index, protocol.takeoff(home_amsl + how.altitude))
             climb = how.altitude / CLIMB_RATE_FLOOR + 10.0
-            if not await self.until(lambda: bool(r.rel_alt[index] >= target), climb):
+            up = await self.until(
+                lambda: bool(r.rel_alt[index] >= target or r.terminated[index]), climb
+            )
+            if r.terminated[index]:
+                raise FlightError("flight terminated")
+            if not up:
                 raise FlightError(f"did not reach {how.altitude:g} m within {climb:.0f} s")
         self.start_stream(index)
         await self.clock.sleep(3.0 * how.setpoint_period)  # PX4 wants the stream first

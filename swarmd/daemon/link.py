@@ -18,6 +18,7 @@ from types import TracebackType
 
 from swarmd import mavlink as mav
 from swarmd.clock import Clock
+from swarmd.daemon.router import Router
 from swarmd.daemon.tlog import Tlog
 from swarmd.errors import LinkError
 
@@ -79,9 +80,13 @@ class MavlinkLink:
         *,
         key: bytes | None = None,
         tlog: Tlog | None = None,
+        router: Router | None = None,
+        on_gcs: OnMessage | None = None,
     ) -> None:
         self.listen = listen
         self.on_message = on_message
+        self.router = router
+        self.on_gcs = on_gcs
         self.clock = clock
         self.tlog = tlog
         self.codecs = [mav.Codec(SYSID, COMPID, key=key, link_id=k) for k in range(networks)]
@@ -135,16 +140,49 @@ class MavlinkLink:
         self.counts.parse_errors += parsed.errors
         self.counts.bad_signatures += parsed.bad_signatures
         stamp = self.clock.unix(self.clock.now())
+        router = self.router
+        from_gcs = router is not None and router.is_gcs(network, addr)
+        handle = self.on_gcs if from_gcs and self.on_gcs is not None else self.on_message
+        frames = []
         for msg in parsed.messages:
             self.counts.frames_in += 1
+            frame = mav.frame_bytes(msg)
+            frames.append(frame)
             if self.tlog is not None:
-                self.tlog.write(mav.frame_bytes(msg), stamp)
+                self.tlog.write(frame, stamp)
             try:
-                self.on_message(network, addr, msg)
+                handle(network, addr, msg)
             except Exception:  # a trust boundary: no frame may stop the daemon
                 self.counts.handler_errors += 1
                 if self.counts.handler_errors == 1:
                     log.exception("handling %s from %s failed (counted)", msg.get_type(), addr)
+        if router is not None and not from_gcs and frames:
+            # A router forwards the good frames only: a ground station never sees garbage.
+            out = data if not parsed.errors and not parsed.bad_signatures else b"".join(frames)
+            for gcs in router.endpoints(network):
+                self._sendto(network, out, gcs)
+                router.frames_to_gcs += len(frames)
+
+    def _sendto(self, network: int, data: bytes, addr: Addr) -> None:
+        try:
+            self._socks[network].sendto(data, addr)
+        except (BlockingIOError, InterruptedError, ConnectionRefusedError):
+            self.counts.send_errors += 1
+
+    def send_raw(self, network: int, addr: Addr, frame: bytes) -> None:
+        """A frame routed as it came (already in the tlog as received)."""
+        if network < len(self._socks):
+            self._sendto(network, frame, addr)
+
+    def send_gcs(self, network: int, frame: bytes) -> None:
+        """One of swarmd's own frames to every ground station of `network`."""
+        if self.router is None or network >= len(self._socks):
+            return
+        for gcs in self.router.endpoints(network):
+            self._sendto(network, frame, gcs)
+        self.counts.frames_out += 1
+        if self.tlog is not None:
+            self.tlog.write(frame, self.clock.unix(self.clock.now()))
 
     def send_frames(self, network: int, addrs: list[Addr], frames: list[bytes]) -> None:
         """Frames already encoded on `network`'s codec, frame k to addrs[k]: the setpoints of
