@@ -1,0 +1,120 @@
+# The whole service on one machine: an MQTT broker, a simulated fleet and swarmd flying the
+# default mission (missions/attack.json, 25 UAVs), outputs kept in the `swarmd-out` volume.
+#
+#   cp .env.example .env       # then set the two MQTT passwords in .env
+#   docker compose up          # builds the image from the Dockerfile on first use
+#
+# Every setting comes from the environment or .env, each one listed with its default in
+# .env.example. From the host:
+# - QGroundControl: swarmd forwards every vehicle's traffic to UDP 14550 of the host, where
+#   QGroundControl listens by default (GCS_HOST, GCS_PORT), and routes its commands back. Or
+#   add a UDP link in QGroundControl to 127.0.0.1:14540, swarmd's port published to the host.
+# - MQTT: the broker on 127.0.0.1:1883, e.g.
+#   mosquitto_sub -h 127.0.0.1 -u operator -P "$MQTT_OPERATOR_PASSWORD" -t 'swarmd/#' -v
+# swarmd exits when the mission ends (`docker compose up --exit-code-from swarmd` then stops
+# the rest); the outputs are in the volume:
+#   docker compose run --rm --no-deps --entrypoint ls swarmd -l /data/swarm1
+#
+# tests/unit/test_compose.py checks this file against the Compose Specification and the
+# commands against the real command lines; tests/integration/test_compose_services.py runs the
+# same commands as local processes with a real mosquitto.
+
+x-swarmd-image: &swarmd-image
+  build: .
+  image: ${SWARMD_IMAGE:-swarmd:local}
+
+services:
+  mosquitto:
+    image: eclipse-mosquitto:2
+    # Writes the password file from the environment, then runs mosquitto (deploy/mosquitto/).
+    entrypoint: ["/bin/sh", "/mosquitto/config/entrypoint.sh"]
+    command: ["mosquitto", "-c", "/mosquitto/config/mosquitto.conf"]
+    environment:
+      MQTT_SWARMD_PASSWORD: ${MQTT_SWARMD_PASSWORD:?set MQTT_SWARMD_PASSWORD (see .env.example)}
+      MQTT_OPERATOR_PASSWORD: ${MQTT_OPERATOR_PASSWORD:?set MQTT_OPERATOR_PASSWORD (see .env.example)}
+    volumes:
+      - ./deploy/mosquitto:/mosquitto/config:ro
+      - mosquitto-data:/mosquitto/data
+    ports:
+      - "${MQTT_BIND_ADDRESS:-127.0.0.1}:${MQTT_HOST_PORT:-1883}:1883/tcp"
+    healthcheck:
+      # Healthy once the broker takes a login and a subscription (-E: exit on the SUBACK).
+      test: ["CMD-SHELL", "mosquitto_sub -h 127.0.0.1 -p 1883 -u swarmd -P \"$$MQTT_SWARMD_PASSWORD\" -t swarmd/healthcheck -E"]
+      interval: 10s
+      timeout: 5s
+      retries: 5
+      start_period: 10s
+    restart: unless-stopped
+
+  swarmd:
+    <<: *swarmd-image
+    command:
+      - run
+      - --mission
+      - /app/missions/${SWARMD_MISSION:-attack.json}
+      - --listen
+      - udp:0.0.0.0:14540
+      - --gcs
+      - udp:${GCS_HOST:-host.docker.internal}:${GCS_PORT:-14550}
+      - --mqtt
+      - mqtt://mosquitto:1883
+      - --mqtt-username
+      - swarmd
+      - --swarm-id
+      - ${SWARMD_SWARM_ID:-swarm1}
+      - --time-scale
+      - ${SWARMD_TIME_SCALE:-1}
+      # Mission seconds to wait for the fleet, which starts once swarmd listens: generous,
+      # as discovery ends the moment the mission's count of vehicles is heard.
+      - --discovery-timeout
+      - ${SWARMD_DISCOVERY_TIMEOUT:-600}
+      - --out
+      - /data/${SWARMD_SWARM_ID:-swarm1}
+    environment:
+      SWARMD_MQTT_PASSWORD: ${MQTT_SWARMD_PASSWORD:?set MQTT_SWARMD_PASSWORD (see .env.example)}
+      # MAVLink 2 signing, off unless set (in the shell or .env); the fleet needs the same.
+      SWARMD_SIGNING_PASSPHRASE:
+    extra_hosts:
+      # The host, where QGroundControl listens (Docker Desktop knows the name; Linux needs this).
+      - host.docker.internal:host-gateway
+    expose:
+      - 14540/udp
+    ports:
+      # A ground station on the host may also connect to swarmd's own port.
+      - "${MAVLINK_BIND_ADDRESS:-127.0.0.1}:${MAVLINK_HOST_PORT:-14540}:14540/udp"
+    volumes:
+      - swarmd-out:/data
+    depends_on:
+      mosquitto:
+        condition: service_healthy
+    healthcheck:
+      # Healthy once swarmd listens for the vehicles: 0.0.0.0:14540 (38CC in hex) is bound.
+      test: ["CMD", "grep", "-q", " 00000000:38CC ", "/proc/net/udp"]
+      interval: 5s
+      timeout: 3s
+      retries: 6
+      start_period: 5s
+    # SIGTERM holds every vehicle in the air and writes the outputs before swarmd exits.
+    stop_grace_period: 30s
+
+  fleet:
+    <<: *swarmd-image
+    entrypoint: ["sim-autopilot"]
+    # The vehicles speak to swarmd only; swarmd forwards them to the ground station. For a
+    # direct link as well, add: --gcs udp:host.docker.internal:14550 (and the extra_hosts line).
+    command:
+      - --mission
+      - /app/missions/${SWARMD_MISSION:-attack.json}
+      - --connect
+      - udp:swarmd:14540
+      - --time-scale
+      - ${SWARMD_TIME_SCALE:-1}
+    environment:
+      SIM_AUTOPILOT_SIGNING_PASSPHRASE:
+    depends_on:
+      swarmd:
+        condition: service_healthy
+
+volumes:
+  mosquitto-data:
+  swarmd-out:
