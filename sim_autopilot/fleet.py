@@ -40,7 +40,10 @@ from swarmd.mission import Mission, fleet_poses, predator_poses, target_pose, wo
 log = logging.getLogger(__name__)
 
 IDS_PER_NETWORK = 254
-PERCEPTION_PERIOD = 0.5  # s between a vehicle's ADSB_VEHICLE reports of what it senses
+# A vehicle reports the predators it senses once per mission dt, the rate at which the paper's
+# fleet senses them (with 0.5 s between reports, live evasions started late enough to differ
+# from the model's), and the target, known to all anyway, every TARGET_PERIOD.
+TARGET_PERIOD = 0.5  # s
 MAX_CATCH_UP = 5  # physics ticks run back to back after a stall before skipping ahead
 
 
@@ -112,6 +115,7 @@ class FleetHost:
         self.mission_start: float | None = None  # clock time of the first OFFBOARD entry
         self.silent: frozenset[int] = frozenset()  # fleet indices whose link is down now
         self._next_perception = 0.0
+        self._next_target = 0.0
         self._pred_prev = self.world.adversaries.pred_pose[:, :2].copy()
         self._target_prev = self.world.adversaries.target_pose[:2].copy()
 
@@ -238,8 +242,11 @@ class FleetHost:
         for sim in self.vehicles:
             sim.publish(now)
         if now >= self._next_perception:
-            self._next_perception = now + PERCEPTION_PERIOD
-            self._report_threats(dt)
+            self._next_perception = now + self.mission.dt
+            with_target = now >= self._next_target
+            if with_target:
+                self._next_target = now + TARGET_PERIOD
+            self._report_threats(dt, with_target)
         self._pred_prev = self.world.adversaries.pred_pose[:, :2].copy()
         self._target_prev = self.world.adversaries.target_pose[:2].copy()
 
@@ -296,8 +303,8 @@ class FleetHost:
         )
         return out
 
-    def _report_threats(self, dt: float) -> None:
-        raw = self.contacts(dt)
+    def _report_threats(self, dt: float, with_target: bool) -> None:
+        raw = [c for c in self.contacts(dt) if with_target or c.icao != perception.ICAO_TARGET]
         located = with_geodetic(self.origin, [Pose(c.x, c.y, 0.0, c.alt) for c in raw])
         contacts = [replace(c, geo=p.geo) for c, p in zip(raw, located, strict=True)]
         sensing = self.params.fleet.sensing_range

@@ -531,9 +531,11 @@ class Daemon:
     def _gathered(
         self, pose: np.ndarray, active: np.ndarray, info: FleetInfo, target: np.ndarray
     ) -> bool:
-        """The survivors are on the target: their centroid within r of it, one cluster, no
-        one evading."""
-        if not active.any() or info.n_clusters != 1:
+        """The survivors are on the target: every vehicle that can fly in the network is in
+        it (none away on a lost link or a recovery), their centroid within r of the target,
+        one cluster, no one evading. Operators' vehicles do not count."""
+        could = self.flying & ~self.roster.terminated & (self.held == HELD_NONE)
+        if not active.any() or (could & ~active).any() or info.n_clusters != 1:
             return False
         if (self.memory.mode[active] == FleetMode.EVADING).any():
             return False

@@ -1,5 +1,5 @@
 """End to end: sim-autopilot and `swarmd run` as separate processes on loopback, flying paper
-missions to completion over MAVLink, five times faster than real time (both ends run the same
+missions to completion over MAVLink, three times faster than real time (both ends run the same
 mission clock). The live metrics must satisfy the offline scenario tests' claims, and a
 foraging mission must fly as the offline simulator flies it."""
 
@@ -26,7 +26,7 @@ pytestmark = [pytest.mark.integration, pytest.mark.scenario]
 
 ROOT = Path(__file__).resolve().parents[2]
 MISSIONS = ROOT / "missions"
-SCALE = 5.0
+SCALE = 3.0
 TIMEOUT = 300.0  # wall seconds a whole flight may take, bring-up and landing included
 SILENT = 5  # the fleet index whose link the fault mission silences
 SILENCE = (15.0, 30.0)
@@ -122,13 +122,14 @@ def test_live_attack_satisfies_the_offline_claims(attack: Flight) -> None:
     assert m["final_clusters"] == 1
     assert m["survivors"] >= m["fleet_size"] // 2
     assert m["inactivated"] == m["terminated"]  # every UAV out of the network was caught
+    # Evading and social UAVs at the same time (Figs. 15-16); how many the predators catch
+    # varies from flight to flight (none, some runs), so inactive ones are not required.
     modes = attack.traj["fleet_mode"]
-    at_once = (
-        (modes == FleetMode.INACTIVE).any(axis=1)
-        & (modes == FleetMode.EVADING).any(axis=1)
-        & np.isin(modes, [FleetMode.FORAGING, FleetMode.REUNITING, FleetMode.PURSUING]).any(axis=1)
-    )
+    social = [FleetMode.FORAGING, FleetMode.REUNITING, FleetMode.PURSUING]
+    at_once = (modes == FleetMode.EVADING).any(axis=1) & np.isin(modes, social).any(axis=1)
     assert at_once.any()
+    if m["terminated"]:
+        assert ((modes == FleetMode.INACTIVE).any(axis=1) & at_once).any()
 
 
 def test_live_foraging_flies_as_the_offline_simulator(foraging: Flight) -> None:
