@@ -1,0 +1,95 @@
+"""Reading what is sent to swarmd: mission uploads and commands, from raw MQTT payloads. Pure
+functions; a problem with an upload is a line led by its JSON path: ``upload...`` for the
+envelope, and, for the mission, exactly the lines ``swarmd mission validate`` prints."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from typing import Any
+
+from pydantic import ValidationError
+
+from swarmd.errors import MissionError
+from swarmd.mission import mission_from_data
+from swarmd.mission.model import show
+from swarmd.mqtt.payloads import MISSION_ID_RULE, Command, MissionUpload, is_mission_id
+
+MAX_UPLOAD_BYTES = 1 << 20
+UPLOAD = "upload"  # how the envelope's root is named in problem lines
+UPLOAD_KEYS = ("id", "mission")
+
+
+@dataclass(frozen=True, slots=True)
+class Rejection:
+    """An upload that cannot be flown: its id if one could be read, and every problem."""
+
+    id: str | None
+    problems: tuple[str, ...]
+
+
+def _reject_constant(name: str) -> Any:
+    raise ValueError(f"{name} is not JSON")
+
+
+def _json(payload: bytes) -> tuple[Any, str | None]:
+    """(data, None), or (None, the problem) for bytes that are not UTF-8 JSON text."""
+    try:
+        text = payload.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        return None, f"not UTF-8 text: {exc.reason} at byte {exc.start}"
+    try:
+        return json.loads(text, parse_constant=_reject_constant), None
+    except json.JSONDecodeError as exc:
+        return None, f"not valid JSON: {exc.msg} (line {exc.lineno}, column {exc.colno})"
+    except ValueError as exc:
+        return None, f"not valid JSON: {exc}"
+
+
+def _read_id(data: dict[str, Any]) -> tuple[str | None, list[str]]:
+    if "id" not in data:
+        return None, [f"{UPLOAD}: required key 'id' is missing"]
+    value = data["id"]
+    if not is_mission_id(value):
+        return None, [f"{UPLOAD}.id: must be {MISSION_ID_RULE}, got {show(value)}"]
+    return str(value), []
+
+
+def read_upload(payload: bytes) -> MissionUpload | Rejection:
+    """An upload ``{"id": ..., "mission": {...}}`` validated as a mission file is, or why not."""
+    if len(payload) > MAX_UPLOAD_BYTES:
+        return Rejection(None, (f"{UPLOAD}: larger than {MAX_UPLOAD_BYTES} bytes",))
+    data, problem = _json(payload)
+    if problem is not None:
+        return Rejection(None, (f"{UPLOAD}: {problem}",))
+    if not isinstance(data, dict):
+        expected = 'an object {"id": ..., "mission": {...}}'
+        return Rejection(None, (f"{UPLOAD}: must be {expected}, got {show(data)}",))
+    upload_id, problems = _read_id(data)
+    problems += [f"{UPLOAD}.{key}: unknown key" for key in data if key not in UPLOAD_KEYS]
+    if "mission" not in data:
+        problems.append(f"{UPLOAD}: required key 'mission' is missing")
+    else:
+        try:
+            mission = mission_from_data(data["mission"], source=f"{UPLOAD}.mission")
+        except MissionError as exc:
+            problems += exc.problems
+    if problems or upload_id is None:
+        return Rejection(upload_id, tuple(problems))
+    return MissionUpload(id=upload_id, mission=mission)
+
+
+def read_command(payload: bytes) -> Command | str:
+    """A command ``{"command": "hold"}``, or what is wrong with it (one short line, the same for
+    every payload wrong in the same way, so that it can be logged once per kind)."""
+    data, problem = _json(payload)
+    if problem is not None:
+        return problem.split(":")[0]
+    if not isinstance(data, dict):
+        return "not a JSON object"
+    if set(data) != {"command"}:
+        return "keys other than exactly 'command'"
+    try:
+        return Command.model_validate(data, strict=True)
+    except ValidationError:
+        return "unknown command (expected start, hold, resume or abort)"
