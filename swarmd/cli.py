@@ -14,6 +14,7 @@ from swarmd.daemon.commands import add_run_command
 from swarmd.daemon.demo import add_demo_command
 from swarmd.errors import LinkError, MissionError, SwarmdError
 from swarmd.mission import load_mission, mission_json_schema
+from swarmd.mqtt.commands import add_topics_command, add_upload_command
 from swarmd.sim.commands import add_simulate_command
 
 EXIT_OK = 0
@@ -71,6 +72,8 @@ COMMANDS: dict[str, Builder] = {
     "simulate": add_simulate_command,
     "run": add_run_command,
     "demo": add_demo_command,
+    "topics": add_topics_command,
+    "upload": add_upload_command,
 }
 """Subcommand name -> builder."""
 
