@@ -16,7 +16,7 @@ import pytest
 from swarmd.errors import MissionError
 from swarmd.mission import Mission, mission_from_data
 from swarmd.mqtt.bridge import MqttBridge
-from swarmd.mqtt.payloads import CommandName, Event, Summary
+from swarmd.mqtt.payloads import CommandName, Event, Summary, VehicleState
 from swarmd.mqtt.settings import MqttSettings
 from tests.integration.mosquitto import (
     USERS,
@@ -230,6 +230,35 @@ def test_what_was_queued_while_unreachable_arrives_oldest_dropped(mosquitto: Bro
             await relay.close()
 
     run(scenario())
+
+
+def test_sending_a_long_queue_lets_the_flight_run_in_between(mosquitto: Broker) -> None:
+    """Each publish, QoS 0 included, waits for the socket's write callback: the loop runs
+    between messages instead of once the whole queue is written."""
+
+    async def scenario() -> None:
+        async with bridge(mosquitto.url, "busy") as b:
+            await asyncio.wait_for(b.wait_connected(), WAIT_S)
+            seen: list[int] = []
+
+            async def guidance() -> None:  # another task of the loop, as the daemon's tick is
+                while True:
+                    seen.append(len(b.queued()))
+                    await asyncio.sleep(0)
+
+            tick = asyncio.create_task(guidance())
+            for i in range(500):
+                b.publish(_vehicle(i))
+            await eventually(lambda: b.counts.published == 500, "all sent")
+            tick.cancel()
+            assert any(0 < n < 500 for n in seen), "the loop ran only before or after the queue"
+
+    run(scenario())
+
+
+def _vehicle(index: int) -> VehicleState:
+    return VehicleState(t=1.0, index=index, sysid=1, network=0, x=0.0, y=0.0, heading=0.0,
+                        alt=10.0, mode="foraging", cluster=0, in_network=True)  # fmt: skip
 
 
 def test_reconnects_after_a_broker_restart_and_republishes_retained_state(
