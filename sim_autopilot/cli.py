@@ -14,8 +14,8 @@ import os
 import signal
 import sys
 
-from sim_autopilot.fleet import IDS_PER_NETWORK, FleetHost
-from swarmd.addresses import udp_address
+from sim_autopilot.fleet import FleetHost
+from swarmd.cli_types import IDS_PER_NETWORK, ids_per_network, udp_address
 from swarmd.clock import MAX_SCALE
 from swarmd.errors import SwarmdError
 from swarmd.mavlink import signing_key
@@ -46,14 +46,6 @@ def _time_scale(text: str) -> float:
     return value
 
 
-def _ids(text: str) -> int:
-    if not text.isdigit() or not 1 <= int(text) <= IDS_PER_NETWORK:
-        raise argparse.ArgumentTypeError(
-            f"must be an integer in 1..{IDS_PER_NETWORK}, got {text!r}"
-        )
-    return int(text)
-
-
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="sim-autopilot",
@@ -72,7 +64,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument(
         "--ids-per-network",
-        type=_ids,
+        type=ids_per_network,
         default=IDS_PER_NETWORK,
         help="system ids per MAVLink network (default 254: a system id is one byte)",
     )

@@ -32,6 +32,7 @@ from sim_autopilot.frames import Origin, Pose, with_geodetic
 from sim_autopilot.px4 import Mode
 from sim_autopilot.runner import SimVehicle
 from sim_autopilot.transport import Addr, UdpEndpoint
+from swarmd.cli_types import IDS_PER_NETWORK
 from swarmd.clock import Clock
 from swarmd.core.plant import disc_disturbance
 from swarmd.core.world import World, advance
@@ -39,7 +40,6 @@ from swarmd.mission import Mission, fleet_poses, predator_poses, target_pose, wo
 
 log = logging.getLogger(__name__)
 
-IDS_PER_NETWORK = 254
 # A vehicle reports the predators it senses once per mission dt, the rate at which the paper's
 # fleet senses them (with 0.5 s between reports, live evasions started late enough to differ
 # from the model's), and the target, known to all anyway, every TARGET_PERIOD.

@@ -1,4 +1,4 @@
-"""Network addresses as the command lines write them."""
+"""argparse types that swarmd's and sim-autopilot's command lines share."""
 
 from __future__ import annotations
 
@@ -16,3 +16,17 @@ def udp_address(text: str) -> Addr:
             f"expected udp:HOST:PORT with a port in 1..65535, got {text!r}"
         )
     return host, int(port)
+
+
+IDS_PER_NETWORK = (
+    254  # system ids 1..254 per MAVLink network: a system id is one byte, 255 is the GCS's
+)
+
+
+def ids_per_network(text: str) -> int:
+    """argparse type for --ids-per-network: an integer in 1..254."""
+    if not text.isdigit() or not 1 <= int(text) <= IDS_PER_NETWORK:
+        raise argparse.ArgumentTypeError(
+            f"must be an integer in 1..{IDS_PER_NETWORK}, got {text!r}"
+        )
+    return int(text)

@@ -15,9 +15,9 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from swarmd.addresses import udp_address
+from swarmd.cli_types import IDS_PER_NETWORK, ids_per_network, udp_address
 from swarmd.clock import MAX_SCALE
-from swarmd.daemon.daemon import IDS_PER_NETWORK, Daemon, LiveResult, Settings, Status
+from swarmd.daemon.daemon import Daemon, LiveResult, Settings, Status
 from swarmd.daemon.tlog import Tlog
 from swarmd.errors import ConfigError
 from swarmd.mavlink import signing_key
@@ -47,14 +47,6 @@ def _number(low: float, high: float, unit: str) -> Callable[[str], float]:
         return value
 
     return parse
-
-
-def _ids(text: str) -> int:
-    if not text.isdigit() or not 1 <= int(text) <= IDS_PER_NETWORK:
-        raise argparse.ArgumentTypeError(
-            f"must be an integer in 1..{IDS_PER_NETWORK}, got {text!r}"
-        )
-    return int(text)
 
 
 def _out_dir(text: str | None) -> Path | None:
@@ -238,7 +230,7 @@ def add_live_options(parser: argparse.ArgumentParser, time_scale: float) -> None
     )
     parser.add_argument(
         "--ids-per-network",
-        type=_ids,
+        type=ids_per_network,
         default=IDS_PER_NETWORK,
         help="system ids per MAVLink network; network k listens on PORT + k (default 254)",
     )

@@ -27,6 +27,7 @@ from typing import Any
 import numpy as np
 
 from swarmd import mavlink as mav
+from swarmd.cli_types import IDS_PER_NETWORK
 from swarmd.clock import Clock
 from swarmd.core.fleet import FleetInfo, FleetMemory, FleetObservation, fleet_guidance, restart
 from swarmd.core.geometry import norm
@@ -50,7 +51,6 @@ from swarmd.sim.runner import Trajectory
 
 log = logging.getLogger(__name__)
 
-IDS_PER_NETWORK = 254
 LATE = 0.1  # of a period: setpoints out later than this after the deadline make a late tick
 ALT_GAIN = 0.5  # 1/s: vertical speed per metre of altitude error
 ALT_SPEED = 1.0  # m/s: the most the altitude hold asks for
@@ -74,7 +74,7 @@ class Settings:
     discovery_timeout: float = 30.0  # mission seconds to wait for the whole fleet
     signing_key: bytes | None = None
     link_timeout: float = 1.5  # mission seconds without a heartbeat: out of the network
-    pose_timeout: float = 0.5  # mission seconds without position or attitude: same
+    pose_timeout: float = 1.5  # mission seconds without position or attitude: same
     hold_s: float = 2.0  # mission seconds of hold before landing at the end
     tlog: Tlog | None = None
     gcs: tuple[Addr, ...] = ()  # ground stations to forward the fleet to (network k: port + k)

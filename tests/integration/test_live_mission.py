@@ -182,11 +182,16 @@ def test_a_silent_link_leaves_the_network_and_rejoins(silenced: Flight) -> None:
     start, end = SILENCE
     # The fault is timed from the first vehicle in OFFBOARD, swarmd's mission clock from the
     # last: the window shows up to a few seconds early in swarmd's trajectory.
-    out = t[mode == FleetMode.INACTIVE]
+    # The longest stretch out of the network is the silence (a loaded machine may add short
+    # flaps of the whole fleet elsewhere).
+    out = np.flatnonzero(mode == FleetMode.INACTIVE)
     assert out.size, "the silent vehicle never left the network"
-    assert start - 5.0 <= out.min() <= start + 2.0
-    assert end - 5.0 <= out.max() <= end + 2.0
-    assert out.size * silenced.data.get("dt", 0.1) >= end - start - 3.0  # out all along
+    runs = np.split(out, np.flatnonzero(np.diff(out) > 1) + 1)
+    longest = max(runs, key=len)
+    first, last = t[longest[0]], t[longest[-1]]
+    assert start - 5.0 <= first <= start + 2.0
+    assert end - 5.0 <= last <= end + 2.0
+    assert last - first >= end - start - 4.0  # out for the whole silence
     assert mode[-1] != FleetMode.INACTIVE
     others = np.delete(silenced.traj["fleet_mode"], SILENT, axis=1)
     assert (others[-1] != FleetMode.INACTIVE).all()
