@@ -22,6 +22,7 @@ from swarmd.daemon.tlog import Tlog
 from swarmd.errors import ConfigError
 from swarmd.mavlink import signing_key
 from swarmd.mission import Mission, load_mission
+from swarmd.mqtt.settings import add_mqtt_options, mqtt_settings
 from swarmd.sim.figures import write_figures
 from swarmd.sim.output import summary, trajectory_arrays, write_metrics, write_npz
 
@@ -176,6 +177,7 @@ def live(args: argparse.Namespace, mission: Mission, listen: tuple[str, int]) ->
             signing_key=_key(args.signing_passphrase),
             tlog=tlog,
             gcs=gcs_endpoints(args),
+            mqtt=mqtt_settings(args),
         )
         start = time.perf_counter()
         try:
@@ -207,6 +209,7 @@ def run_live(args: argparse.Namespace) -> int:
 
 def add_live_options(parser: argparse.ArgumentParser, time_scale: float) -> None:
     """The options `run` and `demo` share."""
+    add_mqtt_options(parser)
     parser.add_argument(
         "--gcs",
         type=udp_address,

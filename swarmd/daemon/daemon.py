@@ -16,9 +16,11 @@ restarted at its pose. A vehicle that reports flight termination is out for good
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import gc
 import logging
 import math
+import re
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -39,13 +41,17 @@ from swarmd.daemon.flight import BringUp, FlightError, Pilot
 from swarmd.daemon.gcs import GcsReporter
 from swarmd.daemon.geo import Geodesy
 from swarmd.daemon.link import Addr, MavlinkLink
+from swarmd.daemon.publish import Publisher
 from swarmd.daemon.record import Recorder, Timing, accumulate
 from swarmd.daemon.roster import Roster
 from swarmd.daemon.router import Router, takeover
 from swarmd.daemon.router import target_of as router_target
 from swarmd.daemon.tlog import Tlog
-from swarmd.errors import LinkError
+from swarmd.errors import LinkError, MissionError
 from swarmd.mission import Mission, target_pose, world_params
+from swarmd.mqtt.bridge import MqttBridge
+from swarmd.mqtt.payloads import CommandName, EventKind, MissionPhase
+from swarmd.mqtt.settings import MqttSettings
 from swarmd.sim.metrics import MetricsAccumulator
 from swarmd.sim.runner import Trajectory
 
@@ -69,6 +75,7 @@ class Settings:
 
     mission: Mission
     listen: Addr = ("127.0.0.1", 14540)
+    mqtt: MqttSettings | None = None  # publish state and take commands over MQTT
     ids_per_network: int = IDS_PER_NETWORK
     time_scale: float = 1.0
     discovery_timeout: float = 30.0  # mission seconds to wait for the whole fleet
@@ -132,6 +139,10 @@ class Daemon:
             on_gcs=self._from_gcs,
         )
         self.reporter: GcsReporter | None = None
+        self.bridge: MqttBridge | None = None
+        self.publisher: Publisher | None = None
+        self.mission_id = re.sub(r"[^A-Za-z0-9_.:@-]", "-", self.mission.name)[:128] or "mission"
+        self.return_home = False
         self.commander = Commander(self._send_to, self._sysid)
         self.roster.on_ack = self.commander.on_ack
         self.roster.on_text = self._vehicle_text
@@ -230,16 +241,23 @@ class Daemon:
         level = logging.WARNING if severity <= 4 else logging.INFO  # MAV_SEVERITY_WARNING
         log.log(level, "%s says: %s", self.roster.label(index), text)
 
+    def _mission_time(self) -> float:
+        return max(0.0, self.clock.now() - (self.mission_t0 or self.clock.now()))
+
     def _event(self, text: str) -> None:
         stamp = self.clock.now() - (self.mission_t0 or 0.0)
         line = f"t={stamp:7.1f} s  {text}"
         self.events.append(line)
         log.info("%s", text)
 
-    def _vehicle_event(self, i: int, text: str, severity: int = gcs.INFO) -> None:
-        """An event of one vehicle: logged, and told to the ground stations as that vehicle's
-        companion."""
+    def _vehicle_event(
+        self, i: int, text: str, severity: int = gcs.INFO, kind: EventKind | None = None
+    ) -> None:
+        """An event of one vehicle: logged, told to the ground stations as that vehicle's
+        companion, and published on MQTT when it is of a kind the topic tree names."""
         self._event(f"{self.roster.label(i)} {text}")
+        if kind is not None and self.publisher is not None:
+            self.publisher.event(kind, self._mission_time(), text, i)
         if self.reporter is not None:
             network, frame = self.reporter.vehicle(i, gcs.statustext(severity, text))
             self.link.send_gcs(network, frame)
@@ -255,7 +273,11 @@ class Daemon:
     # Phases ------------------------------------------------------------------------------
 
     async def run(self) -> LiveResult:
-        async with self.link:
+        async with contextlib.AsyncExitStack() as stack:
+            await stack.enter_async_context(self.link)
+            if self.s.mqtt is not None:  # never waited on: the bridge connects in the background
+                bridge = MqttBridge(self.s.mqtt, self._on_upload, self._on_command)
+                self.bridge = await stack.enter_async_context(bridge)
             background = [
                 asyncio.create_task(self._heartbeats()),
                 asyncio.create_task(self._setpoint_loop()),
@@ -330,6 +352,9 @@ class Daemon:
         self.held = np.zeros(n, dtype=np.int64)  # HELD_*: an operator's takeover
         self.held_at = np.zeros(n)
         self.reporter = GcsReporter(self.roster.keys, self.s.signing_key)
+        if self.bridge is not None:
+            self.publisher = Publisher(self.bridge, self.mission_id, self.roster.keys)
+            self.publisher.phase(0.0, "starting", n)
         self.network_of = np.array([k[0] for k in self.roster.keys], dtype=np.int64)
         self.sysid_of = np.array([k[1] for k in self.roster.keys], dtype=np.int64)
         if extra:
@@ -360,6 +385,9 @@ class Daemon:
                 + "; ".join(f"{k}: {v}" for k, v in self.failures.items())
             )
         self._event(f"{int(self.flying.sum())} vehicles in OFFBOARD, mission starts")
+        if self.publisher is not None:
+            self.publisher.phase(0.0, "flying", self.roster.size)
+            self.publisher.bridge.set_mission_state(self.mission_id, "flying")
 
     # The mission -------------------------------------------------------------------------
 
@@ -467,7 +495,7 @@ class Daemon:
         self.was_active = active
         self.ever_active |= active
         t = k * m.dt
-        self._record(t, pose, info, picture)
+        self._record(t, pose, info, picture, active)
         if t + m.dt >= m.duration - 1e-9:
             self.stop("duration")
         elif not active.any() and not (self.flying & ~r.terminated).any():
@@ -505,7 +533,9 @@ class Daemon:
             )
             self.link.send_frames(network, [r.addr[i] for i in rows.tolist()], frames)
 
-    def _record(self, t: float, pose: np.ndarray, info: FleetInfo, picture: Any) -> None:
+    def _record(
+        self, t: float, pose: np.ndarray, info: FleetInfo, picture: Any, active: np.ndarray
+    ) -> None:
         mode = self.memory.mode
         accumulate(
             self.acc, t, pose, mode, info, picture.pred_pos, picture.pred_seen, picture.target
@@ -513,6 +543,9 @@ class Daemon:
         pred_pose = np.column_stack((picture.pred_pos, picture.pred_heading))
         target = np.array([picture.target[0], picture.target[1], 0.0])
         self.recorder.put(t, pose, mode, info.cluster, pred_pose, target)
+        if self.publisher is not None:
+            r = self.roster
+            self.publisher.tick(t, pose, r.rel_alt, mode, info.cluster, info.n_clusters, active)
         if self.reporter is not None and self._any_gcs():
             boot_ms = int(self.clock.now() * 1000) & 0xFFFFFFFF
             frames, swarm = self.reporter.tick(t, boot_ms, mode, info.cluster, info.n_clusters)
@@ -552,9 +585,10 @@ class Daemon:
                 why = "operator"
             else:
                 why = "link or OFFBOARD lost"
-            self._vehicle_event(i, f"left the network ({why})", gcs.WARNING)
+            kind: EventKind = "inactivated" if self.roster.terminated[i] else "left_network"
+            self._vehicle_event(i, f"left the network ({why})", gcs.WARNING, kind)
         for i in np.flatnonzero(joined).tolist():
-            self._vehicle_event(i, "rejoined the network")
+            self._vehicle_event(i, "rejoined the network", kind="rejoined_network")
 
     async def _supervise(self) -> None:
         """Fly back to OFFBOARD any vehicle that is heard again but not in OFFBOARD."""
@@ -598,14 +632,58 @@ class Daemon:
         r = self.roster
         up = np.flatnonzero(self.streaming & ~r.terminated).tolist()
         self.streaming[:] = False
+        aborted = self.return_home or self.ended.startswith(("signal", "internal error"))
+        final: MissionPhase = "aborted" if aborted else "done"
+        if self.return_home:  # abort: straight back to where each took off, and land there
+            self._event(f"mission aborted ({self.ended}): {len(up)} vehicles return and land")
+            self._phase("landing")
+            await asyncio.gather(*(self._try(i, self.pilot.return_home(i)) for i in up))
+            self._event("landed")
+            self._phase(final)
+            return
         self._event(f"mission ended ({self.ended}): holding {len(up)} vehicles")
         await asyncio.gather(*(self._try(i, self.pilot.hold(i)) for i in up))
         if not self.land:
+            self._phase("held" if not aborted else final)
             return
+        self._phase("landing")
         await self.clock.sleep(self.s.hold_s)
         timeout = self.mission.fleet.altitude / 0.5 + 10.0
         await asyncio.gather(*(self._try(i, self.pilot.land(i, timeout)) for i in up))
         self._event("landed")
+        self._phase(final)
+
+    def _phase(self, phase: MissionPhase) -> None:
+        if self.publisher is None:
+            return
+        self.publisher.phase(self._mission_time(), phase, self.roster.size)
+        if phase in ("done", "aborted"):
+            self.publisher.bridge.set_mission_state(self.mission_id, phase)
+
+    # MQTT inbound ----------------------------------------------------------------------------
+
+    def _on_upload(self, mission_id: str, mission: Mission) -> str:
+        """`swarmd run` flies the mission it was started with: an upload is refused, saying so
+        (a service that queues uploads is issue 5's remaining work)."""
+        del mission
+        raise MissionError(
+            [
+                f"upload {mission_id}: this swarmd flies the mission it was started with "
+                f"({self.mission_id}); it does not queue uploads"
+            ]
+        )
+
+    def _on_command(self, name: CommandName) -> None:
+        """hold: end the mission holding every vehicle; abort: every vehicle returns to its
+        launch point and lands. start and resume need a queue of missions: refused in the log."""
+        self._event(f"MQTT command: {name}")
+        if name == "hold":
+            self.stop("command hold", land=False)
+        elif name == "abort":
+            self.return_home = True
+            self.stop("command abort")
+        else:
+            log.warning("MQTT command %r: not supported by swarmd run (one mission per run)", name)
 
     async def _try(self, i: int, step: Any) -> None:
         try:

@@ -117,6 +117,13 @@ class Pilot:
             if not await self.until(lambda: r.custom_mode[index] == protocol.OFFBOARD, 2.0):
                 raise FlightError("OFFBOARD acknowledged but the heartbeat never showed it")
 
+    async def return_home(self, index: int, timeout: float = 300.0) -> None:
+        """Return to launch (the vehicle flies home and lands) and wait for the touchdown."""
+        r = self.roster
+        await self.command(index, protocol.return_to_launch())
+        if not await self.until(lambda: bool(r.landed[index] == protocol.ON_GROUND), timeout):
+            raise FlightError(f"not home and landed {timeout:.0f} s after RETURN_TO_LAUNCH")
+
     async def hold(self, index: int) -> None:
         await self.command(index, protocol.set_mode(protocol.HOLD))
 

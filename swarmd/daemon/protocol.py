@@ -84,6 +84,10 @@ def takeoff(altitude_amsl: float) -> Command:
     return _command(CMD_TAKEOFF, "TAKEOFF", nan, 0.0, 0.0, nan, nan, nan, altitude_amsl)
 
 
+def return_to_launch() -> Command:
+    return _command(mav.const("MAV_CMD_NAV_RETURN_TO_LAUNCH"), "RETURN_TO_LAUNCH")
+
+
 def land() -> Command:
     nan = math.nan
     return _command(CMD_LAND, "LAND", 0.0, 0.0, 0.0, nan, nan, nan, nan)

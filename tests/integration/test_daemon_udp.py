@@ -78,7 +78,9 @@ def test_a_vehicle_that_refuses_to_arm_is_reported_and_the_others_fly() -> None:
 
     result, host, _ = asyncio.run(fly(small_mission(), before=refuse))
     m = result.metrics
-    assert m["bring_up_failures"] == {"sysid 3": "ARM: DENIED"}
+    # Its heartbeat says it is terminated: swarmd gives up on it before or at ARM.
+    assert list(m["bring_up_failures"]) == ["sysid 3"]
+    assert m["bring_up_failures"]["sysid 3"] in ("ARM: DENIED", "flight terminated")
     assert m["vehicles_flown"] == 3
     assert m["ended"] == "duration"
     assert m["steps"] > 0

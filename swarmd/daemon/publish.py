@@ -1,0 +1,98 @@
+"""What the daemon tells MQTT while it flies (`swarmd/<swarm-id>/...`, swarmd.mqtt.topics): the
+swarm summary about twice a second, every vehicle's state once a second, and events as they
+happen. Publishing goes through MqttBridge.publish, which never blocks the flight."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from swarmd.core.modes import FleetMode
+from swarmd.mqtt.bridge import MqttBridge
+from swarmd.mqtt.payloads import Event, EventKind, MissionPhase, Summary, VehicleState
+
+SUMMARY_PERIOD = 0.5  # mission seconds
+VEHICLES_PERIOD = 1.0
+
+
+def mode_name(code: int) -> str:
+    return FleetMode(code).name.lower()
+
+
+class Publisher:
+    """The swarm's state onto a bridge, each kind at its own rate."""
+
+    def __init__(self, bridge: MqttBridge, mission_id: str, keys: list[tuple[int, int]]) -> None:
+        self.bridge = bridge
+        self.mission_id = mission_id
+        self.keys = keys
+        self.summary_at = -math.inf
+        self.vehicles_at = -math.inf
+        self.mode_said: np.ndarray | None = None
+        self.clusters_said = -1
+
+    def event(self, kind: EventKind, t: float, detail: str, vehicle: int | None = None) -> None:
+        self.bridge.publish(Event(kind=kind, t=t, vehicle=vehicle, detail=detail[:200]))
+
+    def phase(self, t: float, phase: MissionPhase, fleet: int = 0) -> None:
+        """A mission state change: an event, and a summary right away."""
+        self.event("mission_state", t, f"{self.mission_id}: {phase}")
+        self.bridge.publish(
+            Summary(
+                t=t, mission_id=self.mission_id, mission_state=phase, modes={}, clusters=0,
+                survivors=0, fleet=fleet, centroid=None,
+            )
+        )  # fmt: skip
+
+    def tick(
+        self,
+        t: float,
+        pose: np.ndarray,
+        alt: np.ndarray,
+        mode: np.ndarray,
+        cluster: np.ndarray,
+        n_clusters: int,
+        active: np.ndarray,
+    ) -> None:
+        """After a guidance tick: mode changes and splits or merges as events, the summary and
+        the vehicles' states when due."""
+        if self.mode_said is not None:
+            for i in np.flatnonzero(mode != self.mode_said).tolist():
+                detail = f"{mode_name(int(self.mode_said[i]))} -> {mode_name(int(mode[i]))}"
+                self.event("mode_change", t, detail, i)
+        self.mode_said = mode.copy()
+        if self.clusters_said >= 0 and n_clusters != self.clusters_said:
+            kind: EventKind = (
+                "cluster_split" if n_clusters > self.clusters_said else "cluster_merge"
+            )
+            self.event(kind, t, f"{self.clusters_said} -> {n_clusters} clusters")
+        self.clusters_said = n_clusters
+        survivors = mode != FleetMode.INACTIVE
+        if t - self.summary_at >= SUMMARY_PERIOD - 1e-9:
+            self.summary_at = t
+            counts = np.bincount(mode, minlength=len(FleetMode))
+            centroid = pose[survivors, :2].mean(axis=0) if survivors.any() else None
+            self.bridge.publish(
+                Summary(
+                    t=t,
+                    mission_id=self.mission_id,
+                    mission_state="flying",
+                    modes={mode_name(c): int(counts[c]) for c in FleetMode if counts[c]},
+                    clusters=n_clusters,
+                    survivors=int(survivors.sum()),
+                    fleet=int(mode.size),
+                    centroid=None if centroid is None else (float(centroid[0]), float(centroid[1])),
+                )
+            )
+        if t - self.vehicles_at >= VEHICLES_PERIOD - 1e-9:
+            self.vehicles_at = t
+            for i, (network, sysid) in enumerate(self.keys):
+                self.bridge.publish(
+                    VehicleState(
+                        t=t, index=i, sysid=sysid, network=network, x=float(pose[i, 0]),
+                        y=float(pose[i, 1]), heading=math.degrees(float(pose[i, 2])),
+                        alt=float(alt[i]), mode=mode_name(int(mode[i])),
+                        cluster=int(cluster[i]), in_network=bool(active[i]),
+                    )
+                )  # fmt: skip
