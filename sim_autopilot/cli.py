@@ -15,7 +15,7 @@ import signal
 import sys
 
 from sim_autopilot.fleet import FleetHost
-from swarmd.cli_types import IDS_PER_NETWORK, ids_per_network, udp_address
+from swarmd.cli_types import IDS_PER_NETWORK, ids_per_network, resolve, udp_address
 from swarmd.clock import MAX_SCALE
 from swarmd.errors import SwarmdError
 from swarmd.mavlink import signing_key
@@ -135,10 +135,16 @@ def main(argv: list[str] | None = None) -> int:
         print("--signing-passphrase: must not be empty", file=sys.stderr)
         return EXIT_USAGE
     key = None if args.signing_passphrase is None else signing_key(args.signing_passphrase)
+    try:  # names (a compose service, host.docker.internal) looked up once, not per datagram
+        connect = (resolve(args.connect[0], "--connect"), args.connect[1])
+        gcs = None if args.gcs is None else (resolve(args.gcs[0], "--gcs"), args.gcs[1])
+    except SwarmdError as error:
+        print(error, file=sys.stderr)
+        return EXIT_USAGE
     host = FleetHost(
         mission,
-        args.connect,
-        gcs=args.gcs,
+        connect,
+        gcs=gcs,
         ids_per_network=args.ids_per_network,
         rate_hz=args.rate,
         signing_key=key,

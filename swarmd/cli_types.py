@@ -3,6 +3,9 @@
 from __future__ import annotations
 
 import argparse
+import socket
+
+from swarmd.errors import ConfigError
 
 Addr = tuple[str, int]
 
@@ -30,3 +33,12 @@ def ids_per_network(text: str) -> int:
             f"must be an integer in 1..{IDS_PER_NETWORK}, got {text!r}"
         )
     return int(text)
+
+
+def resolve(host: str, flag: str) -> str:
+    """The IPv4 address of a host name (e.g. a compose service's), looked up once at start:
+    sending to a name costs a lookup per datagram, and replies arrive from the address."""
+    try:
+        return str(socket.getaddrinfo(host, None, socket.AF_INET, socket.SOCK_DGRAM)[0][4][0])
+    except (OSError, UnicodeError) as exc:
+        raise ConfigError(f"{flag}: cannot resolve host {host!r}: {exc}") from None

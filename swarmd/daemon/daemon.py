@@ -625,7 +625,8 @@ class Daemon:
     # The end -----------------------------------------------------------------------------
 
     async def _finish(self) -> None:
-        """Hold everyone in the air; then, unless stopped by a signal, land them."""
+        """Hold everyone in the air, then land them where they are; a signal or an MQTT
+        hold leaves them holding; an MQTT abort flies each back to its launch point to land."""
         self.end.set()
         if self.roster.size == 0:
             return

@@ -5,11 +5,9 @@ The fleet's traffic goes to all of them; their messages go to the vehicles they 
 
 from __future__ import annotations
 
-import socket
-
 from swarmd import mavlink as mav
+from swarmd.cli_types import resolve
 from swarmd.daemon import protocol
-from swarmd.errors import ConfigError
 
 Addr = tuple[str, int]
 
@@ -27,7 +25,7 @@ class Router:
     """Where ground stations are, per network."""
 
     def __init__(self, gcs: tuple[Addr, ...], networks: int) -> None:
-        resolved = [(resolve(h), p) for h, p in gcs]  # once: datagrams come from addresses
+        resolved = [(resolve(h, "--gcs"), p) for h, p in gcs]  # once: datagrams come from addresses
         self.configured = [{(h, p + k) for h, p in resolved} for k in range(networks)]
         self.learned: list[set[Addr]] = [set() for _ in range(networks)]
         self.frames_to_gcs = 0
@@ -42,16 +40,6 @@ class Router:
 
     def endpoints(self, network: int) -> list[Addr]:
         return sorted(self.configured[network] | self.learned[network])
-
-
-def resolve(host: str) -> str:
-    """The IPv4 address of a ground station's host name (e.g. host.docker.internal), looked up
-    once: resolving at every datagram would cost a lookup per frame, and replies arrive from
-    the address, not the name."""
-    try:
-        return str(socket.getaddrinfo(host, None, socket.AF_INET, socket.SOCK_DGRAM)[0][4][0])
-    except (OSError, UnicodeError) as exc:
-        raise ConfigError(f"--gcs: cannot resolve host {host!r}: {exc}") from None
 
 
 def target_of(msg: mav.Message) -> int:

@@ -59,3 +59,11 @@ def test_system_ids_fill_networks_in_order_and_each_network_has_its_port() -> No
 def test_an_empty_signing_passphrase_is_refused(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["--mission", MISSION, "--signing-passphrase", ""]) == 2
     assert "--signing-passphrase: must not be empty" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("flag", ["--connect", "--gcs"])
+def test_a_host_that_does_not_resolve_is_named(
+    flag: str, capsys: pytest.CaptureFixture[str]
+) -> None:
+    assert main(["--mission", MISSION, flag, "udp:no-such-host.invalid:14540"]) == 2
+    assert f"{flag}: cannot resolve host 'no-such-host.invalid'" in capsys.readouterr().err
