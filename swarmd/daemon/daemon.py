@@ -10,7 +10,11 @@ network, zero velocity otherwise, with the altitude held by the vertical speed.
 Vehicles come and go: one whose heartbeat or pose goes stale leaves the network (the guidance
 sees it inactive, the clusters are recomputed); once fresh again, and back in OFFBOARD (swarmd
 flies it back there from whatever failsafe it chose), it rejoins with its guidance memory
-restarted at its pose. A vehicle that reports flight termination is out for good.
+restarted at its pose. A vehicle that reports flight termination is out for good. One that an
+operator commands through swarmd (router.py) is held off until handed back in OFFBOARD.
+
+Around the loop: ground stations get the fleet's traffic and swarmd's own (gcs.py), MQTT gets
+the swarm's state and may hold or abort the mission (publish.py), the tlog gets every frame.
 """
 
 from __future__ import annotations
