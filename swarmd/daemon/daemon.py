@@ -242,7 +242,9 @@ class Daemon:
         self.streaming[index] = True
 
     def _vehicle_text(self, index: int, severity: int, text: str) -> None:
-        level = logging.WARNING if severity <= 4 else logging.INFO  # MAV_SEVERITY_WARNING
+        # A vehicle's warnings and worse are worth a line; its chatter ("Landing detected",
+        # times 25) is for --verbose logs only.
+        level = logging.WARNING if severity <= 4 else logging.DEBUG  # MAV_SEVERITY_WARNING
         log.log(level, "%s says: %s", self.roster.label(index), text)
 
     def _mission_time(self) -> float:

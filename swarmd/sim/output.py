@@ -81,12 +81,15 @@ def summary(metrics: dict[str, Any], r: float, eps: float, r_ft: float) -> str:
         f"(r = {r:g} m, eps = {eps:g} m); min separation {_num(m['min_separation'], ' m')}",
         f"network    up to {m['max_clusters']} clusters, {m['final_clusters']} at the end",
     ]
+    shared = m["shared_prey_ticks"]
+    if shared is None:
+        shared = "n/a (not observable live)"
     if m["predator_min_target_distance"] is not None or m["predator_min_separation"] is not None:
         lines.append(
             f"predators  closest to the target {_num(m['predator_min_target_distance'], ' m')} "
             f"(no-go r_ft = {r_ft:g} m); closest to each other "
             f"{_num(m['predator_min_separation'], ' m')}; shared-prey ticks "
-            f"{m['shared_prey_ticks']}"
+            f"{shared}"
         )
     lines.append(f"target     reached at {_num(m['time_to_target_s'], ' s', 1)}")
     lines.append(
