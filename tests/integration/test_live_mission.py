@@ -146,7 +146,6 @@ def test_live_foraging_flies_as_the_offline_simulator(foraging: Flight) -> None:
     off_c = offline.trajectory.fleet_pose[k, :, :2].mean(axis=0)
     assert float(np.linalg.norm(live_c - off_c)) <= 2.0
     assert abs(m["spacing_compliance"] - offline.metrics["spacing_compliance"]) <= 0.05
-    assert m["late_ticks"] <= m["ticks"]  # recorded, not judged: wall-clock speed is a benchmark
 
 
 def test_the_tlog_holds_every_vehicles_traffic(attack: Flight) -> None:

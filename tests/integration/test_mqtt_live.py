@@ -128,3 +128,33 @@ def test_abort_returns_every_vehicle_home_to_land(mosquitto: Broker) -> None:
         assert abs(sim.pose.y - home.y) < 1.5
     states = {s.json()["mission_state"] for s in w.on("/summary")}
     assert "aborted" in states
+
+
+def test_a_broker_restarted_mid_mission_is_reconnected_and_the_flight_never_stalls(
+    mosquitto: Broker,
+) -> None:
+    async def restart(daemon: Daemon) -> None:
+        await daemon.clock.sleep(2.0)
+        await asyncio.to_thread(mosquitto.stop)
+        await daemon.clock.sleep(3.0)  # the guidance flies on, publishing into the queue
+        await asyncio.to_thread(mosquitto.start)  # the same port
+        bridge = daemon.bridge
+        assert bridge is not None
+        end = asyncio.get_running_loop().time() + WAIT_S
+        while bridge.counts.reconnects < 1 and asyncio.get_running_loop().time() < end:
+            await asyncio.sleep(0.05)
+        seen["reconnects"] = bridge.counts.reconnects
+
+    seen: dict[str, int] = {}
+    m = mission(14.0)
+    result, _, _ = asyncio.run(fly(mosquitto, m, "restart", restart))
+    metrics = result.metrics
+    assert metrics["ended"] == "duration"
+    assert seen["reconnects"] >= 1
+    # The guidance ticked on while the broker was away (mission seconds 2 to 5 and the
+    # reconnect after): nothing in the flight waits on MQTT.
+    t = result.trajectory.t
+    outage = (t >= 2.0) & (t < 6.0)
+    assert outage.sum() >= 0.9 * 4.0 / m.dt
+    assert metrics["vehicles_flown"] == 4
+    assert metrics["survivors"] == 4
