@@ -15,7 +15,7 @@ import signal
 import sys
 
 from sim_autopilot.fleet import FleetHost
-from swarmd.cli_types import IDS_PER_NETWORK, ids_per_network, resolve, udp_address
+from swarmd.cli_types import IDS_PER_NETWORK, ids_per_network, number_in, resolve, udp_address
 from swarmd.clock import MAX_SCALE
 from swarmd.errors import SwarmdError
 from swarmd.mavlink import signing_key
@@ -24,26 +24,6 @@ from swarmd.mission import load_mission
 EXIT_OK = 0
 EXIT_USAGE = 2
 SIGNING_ENV = "SIM_AUTOPILOT_SIGNING_PASSPHRASE"
-
-
-def _positive_rate(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be a number of hertz > 0, got {text!r}") from None
-    if not 0 < value <= 1000:
-        raise argparse.ArgumentTypeError(f"must be in (0, 1000] Hz, got {value:g}")
-    return value
-
-
-def _time_scale(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be a number > 0, got {text!r}") from None
-    if not 0 < value <= MAX_SCALE:  # NaN fails this too
-        raise argparse.ArgumentTypeError(f"must be in (0, {MAX_SCALE:g}], got {value:g}")
-    return value
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -68,10 +48,12 @@ def build_parser() -> argparse.ArgumentParser:
         default=IDS_PER_NETWORK,
         help="system ids per MAVLink network (default 254: a system id is one byte)",
     )
-    parser.add_argument("--rate", type=_positive_rate, default=50.0, help="physics rate, Hz")
+    parser.add_argument(
+        "--rate", type=number_in(0.0, 1000.0, "Hz"), default=50.0, help="physics rate, Hz"
+    )
     parser.add_argument(
         "--time-scale",
-        type=_time_scale,
+        type=number_in(0.0, MAX_SCALE),
         default=1.0,
         metavar="S",
         help=(

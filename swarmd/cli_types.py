@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import socket
+from collections.abc import Callable
 
 from swarmd.errors import ConfigError
 
@@ -42,3 +43,22 @@ def resolve(host: str, flag: str) -> str:
         return str(socket.getaddrinfo(host, None, socket.AF_INET, socket.SOCK_DGRAM)[0][4][0])
     except (OSError, UnicodeError) as exc:
         raise ConfigError(f"{flag}: cannot resolve host {host!r}: {exc}") from None
+
+
+def number_in(low: float, high: float, unit: str = "") -> Callable[[str], float]:
+    """argparse type: a number in (low, high], `unit` naming it in the messages. NaN is out."""
+
+    def parse(text: str) -> float:
+        try:
+            value = float(text)
+        except ValueError:
+            what = f"of {unit}" if unit else f"> {low:g}"
+            raise argparse.ArgumentTypeError(f"must be a number {what}, got {text!r}") from None
+        if not low < value <= high:  # NaN fails this too
+            where = f" {unit}" if unit else ""
+            raise argparse.ArgumentTypeError(
+                f"must be in ({low:g}, {high:g}]{where}, got {value:g}"
+            )
+        return value
+
+    return parse

@@ -37,6 +37,7 @@ __all__ = [
     "mavutil",
     "msg_id",
     "text",
+    "velocity_setpoint",
 ]
 
 Field = int | float | str | bytes | Sequence[int] | Sequence[float]
@@ -60,6 +61,20 @@ def build(name: str, /, **fields: Field) -> Message:
 def msg_id(name: str) -> int:
     """The numeric id of a message type name."""
     return int(getattr(dialect, f"MAVLINK_MSG_ID_{name.upper()}"))
+
+
+def velocity_setpoint(
+    sysid: int, time_boot_ms: int, forward: float, yaw_rate_cw: float, down: float
+) -> Message:
+    """SET_POSITION_TARGET_LOCAL_NED in MAV_FRAME_BODY_NED to the autopilot of `sysid`: forward
+    speed (m/s), yaw rate (rad/s, clockwise seen from above, as MAVLink's z axis points down)
+    and a vertical speed (m/s, down), the rest ignored (type_mask 1479)."""
+    return build(
+        "SET_POSITION_TARGET_LOCAL_NED", time_boot_ms=time_boot_ms, target_system=sysid,
+        target_component=1, coordinate_frame=BODY_NED, type_mask=VELOCITY_YAW_RATE, x=0.0,
+        y=0.0, z=0.0, vx=forward, vy=0.0, vz=down, afx=0.0, afy=0.0, afz=0.0, yaw=0.0,
+        yaw_rate=yaw_rate_cw,
+    )  # fmt: skip
 
 
 def const(name: str) -> int:
@@ -253,12 +268,9 @@ class Codec:
         if self.signed:
             return [
                 self.encode(
-                    build(
-                        "SET_POSITION_TARGET_LOCAL_NED", time_boot_ms=time_boot_ms,
-                        target_system=int(target_system[k]), target_component=1,
-                        coordinate_frame=BODY_NED, type_mask=VELOCITY_YAW_RATE, x=0.0, y=0.0,
-                        z=0.0, vx=float(forward[k]), vy=0.0, vz=float(down[k]), afx=0.0,
-                        afy=0.0, afz=0.0, yaw=0.0, yaw_rate=float(yaw_rate[k]),
+                    velocity_setpoint(
+                        int(target_system[k]), time_boot_ms, float(forward[k]),
+                        float(yaw_rate[k]), float(down[k]),
                     )
                 )
                 for k in range(n)

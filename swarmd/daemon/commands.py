@@ -10,12 +10,11 @@ import os
 import signal
 import sys
 import time
-from collections.abc import Callable
 from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from swarmd.cli_types import IDS_PER_NETWORK, ids_per_network, udp_address
+from swarmd.cli_types import IDS_PER_NETWORK, ids_per_network, number_in, udp_address
 from swarmd.clock import MAX_SCALE
 from swarmd.daemon.daemon import Daemon, LiveResult, Settings, Status
 from swarmd.daemon.tlog import Tlog
@@ -35,19 +34,6 @@ PROGRESS_PERIOD = 10.0  # mission seconds between progress lines when not on a t
 def builtin_mission(name: str = DEFAULT_MISSION) -> Path:
     """A mission shipped with swarmd (the files of missions/)."""
     return Path(str(resources.files("swarmd.mission") / "scenarios" / name))
-
-
-def _number(low: float, high: float, unit: str) -> Callable[[str], float]:
-    def parse(text: str) -> float:
-        try:
-            value = float(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"must be a number of {unit}, got {text!r}") from None
-        if not low < value <= high:
-            raise argparse.ArgumentTypeError(f"must be in ({low:g}, {high:g}] {unit}, got {text}")
-        return value
-
-    return parse
 
 
 def _out_dir(text: str | None) -> Path | None:
@@ -226,7 +212,7 @@ def add_live_options(parser: argparse.ArgumentParser, time_scale: float) -> None
     )
     parser.add_argument(
         "--time-scale",
-        type=_number(0.0, MAX_SCALE, "x real time"),
+        type=number_in(0.0, MAX_SCALE, "x real time"),
         default=time_scale,
         help=f"mission seconds per wall second; the vehicles must run the same (default "
         f"{time_scale:g})",
@@ -239,7 +225,7 @@ def add_live_options(parser: argparse.ArgumentParser, time_scale: float) -> None
     )
     parser.add_argument(
         "--discovery-timeout",
-        type=_number(0.0, 3600.0, "seconds"),
+        type=number_in(0.0, 3600.0, "seconds"),
         default=30.0,
         help="mission seconds to wait for the whole fleet's heartbeats (default 30)",
     )

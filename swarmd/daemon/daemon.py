@@ -313,22 +313,11 @@ class Daemon:
     async def _heartbeats(self) -> None:
         beat = protocol.heartbeat()
         while True:
-            for network, codec_addrs in self._peers_by_network().items():
-                for addr in codec_addrs:
-                    self.link.send(network, addr, beat)
+            for (network, _), addr in self._vehicle_addrs():
+                self.link.send(network, addr, beat)
             for network in range(self.s.networks):  # swarmd is a component of its own
                 self.link.send_gcs(network, self.link.codecs[network].encode(beat))
             await self.clock.sleep(HEARTBEAT_PERIOD)
-
-    def _peers_by_network(self) -> dict[int, list[Addr]]:
-        out: dict[int, list[Addr]] = {}
-        if self.roster.keys:
-            for (network, _), addr in zip(self.roster.keys, self.roster.addr, strict=True):
-                out.setdefault(network, []).append(addr)
-        else:
-            for (network, _), c in self.roster.candidates.items():
-                out.setdefault(network, []).append(c.addr)
-        return out
 
     async def _discover(self) -> None:
         want = self.mission.fleet.count

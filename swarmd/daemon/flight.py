@@ -10,6 +10,7 @@ import logging
 from collections.abc import Callable
 from dataclasses import dataclass
 
+from swarmd import mavlink as mav
 from swarmd.clock import Clock
 from swarmd.daemon import protocol
 from swarmd.daemon.commander import Commander, result_name
@@ -18,9 +19,9 @@ from swarmd.daemon.roster import Roster
 
 log = logging.getLogger(__name__)
 
-GLOBAL_POSITION_INT = 33
-ATTITUDE = 30
-EXTENDED_SYS_STATE = 245
+GLOBAL_POSITION_INT = mav.msg_id("GLOBAL_POSITION_INT")
+ATTITUDE = mav.msg_id("ATTITUDE")
+EXTENDED_SYS_STATE = mav.msg_id("EXTENDED_SYS_STATE")
 EXTENDED_SYS_STATE_HZ = 2.0
 REJECTED_RETRIES = 5  # TEMPORARILY_REJECTED answers tolerated before giving up
 RETRY_PAUSE = 0.5  # mission seconds between them

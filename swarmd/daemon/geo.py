@@ -4,12 +4,10 @@ own local (EKF) origin, so swarmd never trusts LOCAL_POSITION_NED across vehicle
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 import pymap3d  # type: ignore[import-untyped]
 
-from swarmd.core.geometry import FloatArray
+from swarmd.core.geometry import FloatArray, wrap_angle
 from swarmd.mission import Mission
 
 
@@ -32,10 +30,4 @@ class Geodesy:
 
 def heading_of_yaw(yaw: FloatArray) -> FloatArray:
     """World heading (ccw from east) of a NED yaw (cw from north), wrapped to (-pi, pi]."""
-    a = np.pi / 2.0 - yaw
-    return np.asarray(np.pi - np.mod(np.pi - a, 2.0 * np.pi))
-
-
-def yaw_of_heading(heading: float) -> float:
-    """NED yaw of a world heading."""
-    return math.remainder(math.pi / 2.0 - heading, 2.0 * math.pi)
+    return wrap_angle(np.pi / 2.0 - yaw)

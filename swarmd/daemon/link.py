@@ -139,29 +139,32 @@ class MavlinkLink:
         parsed = self.codecs[network].parse(data)
         self.counts.parse_errors += parsed.errors
         self.counts.bad_signatures += parsed.bad_signatures
-        stamp = self.clock.unix(self.clock.now())
         router = self.router
         from_gcs = router is not None and router.is_gcs(network, addr)
         handle = self.on_gcs if from_gcs and self.on_gcs is not None else self.on_message
-        frames = []
+        forward = router.endpoints(network) if router is not None and not from_gcs else []
+        clean = not parsed.errors and not parsed.bad_signatures
+        tlog = self.tlog
+        stamp = self.clock.unix(self.clock.now()) if tlog is not None else 0.0
+        good: list[bytes] = []  # a router forwards good frames only: a GCS never sees garbage
         for msg in parsed.messages:
             self.counts.frames_in += 1
-            frame = mav.frame_bytes(msg)
-            frames.append(frame)
-            if self.tlog is not None:
-                self.tlog.write(frame, stamp)
+            if tlog is not None or (forward and not clean):  # a frame's bytes only if needed
+                frame = mav.frame_bytes(msg)
+                if tlog is not None:
+                    tlog.write(frame, stamp)
+                good.append(frame)
             try:
                 handle(network, addr, msg)
             except Exception:  # a trust boundary: no frame may stop the daemon
                 self.counts.handler_errors += 1
                 if self.counts.handler_errors == 1:
                     log.exception("handling %s from %s failed (counted)", msg.get_type(), addr)
-        if router is not None and not from_gcs and frames:
-            # A router forwards the good frames only: a ground station never sees garbage.
-            out = data if not parsed.errors and not parsed.bad_signatures else b"".join(frames)
-            for gcs in router.endpoints(network):
+        if forward and parsed.messages and router is not None:
+            out = data if clean else b"".join(good)
+            for gcs in forward:
                 self._sendto(network, out, gcs)
-                router.frames_to_gcs += len(frames)
+            router.frames_to_gcs += len(parsed.messages) * len(forward)
 
     def _sendto(self, network: int, data: bytes, addr: Addr) -> None:
         try:

@@ -122,30 +122,7 @@ def command_long(cmd: Command, sysid: int, confirmation: int) -> mav.Message:
     )
 
 
-def velocity_setpoint(
-    sysid: int, time_boot_ms: int, forward: float, yaw_rate_cw: float, down: float
-) -> mav.Message:
-    """SET_POSITION_TARGET_LOCAL_NED in MAV_FRAME_BODY_NED: forward speed (m/s), yaw rate
-    (rad/s, clockwise seen from above, as MAVLink's z axis points down) and a vertical speed."""
-    return mav.build(
-        "SET_POSITION_TARGET_LOCAL_NED",
-        time_boot_ms=time_boot_ms,
-        target_system=sysid,
-        target_component=AUTOPILOT,
-        coordinate_frame=BODY_NED,
-        type_mask=VELOCITY_YAW_RATE,
-        x=0.0,
-        y=0.0,
-        z=0.0,
-        vx=forward,
-        vy=0.0,
-        vz=down,
-        afx=0.0,
-        afy=0.0,
-        afz=0.0,
-        yaw=0.0,
-        yaw_rate=yaw_rate_cw,
-    )
+velocity_setpoint = mav.velocity_setpoint  # the frame the tick batches (Codec)
 
 
 def heartbeat() -> mav.Message:

@@ -28,6 +28,8 @@ class Router:
         resolved = [(resolve(h, "--gcs"), p) for h, p in gcs]  # once: datagrams come from addresses
         self.configured = [{(h, p + k) for h, p in resolved} for k in range(networks)]
         self.learned: list[set[Addr]] = [set() for _ in range(networks)]
+        # Read for every datagram from a vehicle: kept, rebuilt only when a station is learned.
+        self._endpoints = [sorted(c) for c in self.configured]
         self.frames_to_gcs = 0
         self.frames_to_vehicles = 0
         self.unroutable = 0  # GCS frames for a system id the fleet does not have
@@ -37,9 +39,10 @@ class Router:
 
     def learn(self, network: int, addr: Addr) -> None:
         self.learned[network].add(addr)
+        self._endpoints[network] = sorted(self.configured[network] | self.learned[network])
 
     def endpoints(self, network: int) -> list[Addr]:
-        return sorted(self.configured[network] | self.learned[network])
+        return self._endpoints[network]
 
 
 def target_of(msg: mav.Message) -> int:

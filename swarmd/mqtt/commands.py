@@ -9,6 +9,7 @@ import sys
 from collections.abc import Callable
 from pathlib import Path
 
+from swarmd.cli_types import number_in
 from swarmd.errors import ConfigError
 from swarmd.mission import load_mission
 from swarmd.mqtt.payloads import MISSION_ID_RULE, is_mission_id
@@ -45,16 +46,6 @@ def add_topics_command(commands: argparse._SubParsersAction[argparse.ArgumentPar
         "schema", help="print the JSON Schema of every topic's payload (topic pattern -> schema)"
     )
     schema.set_defaults(handler=_topics_schema)
-
-
-def _seconds(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be a number of seconds, got {text!r}") from None
-    if not 0 < value <= 3600:
-        raise argparse.ArgumentTypeError(f"must be in (0, 3600] seconds, got {text}")
-    return value
 
 
 def print_verdict(verdict: Verdict, mission_id: str, settings: MqttSettings, timeout: float) -> int:
@@ -117,7 +108,7 @@ def add_upload_command(commands: argparse._SubParsersAction[argparse.ArgumentPar
     )
     parser.add_argument(
         "--timeout",
-        type=_seconds,
+        type=number_in(0.0, 3600.0, "seconds"),
         default=DEFAULT_TIMEOUT_S,
         metavar="S",
         help=f"seconds to wait for the verdict (default {DEFAULT_TIMEOUT_S:g})",
