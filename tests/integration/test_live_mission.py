@@ -140,9 +140,11 @@ def test_live_foraging_flies_as_the_offline_simulator(foraging: Flight) -> None:
     mission = mission_from_data(foraging.data)
     offline = simulate(mission.model_copy(update={"duration": float(t[-1]) + mission.dt}))
     assert offline.trajectory is not None
-    k = len(t) - 1
-    assert offline.trajectory.t[k] == pytest.approx(t[k])
-    live_c = foraging.traj["fleet_pose"][k, :, :2].mean(axis=0)
+    # A stalled machine makes swarmd skip ticks (it resynchronises rather than fly a burst),
+    # so the live rows are indexed by mission time, not by count.
+    k = round(float(t[-1]) / mission.dt)
+    assert offline.trajectory.t[k] == pytest.approx(t[-1])
+    live_c = foraging.traj["fleet_pose"][-1, :, :2].mean(axis=0)
     off_c = offline.trajectory.fleet_pose[k, :, :2].mean(axis=0)
     assert float(np.linalg.norm(live_c - off_c)) <= 2.0
     assert abs(m["spacing_compliance"] - offline.metrics["spacing_compliance"]) <= 0.05
