@@ -4,7 +4,8 @@ kept in arrays indexed by fleet index so a tick reads the whole fleet at once.
 Inbound messages go through a dispatch table (`Roster.handle`). What is done with odd input:
 - from a system id that is not in the fleet (another ground station, a vehicle that appeared
   after discovery, a component other than the autopilot): not used, counted (`unknown_system`,
-  `other_component`);
+  `other_component`); a vehicle's heartbeat still makes it a candidate for the next mission's
+  fleet (`assign`);
 - a position or attitude whose time_boot_ms is not newer than the last one used from that
   vehicle: discarded as out of order or duplicated (`out_of_order`), unless it is more than
   REBOOT_JUMP older, which is a reboot: used, and the vehicle's clock restarts there;
@@ -91,6 +92,7 @@ class Roster:
 
     def _alloc(self, n: int) -> None:
         self.addr: list[Addr] = [("", 0)] * n
+        # Every array below is per fleet index: _STATE names them, for assign() to carry over.
         self.heartbeat_t = np.full(n, -math.inf)
         self.custom_mode = np.zeros(n, dtype=np.int64)
         self.armed = np.zeros(n, dtype=bool)
@@ -111,14 +113,28 @@ class Roster:
     def assign(self, count: int) -> list[Key]:
         """Close discovery: the first `count` vehicles by (network, system id) become fleet
         indices 0..n-1 (sim_autopilot's layout, so index i is the mission's UAV i). Returns
-        the keys of vehicles heard but left out (more than the mission's fleet)."""
+        the keys of vehicles heard but left out (more than the mission's fleet).
+
+        Called again for a later mission, it picks from every vehicle heard so far (heartbeats
+        keep being heard after discovery), and a vehicle already in the fleet keeps what is
+        known of it: its newest telemetry stays valid across the change."""
+        before = {k: (i, self.addr[i]) for k, i in self.index.items()}
+        old = {name: getattr(self, name) for name in _STATE}
         ordered = sorted(self.candidates)
         self.keys = ordered[:count]
         self.index = {k: i for i, k in enumerate(self.keys)}
         self._alloc(len(self.keys))
+        kept_new, kept_old = [], []
         for i, k in enumerate(self.keys):
-            self.addr[i] = self.candidates[k].addr
-            self.heartbeat_t[i] = self.candidates[k].last
+            if k in before:
+                j, self.addr[i] = before[k]
+                kept_new.append(i)
+                kept_old.append(j)
+            else:
+                self.addr[i] = self.candidates[k].addr
+                self.heartbeat_t[i] = self.candidates[k].last
+        for name, values in old.items():
+            getattr(self, name)[kept_new] = values[kept_old]
         return ordered[count:]
 
     @property
@@ -136,13 +152,13 @@ class Roster:
         """Fold one parsed message from `addr` on `network` into the roster."""
         kind = msg.get_type()
         key = (network, msg.get_srcSystem())
+        if kind == "HEARTBEAT" and _is_vehicle(msg):  # discovery never ends: see assign()
+            c = self.candidates.get(key)
+            if c is None:
+                self.candidates[key] = Candidate(addr, now, now)
+            else:
+                c.addr, c.last = addr, now
         if not self.keys:  # discovering
-            if kind == "HEARTBEAT" and _is_vehicle(msg):
-                c = self.candidates.get(key)
-                if c is None:
-                    self.candidates[key] = Candidate(addr, now, now)
-                else:
-                    c.addr, c.last = addr, now
             return
         i = self.index.get(key)
         if i is None:
@@ -256,6 +272,24 @@ class Roster:
             out[known, :2] = self.geodesy.world(self.lat[known], self.lon[known], self.amsl[known])
             out[known, 2] = heading_of_yaw(self.yaw[known])
         return out
+
+
+_STATE = (
+    "heartbeat_t",
+    "custom_mode",
+    "armed",
+    "terminated",
+    "landed",
+    "lat",
+    "lon",
+    "amsl",
+    "rel_alt",
+    "position_t",
+    "position_ms",
+    "yaw",
+    "attitude_t",
+    "attitude_ms",
+)
 
 
 def _is_vehicle(msg: mav.Message) -> bool:

@@ -191,6 +191,27 @@ def test_assign_keeps_the_first_count_by_key_whatever_the_order_heard(
     assert all(r.index[k] == i for i, k in enumerate(r.keys))
 
 
+def test_a_later_assign_keeps_what_is_known_of_the_vehicles_it_keeps() -> None:
+    r = fleet(2, 5)
+    for sysid, ms in ((2, 1_000), (5, 2_000)):
+        r.handle(0, ADDR, wire(heartbeat(custom_mode=393216, base_mode=128), sysid), 1.0)
+        r.handle(0, ADDR, wire(position(ms), sysid), 1.0)
+        r.handle(0, ADDR, wire(attitude(ms), sysid), 1.0)
+    r.handle(0, ("127.0.0.1", 9), wire(heartbeat(), 1), 3.0)  # heard after discovery
+    kept = {name: getattr(r, name)[1] for name in ARRAYS}  # sysid 5
+    assert r.assign(3) == []
+    assert r.keys == [(0, 1), (0, 2), (0, 5)]
+    assert r.addr[0] == ("127.0.0.1", 9)
+    assert r.heartbeat_t[0] == 3.0
+    assert not r.has_pose()[0]  # nothing but a heartbeat heard from it yet
+    assert {name: getattr(r, name)[2] for name in ARRAYS} == kept
+    assert r.armed[1]
+    assert r.position_ms[1] == 1_000
+    assert r.assign(1) == [(0, 2), (0, 5)]  # a smaller mission: the first by key
+    assert r.keys == [(0, 1)]
+    assert r.index == {(0, 1): 0}
+
+
 # After assignment: input that is not used ------------------------------------------------
 
 
@@ -223,7 +244,13 @@ def test_messages_from_unknown_systems_are_counted_and_change_nothing() -> None:
     assert r.counts.unknown_system == 3 * len(noise)
     assert r.counts.other_component == 0
     assert acks == []
-    assert_same(before, snapshot(r))
+    after = snapshot(r)
+    candidates = after.pop("candidates")
+    assert isinstance(candidates, dict)
+    # Only the vehicles' heartbeats are remembered, as candidates for a later mission.
+    assert candidates.keys() - {(0, 1), (0, 2)} == {(0, 3), (1, 1)}
+    del before["candidates"]
+    assert_same(before, after)
 
 
 def test_messages_from_other_components_are_counted_and_change_nothing() -> None:
