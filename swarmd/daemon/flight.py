@@ -126,7 +126,11 @@ class Pilot:
             raise FlightError(f"not home and landed {timeout:.0f} s after RETURN_TO_LAUNCH")
 
     async def hold(self, index: int) -> None:
+        """HOLD where it is, until the heartbeat shows it (what comes next reads the mode)."""
+        r = self.roster
         await self.command(index, protocol.set_mode(protocol.HOLD))
+        if not await self.until(lambda: r.custom_mode[index] == protocol.HOLD, 2.0):
+            raise FlightError("HOLD acknowledged but the heartbeat never showed it")
 
     async def land(self, index: int, timeout: float) -> None:
         """Land and wait for the touchdown (landed state ON_GROUND, or no height left)."""
