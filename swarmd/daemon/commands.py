@@ -16,7 +16,7 @@ from typing import Any
 
 from swarmd.cli_types import IDS_PER_NETWORK, ids_per_network, number_in, udp_address
 from swarmd.clock import MAX_SCALE
-from swarmd.daemon.daemon import Daemon, LiveResult, Settings, Status
+from swarmd.daemon.daemon import Daemon, LiveResult, OnMissionDone, Settings, Status
 from swarmd.daemon.tlog import Tlog
 from swarmd.errors import ConfigError
 from swarmd.mavlink import signing_key
@@ -85,20 +85,23 @@ class Progress:
             print(file=sys.stderr)
 
 
-async def fly(settings: Settings, progress: Progress) -> tuple[LiveResult, str]:
-    """Run the daemon with SIGINT/SIGTERM ending the mission (hold, no landing)."""
-    daemon = Daemon(settings, progress)
+async def fly(
+    settings: Settings, progress: Progress, on_mission_done: OnMissionDone | None = None
+) -> tuple[LiveResult, str]:
+    """Run the daemon with SIGINT/SIGTERM ending the mission (hold, no landing) and the
+    service; the last mission's result and why the daemon ended."""
+    daemon = Daemon(settings, progress, on_mission_done)
     loop = asyncio.get_running_loop()
     for sig in (signal.SIGINT, signal.SIGTERM):
         with contextlib.suppress(NotImplementedError):
-            loop.add_signal_handler(sig, daemon.stop, f"signal {signal.Signals(sig).name}", False)
+            loop.add_signal_handler(sig, daemon.shutdown, f"signal {signal.Signals(sig).name}")
     try:
         result = await daemon.run()
     finally:
         for sig in (signal.SIGINT, signal.SIGTERM):
             with contextlib.suppress(NotImplementedError):
                 loop.remove_signal_handler(sig)
-    return result, daemon.ended
+    return result, daemon.exit_reason or daemon.ended
 
 
 def write_outputs(
@@ -145,8 +148,12 @@ def _exit_code(ended: str) -> int:
 
 
 def live(args: argparse.Namespace, mission: Mission, listen: tuple[str, int]) -> int:
-    """Fly `mission` with the daemon listening on `listen`; outputs, summary, exit code."""
+    """Fly `mission` with the daemon listening on `listen` (then, with --serve, every upload
+    after it); outputs, summary, exit code."""
     out = _out_dir(args.out)
+    serve = bool(getattr(args, "serve", False))
+    if serve and args.mqtt is None:
+        raise ConfigError("--serve: needs --mqtt URL, the broker that missions are uploaded to")
     logging.basicConfig(
         level=logging.WARNING if args.quiet else logging.INFO,
         format="%(levelname)s %(name)s: %(message)s",
@@ -164,17 +171,27 @@ def live(args: argparse.Namespace, mission: Mission, listen: tuple[str, int]) ->
             tlog=tlog,
             gcs=gcs_endpoints(args),
             mqtt=mqtt_settings(args),
+            serve=serve,
         )
-        start = time.perf_counter()
+
+        def each(result: LiveResult, flown: Mission, mission_id: str) -> None:
+            """--serve: each mission's outputs in DIR/<mission id>/ as soon as it ends."""
+            where = None if out is None else _out_dir(str(out / mission_id))
+            written = write_outputs(result, flown, where, not args.no_figures)
+            progress.close()
+            print_summary(result, flown, written)
+
         try:
-            result, ended = asyncio.run(fly(settings, progress))
+            result, ended = asyncio.run(fly(settings, progress, each if serve else None))
         finally:
             progress.close()
-        result.metrics["wall_time_s"] = time.perf_counter() - start
-    written = write_outputs(result, mission, out, not args.no_figures)
-    if out is not None:
-        written.append(out / "flight.tlog")
-    print_summary(result, mission, written)
+    if not serve:
+        written = write_outputs(result, mission, out, not args.no_figures)
+        if out is not None:
+            written.append(out / "flight.tlog")
+        print_summary(result, mission, written)
+    elif out is not None:
+        print(f"tlog       {out / 'flight.tlog'}")
     return _exit_code(ended)
 
 
@@ -254,6 +271,13 @@ def add_run_command(commands: argparse._SubParsersAction[argparse.ArgumentParser
     )
     parser.add_argument(
         "--out", metavar="DIR", help="directory for metrics, trajectory, figures, flight.tlog"
+    )
+    parser.add_argument(
+        "--serve",
+        action="store_true",
+        help="stay up after the mission and fly the missions uploaded over MQTT (needs "
+        "--mqtt), one after another, until SIGINT or SIGTERM; each mission's outputs go to "
+        "DIR/<mission id>/",
     )
     add_live_options(parser, 1.0)
     parser.set_defaults(handler=run_live)

@@ -14,19 +14,28 @@ restarted at its pose. A vehicle that reports flight termination is out for good
 operator commands through swarmd (router.py) is held off until handed back in OFFBOARD.
 
 Around the loop: ground stations get the fleet's traffic and swarmd's own (gcs.py), MQTT gets
-the swarm's state and may hold or abort the mission (publish.py), the tlog gets every frame.
+the swarm's state (publish.py) and may hold, resume or abort the mission, the tlog gets every
+frame.
+
+Serving (`Settings.serve`): after its mission the daemon stays up, idle, and flies the missions
+uploaded over MQTT one after another (queue.py), each with the first `fleet.count` vehicles
+heard (discovery never stops listening), from wherever they are. `hold` pauses a mission (every
+vehicle in HOLD, no ticks, the mission's clock stopped), `resume` flies them back to OFFBOARD;
+`abort` returns them home and keeps the queue waiting for `start`; `start` flies the next
+queued mission now, ending the one flying with every vehicle held in the air.
 """
 
 from __future__ import annotations
 
 import asyncio
 import contextlib
+import dataclasses
 import gc
 import logging
 import math
 import re
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Coroutine
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -46,6 +55,7 @@ from swarmd.daemon.gcs import GcsReporter
 from swarmd.daemon.geo import Geodesy
 from swarmd.daemon.link import Addr, MavlinkLink
 from swarmd.daemon.publish import Publisher
+from swarmd.daemon.queue import MissionQueue, Queued
 from swarmd.daemon.record import Recorder, Timing, accumulate
 from swarmd.daemon.roster import Roster
 from swarmd.daemon.router import Router, takeover
@@ -89,15 +99,16 @@ class Settings:
     hold_s: float = 2.0  # mission seconds of hold before landing at the end
     tlog: Tlog | None = None
     gcs: tuple[Addr, ...] = ()  # ground stations to forward the fleet to (network k: port + k)
+    serve: bool = False  # after the mission, fly MQTT uploads as they come, until a signal
 
     @property
     def networks(self) -> int:
         return max(1, math.ceil(self.mission.fleet.count / self.ids_per_network))
 
     @property
-    def telemetry_hz(self) -> float:
-        """Position and attitude at twice the guidance rate: a pose at most half a tick old."""
-        return 2.0 / self.mission.dt
+    def capacity(self) -> int:
+        """The most vehicles the links can hear: every system id of every network."""
+        return self.networks * self.ids_per_network
 
 
 @dataclass(frozen=True, slots=True)
@@ -118,19 +129,30 @@ class LiveResult:
     events: list[str] = field(default_factory=list)
 
 
-class Daemon:
-    """One mission flown live. `await Daemon(settings).run()`; `stop(reason)` ends it early."""
+def mission_id_of(mission: Mission) -> str:
+    """A mission file's id on MQTT: its name, made a valid upload id."""
+    return re.sub(r"[^A-Za-z0-9_.:@-]", "-", mission.name)[:128] or "mission"
 
-    def __init__(self, settings: Settings, progress: Callable[[Status], None] | None = None):
+
+OnMissionDone = Callable[[LiveResult, Mission, str], None]
+"""(result, mission, mission id), called as each mission ends."""
+
+
+class Daemon:
+    """A mission flown live, then (`Settings.serve`) every mission uploaded after it, one after
+    another. `await Daemon(settings).run()`; `stop(reason)` ends the mission flying,
+    `shutdown(reason)` that and the service."""
+
+    def __init__(
+        self,
+        settings: Settings,
+        progress: Callable[[Status], None] | None = None,
+        on_mission_done: OnMissionDone | None = None,
+    ):
         self.s = settings
-        m = settings.mission
-        self.mission = m
-        self.params = world_params(m)
         self.clock = Clock(settings.time_scale)
-        self.geodesy = Geodesy.of(m)
-        self.n_pred = len(m.predators.agents)
-        self.contacts = Contacts(self.n_pred, target_pose(m)[:2], self.geodesy)
-        self.roster = Roster(self.geodesy, self.contacts)
+        geodesy = Geodesy.of(settings.mission)  # until _begin: each mission has its own
+        self.roster = Roster(geodesy, Contacts(0, np.zeros(2), geodesy))
         self.router = Router(settings.gcs, settings.networks)
         self.link = MavlinkLink(
             settings.listen,
@@ -145,21 +167,34 @@ class Daemon:
         self.reporter: GcsReporter | None = None
         self.bridge: MqttBridge | None = None
         self.publisher: Publisher | None = None
-        self.mission_id = re.sub(r"[^A-Za-z0-9_.:@-]", "-", self.mission.name)[:128] or "mission"
-        self.return_home = False
         self.commander = Commander(self._send_to, self._sysid)
         self.roster.on_ack = self.commander.on_ack
         self.roster.on_text = self._vehicle_text
         self.pilot = Pilot(self.roster, self.commander, self.clock, self._start_stream)
         self.progress = progress
-        self.streaming = np.zeros(0, dtype=bool)
-        self.held = np.zeros(0, dtype=np.int64)
-        self.held_at = np.zeros(0)
-        self.network_of = np.zeros(0, dtype=np.int64)  # per fleet index
-        self.sysid_of = np.zeros(0, dtype=np.int64)
-        self.u1 = np.zeros(0)  # the latest guidance command, per fleet index
-        self.u2 = np.zeros(0)
-        self.flying = np.zeros(0, dtype=bool)  # brought up at least once
+        self.on_mission_done = on_mission_done
+        self.queue = MissionQueue()
+        self.auto = True  # fly the next queued mission when one ends (off after an abort)
+        self.wake = asyncio.Event()  # a mission was queued, or `start`, or a shutdown
+        self.exiting = False
+        self.exit_reason = ""  # why the service ended, when not with its mission
+        self._unused_logged: set[str] = set()
+        self._begin(settings.mission, mission_id_of(settings.mission))
+        self._fleet(0)
+
+    def _begin(self, mission: Mission, mission_id: str) -> None:
+        """Everything that belongs to one mission, fresh."""
+        self.mission = mission
+        self.mission_id = mission_id
+        self.params = world_params(mission)
+        geodesy = Geodesy.of(mission)
+        self.n_pred = len(mission.predators.agents)
+        self.contacts = Contacts(self.n_pred, target_pose(mission)[:2], geodesy)
+        self.roster.geodesy, self.roster.contacts = geodesy, self.contacts
+        self.phase: MissionPhase = "starting"
+        self.return_home = False
+        self.paused = False  # `hold`: every vehicle in HOLD, the guidance and its clock stopped
+        self.resumed = False
         self.recovering: set[int] = set()
         self._tasks: set[asyncio.Task[None]] = set()
         self.retry_at: dict[int, float] = {}
@@ -169,8 +204,27 @@ class Daemon:
         self.ended = ""
         self.land = True
         self.mission_t0: float | None = None
+        self.k_last = -1
+        self.wall0 = time.perf_counter()
         self.timing = Timing()
-        self._unused_logged: set[str] = set()
+        self.recorder: Recorder | None = None
+        self.acc: MetricsAccumulator | None = None
+
+    def _fleet(self, n: int) -> None:
+        """Per-vehicle state for the roster's fleet of `n`."""
+        self.streaming = np.zeros(n, dtype=bool)
+        self.flying = np.zeros(n, dtype=bool)  # brought up at least once
+        self.u1, self.u2 = np.zeros(n), np.zeros(n)  # the latest guidance command
+        self.held = np.zeros(n, dtype=np.int64)  # HELD_*: an operator's takeover
+        self.held_at = np.zeros(n)
+        self.network_of = np.array([k[0] for k in self.roster.keys], dtype=np.int64)
+        self.sysid_of = np.array([k[1] for k in self.roster.keys], dtype=np.int64)
+        self.was_active = np.zeros(n, dtype=bool)  # in the network at the last tick
+        self.ever_active = np.zeros(n, dtype=bool)
+        if n:
+            self.reporter = GcsReporter(self.roster.keys, self.s.signing_key)
+        if n and self.bridge is not None:
+            self.publisher = Publisher(self.bridge, self.mission_id, self.roster.keys)
 
     # Plumbing ----------------------------------------------------------------------------
 
@@ -248,7 +302,8 @@ class Daemon:
         log.log(level, "%s says: %s", self.roster.label(index), text)
 
     def _mission_time(self) -> float:
-        return max(0.0, self.clock.now() - (self.mission_t0 or self.clock.now()))
+        """The newest tick's mission time (a hold stops the mission's clock)."""
+        return max(0, self.k_last) * self.mission.dt
 
     def _event(self, text: str) -> None:
         stamp = self.clock.now() - (self.mission_t0 or 0.0)
@@ -276,6 +331,13 @@ class Daemon:
             self.land = land
             self.end.set()
 
+    def shutdown(self, reason: str) -> None:
+        """End the mission holding every vehicle, and the service with it (a signal)."""
+        self.exiting = True
+        self.exit_reason = self.exit_reason or reason
+        self.stop(reason, land=False)
+        self.wake.set()
+
     # Phases ------------------------------------------------------------------------------
 
     async def run(self) -> LiveResult:
@@ -292,23 +354,56 @@ class Daemon:
                 task.add_done_callback(self._background_done)
             try:
                 await self._discover()
-                if not self.end.is_set():
-                    await self._bring_up_all()
-                if not self.end.is_set():
-                    await self._fly()
-                await self._finish()
+                while True:
+                    result = await self._mission()
+                    nxt = await self._next() if self.s.serve else None
+                    if nxt is None:
+                        break
+                    self._begin(nxt.mission, nxt.id)
+                    extra = self.roster.assign(nxt.mission.fleet.count)
+                    self._assign(extra, "heard")
             finally:
                 for task in background:
                     task.cancel()
                 await asyncio.gather(*background, return_exceptions=True)
-        return self._result()
+        return result
+
+    async def _mission(self) -> LiveResult:
+        """Bring up, fly and end the mission begun; its result, also to on_mission_done."""
+        try:
+            if not self.end.is_set():
+                await self._bring_up_all()
+        except LinkError as exc:
+            if not self.s.serve:
+                raise
+            log.warning("%s: %s", self.mission_id, exc)  # a service goes on to the next one
+            self.stop(f"not flown: {exc}", land=False)
+        if not self.end.is_set():
+            await self._fly()
+        await self._finish()
+        result = self._result()
+        if self.on_mission_done is not None:  # writing figures takes a while: off the loop
+            await asyncio.to_thread(self.on_mission_done, result, self.mission, self.mission_id)
+        return result
+
+    async def _next(self) -> Queued | None:
+        """Idle until a queued mission may fly (None: shut down)."""
+        if not self.exiting:
+            self._phase("idle")
+            log.info("serving: %d missions queued; upload one to fly it", len(self.queue))
+        while not self.exiting:
+            if self.auto and (nxt := self.queue.pop()) is not None:
+                return nxt
+            self.wake.clear()
+            await self.wake.wait()
+        return None
 
     def _background_done(self, task: asyncio.Task[None]) -> None:
         """A loop that must run for the whole flight died: a bug. Hold everyone and say so."""
         if task.cancelled() or task.exception() is None:
             return
         log.error("%s failed", task.get_coro(), exc_info=task.exception())
-        self.stop(f"internal error: {task.exception()!r}", land=False)
+        self.shutdown(f"internal error: {task.exception()!r}")
 
     async def _heartbeats(self) -> None:
         beat = protocol.heartbeat()
@@ -340,27 +435,24 @@ class Daemon:
         # that much out of every later collection's walk.
         gc.collect()
         gc.freeze()
-        n = self.roster.size
-        self.streaming = np.zeros(n, dtype=bool)
-        self.flying = np.zeros(n, dtype=bool)
-        self.u1, self.u2 = np.zeros(n), np.zeros(n)
-        self.held = np.zeros(n, dtype=np.int64)  # HELD_*: an operator's takeover
-        self.held_at = np.zeros(n)
-        self.reporter = GcsReporter(self.roster.keys, self.s.signing_key)
-        if self.bridge is not None:
-            self.publisher = Publisher(self.bridge, self.mission_id, self.roster.keys)
-            self.publisher.phase(0.0, "starting", n)
-        self.network_of = np.array([k[0] for k in self.roster.keys], dtype=np.int64)
-        self.sysid_of = np.array([k[1] for k in self.roster.keys], dtype=np.int64)
+        self._assign(extra, "answered")
+
+    def _assign(self, extra: list[tuple[int, int]], heard: str) -> None:
+        """The mission's fleet is set: per-vehicle state, and say who flies."""
+        n, want = self.roster.size, self.mission.fleet.count
+        self._fleet(n)
+        self._phase("starting")
         if extra:
             self._event(f"{len(extra)} vehicles beyond the mission's {want} left out: {extra}")
         if n < want:
-            self._event(f"only {n} of {want} vehicles answered; flying with them")
+            self._event(f"only {n} of {want} vehicles {heard}; flying with them")
         else:
-            self._event(f"discovered {n} vehicles")
+            self._event(f"{self.mission_id}: {n} vehicles")
 
     def _bring_up_plan(self) -> BringUp:
-        return BringUp(self.s.telemetry_hz, self.mission.fleet.altitude, self.mission.dt)
+        """Position and attitude at twice the guidance rate: a pose at most half a tick old."""
+        m = self.mission
+        return BringUp(2.0 / m.dt, m.fleet.altitude, m.dt)
 
     async def _bring_up_all(self) -> None:
         plan = self._bring_up_plan()
@@ -380,9 +472,9 @@ class Daemon:
                 + "; ".join(f"{k}: {v}" for k, v in self.failures.items())
             )
         self._event(f"{int(self.flying.sum())} vehicles in OFFBOARD, mission starts")
-        if self.publisher is not None:
-            self.publisher.phase(0.0, "flying", self.roster.size)
-            self.publisher.bridge.set_mission_state(self.mission_id, "flying")
+        self._phase("flying")
+        if self.bridge is not None:
+            self.bridge.set_mission_state(self.mission_id, "flying")
 
     # The mission -------------------------------------------------------------------------
 
@@ -402,6 +494,8 @@ class Daemon:
         self.memory = FleetMemory.initial(self.roster.poses(), self.n_pred)
         self.was_active = np.zeros(n, dtype=bool)
         self.ever_active = np.zeros(n, dtype=bool)
+        if self.paused:  # `hold` came during bring-up
+            self._pause()
         # The cyclic garbage collector runs when it pleases, so a collection can land inside a
         # tick (a late tick). During the mission it runs in each tick's slack instead, after
         # the setpoints are out (what was built before is frozen out of its walks, see
@@ -430,7 +524,7 @@ class Daemon:
             if behind > 0:  # a stall: resynchronise rather than fly a burst of ticks
                 self.timing.skipped += behind
                 due += behind * dt
-            if self.mission_t0 is not None and not self.end.is_set():
+            if self.mission_t0 is not None and not self.end.is_set() and not self.paused:
                 self._tick(due)
                 self._collect_garbage()
             else:
@@ -449,6 +543,16 @@ class Daemon:
         if self.k_last < 0:
             self.k0 = slot  # the first tick is mission time 0
         k = slot - self.k0
+        if self.resumed:  # the mission's clock stood still while held
+            self.resumed = False
+            self.k0 += k - self.k_last - 1
+            k = self.k_last + 1
+            # The threats moved meanwhile: no finite difference across the hold, eqs. (22)-(23).
+            self.memory = dataclasses.replace(
+                self.memory,
+                pred_prev_seen=np.zeros_like(self.memory.pred_prev_seen),
+                target_prev_valid=False,
+            )
         elapsed = (k - self.k_last) * m.dt if self.k_last >= 0 else m.dt
         self.k_last = k
         now = self.clock.now()
@@ -532,12 +636,13 @@ class Daemon:
         self, t: float, pose: np.ndarray, info: FleetInfo, picture: Any, active: np.ndarray
     ) -> None:
         mode = self.memory.mode
-        accumulate(
-            self.acc, t, pose, mode, info, picture.pred_pos, picture.pred_seen, picture.target
-        )
+        acc, recorder = self.acc, self.recorder
+        assert acc is not None  # both made by _fly
+        assert recorder is not None
+        accumulate(acc, t, pose, mode, info, picture.pred_pos, picture.pred_seen, picture.target)
         pred_pose = np.column_stack((picture.pred_pos, picture.pred_heading))
         target = np.array([picture.target[0], picture.target[1], 0.0])
-        self.recorder.put(t, pose, mode, info.cluster, pred_pose, target)
+        recorder.put(t, pose, mode, info.cluster, pred_pose, target)
         if self.publisher is not None:
             r = self.roster
             self.publisher.tick(t, pose, r.rel_alt, mode, info.cluster, info.n_clusters, active)
@@ -551,7 +656,7 @@ class Daemon:
                     self.link.send_gcs(network, codec.encode(msg))
         if self.progress is not None:
             names = {FleetMode(c).name.lower(): int((mode == c).sum()) for c in FleetMode}
-            self.progress(Status(t, names, info.n_clusters, self.acc.survivors, mode.size))
+            self.progress(Status(t, names, info.n_clusters, acc.survivors, mode.size))
 
     def _any_gcs(self) -> bool:
         return any(self.router.endpoints(k) for k in range(self.s.networks))
@@ -591,6 +696,8 @@ class Daemon:
         r = self.roster
         while True:
             await self.clock.sleep(SUPERVISE_PERIOD)
+            if self.paused:  # held: every vehicle stays in HOLD until `resume`
+                continue
             now = self.clock.now()
             linked = r.linked(now, self.s.link_timeout)
             lost = self.flying & linked & ~r.terminated & (r.custom_mode != protocol.OFFBOARD)
@@ -599,9 +706,13 @@ class Daemon:
                 if i in self.recovering or self.retry_at.get(i, -math.inf) > now:
                     continue
                 self.recovering.add(i)
-                task = asyncio.create_task(self._recover(i, plan))
-                self._tasks.add(task)
-                task.add_done_callback(self._tasks.discard)
+                self._spawn(self._recover(i, plan))
+
+    def _spawn(self, step: Coroutine[Any, Any, None]) -> None:
+        """A procedure run beside the loop, cancelled when the mission ends."""
+        task = asyncio.create_task(step)
+        self._tasks.add(task)
+        task.add_done_callback(self._tasks.discard)
 
     async def _recover(self, i: int, plan: BringUp) -> None:
         label = self.roster.label(i)
@@ -628,7 +739,9 @@ class Daemon:
         r = self.roster
         up = np.flatnonzero(self.streaming & ~r.terminated).tolist()
         self.streaming[:] = False
-        aborted = self.return_home or self.ended.startswith(("signal", "internal error"))
+        aborted = self.return_home or self.ended.startswith(
+            ("signal", "internal error", "superseded", "not flown")
+        )
         final: MissionPhase = "aborted" if aborted else "done"
         if self.return_home:  # abort: straight back to where each took off, and land there
             self._event(f"mission aborted ({self.ended}): {len(up)} vehicles return and land")
@@ -650,6 +763,7 @@ class Daemon:
         self._phase(final)
 
     def _phase(self, phase: MissionPhase) -> None:
+        self.phase = phase
         if self.publisher is None:
             return
         self.publisher.phase(self._mission_time(), phase, self.roster.size)
@@ -659,27 +773,87 @@ class Daemon:
     # MQTT inbound ----------------------------------------------------------------------------
 
     def _on_upload(self, mission_id: str, mission: Mission) -> str:
-        """`swarmd run` flies the mission it was started with: an upload is refused, saying so
-        (a service that queues uploads is issue 5's remaining work)."""
-        del mission
-        raise MissionError(
-            [
-                f"upload {mission_id}: this swarmd flies the mission it was started with "
-                f"({self.mission_id}); it does not queue uploads"
-            ]
-        )
+        """Queue an upload to fly after the current mission ("flying": nothing was, it starts
+        now). Without --serve swarmd flies only the mission it was started with: refused."""
+        if not self.s.serve:
+            refused = (
+                f"upload {mission_id}: this swarmd flies only the mission it was started with "
+                f"({self.mission_id}); run it with --serve to fly uploads"
+            )
+            raise MissionError([refused])
+        count, most = mission.fleet.count, self.s.capacity
+        if count > most:
+            too_many = (
+                f"fleet.count: must be <= {most}, got {count} (this swarmd "
+                f"hears {self.s.networks} networks of {self.s.ids_per_network} system ids)"
+            )
+            raise MissionError([too_many])
+        place = self.queue.put(mission_id, mission)
+        self.wake.set()
+        now = self.phase == "idle" and self.auto and place == 1
+        self._event(f"upload {mission_id} ({mission.name}): " + (
+            "flying it now" if now else f"queued, number {place} in line"))  # fmt: skip
+        return "flying" if now else "queued"
 
     def _on_command(self, name: CommandName) -> None:
-        """hold: end the mission holding every vehicle; abort: every vehicle returns to its
-        launch point and lands. start and resume need a queue of missions: refused in the log."""
+        """hold: every vehicle holds where it is, the guidance and its clock stop; resume: they
+        fly back to OFFBOARD and the mission goes on; abort: every vehicle returns to its launch
+        point and lands, and the queue waits for start; start: the next queued mission flies
+        now (one flying is ended holding, and the next takes the vehicles from there)."""
         self._event(f"MQTT command: {name}")
         if name == "hold":
-            self.stop("command hold", land=False)
+            self._hold()
+        elif name == "resume":
+            self._resume()
         elif name == "abort":
+            self.auto = False
+            if self.phase == "idle":
+                log.warning("abort: no mission flying; the queue waits for start")
             self.return_home = True
             self.stop("command abort")
         else:
-            log.warning("MQTT command %r: not supported by swarmd run (one mission per run)", name)
+            self._start()
+
+    def _hold(self) -> None:
+        if self.paused or self.phase not in ("starting", "flying"):
+            log.warning("hold: no mission flying (%s)", "held" if self.paused else self.phase)
+            return
+        self.paused = True
+        if self.phase == "starting":
+            self._event("hold: the vehicles hold once brought up")
+        else:
+            self._pause()
+
+    def _pause(self) -> None:
+        """Every vehicle swarmd flies to HOLD where it is; each rejoins on resume."""
+        up = self.flying & ~self.roster.terminated & (self.held == HELD_NONE)
+        for i in np.flatnonzero(up).tolist():
+            self._spawn(self._try(i, self.pilot.hold(i)))
+        self.was_active[:] = False
+        self._event(f"held: {int(up.sum())} vehicles hold where they are until resume")
+        self._phase("held")
+
+    def _resume(self) -> None:
+        if not self.paused:
+            log.warning("resume: nothing held (%s)", self.phase)
+            return
+        self.paused = False
+        if self.phase == "held":
+            self.resumed = True
+            self._event("resumed: flying every vehicle back to OFFBOARD")
+            self._phase("flying")
+
+    def _start(self) -> None:
+        if not self.s.serve:
+            log.warning("start: this swarmd flies one mission; run it with --serve to queue")
+            return
+        if not self.queue:
+            log.warning("start: no mission queued")
+            return
+        self.auto = True
+        if self.phase != "idle":
+            self.stop("superseded by start", land=False)
+        self.wake.set()
 
     async def _try(self, i: int, step: Any) -> None:
         try:
@@ -689,8 +863,8 @@ class Daemon:
 
     def _result(self) -> LiveResult:
         m = self.mission
-        recorder = getattr(self, "recorder", None) or Recorder(self.roster.size, self.n_pred)
-        acc = getattr(self, "acc", None)
+        recorder = self.recorder or Recorder(self.roster.size, self.n_pred)
+        acc = self.acc
         metrics: dict[str, Any] = {"mission": m.name, "seed": m.seed}
         if acc is not None:
             metrics.update(acc.result())
@@ -703,7 +877,7 @@ class Daemon:
         counts = r.counts
         link = self.link.counts
         return {
-            "wall_time_s": None,
+            "wall_time_s": time.perf_counter() - self.wall0,
             "ended": self.ended or "not started",
             "vehicles_discovered": r.size,
             "vehicles_flown": int(self.flying.sum()),

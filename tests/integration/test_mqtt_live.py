@@ -110,7 +110,7 @@ def test_state_and_events_arrive_while_flying_and_an_upload_is_refused(
     assert verdicts["bad-1"]["state"] == "rejected"
     assert any("fleet.count" in e for e in verdicts["bad-1"]["errors"])
     assert verdicts["good-1"]["state"] == "rejected"
-    assert "does not queue uploads" in verdicts["good-1"]["errors"][0]
+    assert "run it with --serve" in verdicts["good-1"]["errors"][0]
     assert verdicts["mqtt-live"]["state"] == "done"
 
 

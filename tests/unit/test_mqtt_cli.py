@@ -99,3 +99,10 @@ def test_default_ids() -> None:
     assert default_id(Path("fig10-formation.json"), content + b" ") != first  # edited: new
     assert default_id(Path("my mission (2).json"), content).startswith("my-mission-2-")
     assert default_id(Path("ÆØÅ.json"), content).startswith("mission-")
+
+
+def test_serve_needs_a_broker(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """`swarmd run --serve` flies uploads, which come over MQTT: refused before it listens."""
+    path = write(tmp_path, TINY)
+    assert main(["run", "--mission", str(path), "--serve", "--quiet"]) == 2
+    assert "--serve: needs --mqtt URL" in capsys.readouterr().err
