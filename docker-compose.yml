@@ -11,9 +11,13 @@
 #   add a UDP link in QGroundControl to 127.0.0.1:14540, swarmd's port published to the host.
 # - MQTT: the broker on 127.0.0.1:1883, e.g.
 #   mosquitto_sub -h 127.0.0.1 -u operator -P "$MQTT_OPERATOR_PASSWORD" -t 'swarmd/#' -v
-# swarmd exits when the mission ends (`docker compose up --exit-code-from swarmd` then stops
-# the rest); the outputs are in the volume:
-#   docker compose run --rm --no-deps --entrypoint ls swarmd -l /data/swarm1
+# - Missions: swarmd flies the default mission, then every mission uploaded over MQTT, one
+#   after another (`swarmd run --serve`), e.g. from the host with the operator's login:
+#   swarmd upload missions/fig10-formation.json --mqtt mqtt://127.0.0.1:1883 \
+#     --mqtt-username operator --swarm-id swarm1   # password from $SWARMD_MQTT_PASSWORD
+# `docker compose down` (SIGTERM) holds every vehicle in the air and stops swarmd. Each
+# mission's outputs are in the volume, one folder per mission id:
+#   docker compose run --rm --no-deps --entrypoint ls swarmd -lR /data/swarm1
 #
 # tests/unit/test_compose.py checks this file against the Compose Specification and the
 # commands against the real command lines; tests/integration/test_compose_services.py runs the
@@ -70,6 +74,7 @@ services:
       - ${SWARMD_DISCOVERY_TIMEOUT:-600}
       - --out
       - /data/${SWARMD_SWARM_ID:-swarm1}
+      - --serve
     environment:
       SWARMD_MQTT_PASSWORD: ${MQTT_SWARMD_PASSWORD:?set MQTT_SWARMD_PASSWORD (see .env.example)}
       # MAVLink 2 signing, off unless set (in the shell or .env); the fleet needs the same.

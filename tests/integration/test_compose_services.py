@@ -32,7 +32,9 @@ import pytest
 from paho.mqtt.enums import CallbackAPIVersion
 
 from swarmd import mavlink as mav
+from swarmd.daemon.daemon import mission_id_of
 from swarmd.daemon.demo import free_ports
+from swarmd.mission import load_mission
 from swarmd.mqtt.payloads import Summary
 
 pytestmark = pytest.mark.integration
@@ -280,6 +282,33 @@ class Station:
         }
 
 
+UPLOAD_ID = "again-1"
+
+
+def _state(operator: Subscriber, mission_id: str) -> str | None:
+    """The newest mission/status state the operator heard for `mission_id`."""
+    states = [
+        json.loads(payload)["state"]
+        for topic, payload, _ in operator.messages
+        if topic == f"swarmd/{SWARM}/mission/status" and json.loads(payload)["id"] == mission_id
+    ]
+    return states[-1] if states else None
+
+
+def _upload(port: int, password: str, tmp: Path) -> subprocess.CompletedProcess[str]:
+    """`swarmd upload` of fig12-close as the operator, from this machine."""
+    argv = [
+        shutil.which("swarmd", path=str(Path(sys.executable).parent)) or "swarmd",
+        "upload", str(ROOT / "missions" / "fig12-close.json"), "--id", UPLOAD_ID,
+        "--mqtt", f"mqtt://{LOOPBACK}:{port}", "--mqtt-username", "operator",
+        "--swarm-id", SWARM,
+    ]  # fmt: skip
+    env = {**os.environ, "SWARMD_MQTT_PASSWORD": password}
+    return subprocess.run(
+        argv, env=env, capture_output=True, text=True, timeout=60, check=False, cwd=tmp
+    )
+
+
 def _env(compose: Compose, **settings: str) -> dict[str, str]:
     """The variables compose would read from .env: fresh passwords, then `settings`."""
     env = {name: secrets.token_urlsafe(12) for name in compose.placeholders()}
@@ -307,6 +336,7 @@ def test_compose_services_fly_the_mission_and_report_over_mqtt(
     host.paths["/app/missions"] = ROOT / "missions"
     host.paths["/data"] = tmp_path / "swarmd-out"
     passed = compose.passed_through()
+    first = mission_id_of(load_mission(ROOT / "missions" / "fig12-close.json"))
     try:
         with _broker(compose, resolved, host, tmp_path) as port:
             operator = Subscriber("operator", env["MQTT_OPERATOR_PASSWORD"], port)
@@ -321,18 +351,32 @@ def test_compose_services_fly_the_mission_and_report_over_mqtt(
                 # depends_on: the fleet starts once swarmd's healthcheck sees it listening.
                 _wait("swarmd", lambda: _udp_bound(listen), swarmd)
                 with _process(fleet_argv, fleet_env, tmp_path / "fleet.log"):
-                    code = swarmd.wait(timeout=MISSION_S)
+                    # swarmd serves: once the default mission is done, the operator uploads
+                    # the next (the command the compose file's comment gives) and it flies.
+                    _wait("the first mission", lambda: _state(operator, first) == "done",
+                          swarmd, MISSION_S)  # fmt: skip
+                    upload = _upload(port, env["MQTT_OPERATOR_PASSWORD"], tmp_path)
+                    _wait("the upload", lambda: _state(operator, UPLOAD_ID) == "done",
+                          swarmd, MISSION_S)  # fmt: skip
+                    swarmd.terminate()  # docker compose down
+                    code = swarmd.wait(timeout=30)
             time.sleep(0.5)  # the last retained messages
             operator.close()
     finally:
         station.close()
     log = (tmp_path / "swarmd.log").read_text()
     assert code == 0, log
-    metrics = json.loads((tmp_path / "swarmd-out" / SWARM / "metrics.json").read_text())
+    assert upload.returncode == 0, upload.stdout + upload.stderr
+    assert upload.stdout.startswith((f"flying: {UPLOAD_ID}", f"queued: {UPLOAD_ID}"))
+    out = tmp_path / "swarmd-out" / SWARM
+    metrics = json.loads((out / first / "metrics.json").read_text())
     assert metrics["ended"] == "gathered on the target", log
     assert metrics["vehicles_flown"] == 4
     assert metrics["survivors"] == 4
-    assert (tmp_path / "swarmd-out" / SWARM / "flight.tlog").stat().st_size > 0
+    again = json.loads((out / UPLOAD_ID / "metrics.json").read_text())
+    assert again["mission"] == "fig12-close"
+    assert again["ended"] == "gathered on the target", log
+    assert (out / "flight.tlog").stat().st_size > 0
     # swarmd forwarded every vehicle to the ground station of --gcs.
     assert station.heartbeats() == {1, 2, 3, 4}
     # The operator, logged in on the broker's port, heard the swarm's summary while it flew.
