@@ -53,7 +53,7 @@ from swarmd.daemon.contacts import Contacts
 from swarmd.daemon.flight import BringUp, FlightError, Pilot
 from swarmd.daemon.gcs import GcsReporter
 from swarmd.daemon.geo import Geodesy
-from swarmd.daemon.link import Addr, MavlinkLink
+from swarmd.daemon.link import COMPID, SYSID, Addr, MavlinkLink
 from swarmd.daemon.publish import Publisher
 from swarmd.daemon.queue import MissionQueue, Queued
 from swarmd.daemon.record import Recorder, Timing, accumulate
@@ -152,7 +152,7 @@ class Daemon:
         self.s = settings
         self.clock = Clock(settings.time_scale)
         geodesy = Geodesy.of(settings.mission)  # until _begin: each mission has its own
-        self.roster = Roster(geodesy, Contacts(0, np.zeros(2), geodesy))
+        self.roster = Roster(geodesy, Contacts(0, np.zeros(2), geodesy), SYSID, COMPID)
         self.router = Router(settings.gcs, settings.networks)
         self.link = MavlinkLink(
             settings.listen,

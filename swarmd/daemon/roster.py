@@ -78,8 +78,11 @@ class Candidate:
 class Roster:
     """Discovered vehicles and their newest telemetry (arrays of length N once assigned)."""
 
-    def __init__(self, geodesy: Geodesy, contacts: Contacts, own_sysid: int = 255) -> None:
-        self.own_sysid = own_sysid  # swarmd's system id, that acks are addressed to
+    def __init__(
+        self, geodesy: Geodesy, contacts: Contacts, own_sysid: int = 255, own_compid: int = 191
+    ) -> None:
+        self.own_sysid = own_sysid  # swarmd's system and component ids, that acks are
+        self.own_compid = own_compid  # addressed to
         self.geodesy = geodesy
         self.contacts = contacts
         self.candidates: dict[Key, Candidate] = {}
@@ -218,9 +221,13 @@ class Roster:
         self.landed[i] = mav.integer(msg, "landed_state")
 
     def _ack(self, i: int, msg: mav.Message, now: float) -> None:
-        """An ack addressed to another station on a shared link is not swarmd's answer."""
+        """An ack addressed to another station on a shared link is not swarmd's answer: nor
+        one to another component of its system id (QGroundControl is 255/190 where swarmd is
+        255/191, and an operator's DO_SET_MODE must not pass for swarmd's)."""
         del now
         if mav.integer(msg, "target_system") not in (0, self.own_sysid):
+            return
+        if mav.integer(msg, "target_component") not in (0, self.own_compid):
             return
         if self.on_ack is not None:
             self.on_ack(i, mav.integer(msg, "command"), mav.integer(msg, "result"))

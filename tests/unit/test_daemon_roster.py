@@ -509,11 +509,19 @@ def test_fresh_goes_stale_with_time_alone() -> None:
     assert not r.fresh(7.5, 3.0, 1.0)[0]
 
 
-@pytest.mark.parametrize(("target", "taken"), [(0, True), (255, True), (200, False)])
-def test_an_ack_is_taken_only_if_addressed_to_swarmd(target: int, taken: bool) -> None:
+@pytest.mark.parametrize(
+    ("target", "component", "taken"),
+    [(0, 0, True), (255, 0, True), (255, 191, True), (200, 0, False), (255, 190, False)],
+    ids=["broadcast", "swarmd-any", "swarmd", "another-station", "qgc-on-255"],
+)
+def test_an_ack_is_taken_only_if_addressed_to_swarmd(
+    target: int, component: int, taken: bool
+) -> None:
     r = fleet(1)
     acks: list[tuple[int, int, int]] = []
     r.on_ack = lambda i, c, res: acks.append((i, c, res))
-    ack = mav.build("COMMAND_ACK", command=400, result=0, target_system=target)
+    ack = mav.build(
+        "COMMAND_ACK", command=400, result=0, target_system=target, target_component=component
+    )
     r.handle(0, ADDR, wire(ack, 1), 1.0)
     assert acks == ([(0, 400, 0)] if taken else [])
