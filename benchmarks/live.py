@@ -29,8 +29,9 @@ import time
 from pathlib import Path
 from typing import Any
 
-from swarmd.daemon.daemon import Daemon, Settings
+from swarmd.daemon.daemon import Daemon
 from swarmd.daemon.demo import free_ports, stop_fleet
+from swarmd.daemon.settings import Settings
 from swarmd.mission import load_mission, mission_from_data
 
 SIZES = [25, 100, 254]

@@ -28,8 +28,9 @@ from typing import Any
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))  # tests.integration.qgc, the station
 
-from swarmd.daemon.daemon import Daemon, Settings  # noqa: E402
+from swarmd.daemon.daemon import Daemon  # noqa: E402
 from swarmd.daemon.demo import free_ports, stop_fleet  # noqa: E402
+from swarmd.daemon.settings import Settings  # noqa: E402
 from swarmd.mission import mission_from_data  # noqa: E402
 from tests.integration.qgc import QgcStation  # noqa: E402
 

@@ -16,7 +16,8 @@ from typing import Any
 
 from swarmd.cli_types import IDS_PER_NETWORK, ids_per_network, number_in, udp_address
 from swarmd.clock import MAX_SCALE
-from swarmd.daemon.daemon import Daemon, LiveResult, OnMissionDone, Settings, Status
+from swarmd.daemon.daemon import Daemon
+from swarmd.daemon.settings import LiveResult, OnMissionDone, Settings, Status
 from swarmd.daemon.tlog import Tlog
 from swarmd.errors import ConfigError
 from swarmd.mavlink import signing_key

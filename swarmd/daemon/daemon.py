@@ -23,30 +23,28 @@ heard (discovery never stops listening), from wherever they are. `hold` pauses a
 vehicle in HOLD, no ticks, the mission's clock stopped), `resume` flies them back to OFFBOARD;
 `abort` returns them home and keeps the queue waiting for `start`; `start` flies the next
 queued mission now, ending the one flying with every vehicle held in the air.
+
+This module is the daemon's life: links, discovery, bring-up, the loops, the end. One tick is
+in ticking.py, what MQTT asks of it in operations.py (both mixed into Daemon), operators'
+takeovers in takeover.py, its settings and results in settings.py.
 """
 
 from __future__ import annotations
 
 import asyncio
 import contextlib
-import dataclasses
 import gc
 import logging
 import math
-import re
 import time
 from collections.abc import Callable, Coroutine
-from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
 from swarmd import mavlink as mav
-from swarmd.cli_types import IDS_PER_NETWORK
 from swarmd.clock import Clock
-from swarmd.core.fleet import FleetInfo, FleetMemory, FleetObservation, fleet_guidance, restart
-from swarmd.core.geometry import norm
-from swarmd.core.modes import FleetMode
+from swarmd.core.fleet import FleetMemory
 from swarmd.daemon import gcs, protocol
 from swarmd.daemon.commander import Commander
 from swarmd.daemon.contacts import Contacts
@@ -54,91 +52,32 @@ from swarmd.daemon.flight import BringUp, FlightError, Pilot
 from swarmd.daemon.gcs import GcsReporter
 from swarmd.daemon.geo import Geodesy
 from swarmd.daemon.link import COMPID, SYSID, Addr, MavlinkLink
+from swarmd.daemon.operations import Operations
 from swarmd.daemon.publish import Publisher
 from swarmd.daemon.queue import MissionQueue, Queued
-from swarmd.daemon.record import Recorder, Timing, accumulate
+from swarmd.daemon.record import Recorder, Timing, telemetry
 from swarmd.daemon.roster import Roster
 from swarmd.daemon.router import Router, takeover
 from swarmd.daemon.router import target_of as router_target
-from swarmd.daemon.tlog import Tlog
-from swarmd.errors import LinkError, MissionError
+from swarmd.daemon.settings import LiveResult, OnMissionDone, Settings, Status, mission_id_of
+from swarmd.daemon.takeover import Takeovers
+from swarmd.daemon.ticking import Ticking
+from swarmd.errors import LinkError
 from swarmd.mission import Mission, target_pose, world_params
 from swarmd.mqtt.bridge import MqttBridge
-from swarmd.mqtt.payloads import CommandName, EventKind, MissionPhase
-from swarmd.mqtt.settings import MqttSettings
+from swarmd.mqtt.payloads import EventKind, MissionPhase
 from swarmd.sim.metrics import MetricsAccumulator
-from swarmd.sim.runner import Trajectory
 
 log = logging.getLogger(__name__)
 
-LATE = 0.1  # of a period: setpoints out later than this after the deadline make a late tick
-ALT_GAIN = 0.5  # 1/s: vertical speed per metre of altitude error
-ALT_SPEED = 1.0  # m/s: the most the altitude hold asks for
 HEARTBEAT_PERIOD = 1.0
 SUPERVISE_PERIOD = 0.5  # mission seconds between checks for vehicles to fly back
-HELD_NONE, HELD_COMMANDED, HELD_AWAY = 0, 1, 2  # an operator's takeover of a vehicle
-HOLD_GRACE = 3.0  # mission seconds a commanded vehicle may stay in OFFBOARD (command refused)
 GC_MIDDLE_EVERY = 10  # ticks between collections of the middle generation
 GC_FULL_EVERY = 600  # ticks between full collections
 RECOVER_BACKOFF = 5.0  # mission seconds before a failed recovery is tried again
 
 
-@dataclass(frozen=True, slots=True)
-class Settings:
-    """Everything `swarmd run` is told, built once at the edge."""
-
-    mission: Mission
-    listen: Addr = ("127.0.0.1", 14540)
-    mqtt: MqttSettings | None = None  # publish state and take commands over MQTT
-    ids_per_network: int = IDS_PER_NETWORK
-    time_scale: float = 1.0
-    discovery_timeout: float = 30.0  # mission seconds to wait for the whole fleet
-    signing_key: bytes | None = None
-    link_timeout: float = 1.5  # mission seconds without a heartbeat: out of the network
-    pose_timeout: float = 1.5  # mission seconds without position or attitude: same
-    hold_s: float = 2.0  # mission seconds of hold before landing at the end
-    tlog: Tlog | None = None
-    gcs: tuple[Addr, ...] = ()  # ground stations to forward the fleet to (network k: port + k)
-    serve: bool = False  # after the mission, fly MQTT uploads as they come, until a signal
-
-    @property
-    def networks(self) -> int:
-        return max(1, math.ceil(self.mission.fleet.count / self.ids_per_network))
-
-    @property
-    def capacity(self) -> int:
-        """The most vehicles the links can hear: every system id of every network."""
-        return self.networks * self.ids_per_network
-
-
-@dataclass(frozen=True, slots=True)
-class Status:
-    """A tick's one-line view, for progress displays."""
-
-    t: float
-    modes: dict[str, int]
-    clusters: int
-    survivors: int
-    fleet: int
-
-
-@dataclass(slots=True)
-class LiveResult:
-    metrics: dict[str, Any]
-    trajectory: Trajectory
-    events: list[str] = field(default_factory=list)
-
-
-def mission_id_of(mission: Mission) -> str:
-    """A mission file's id on MQTT: its name, made a valid upload id."""
-    return re.sub(r"[^A-Za-z0-9_.:@-]", "-", mission.name)[:128] or "mission"
-
-
-OnMissionDone = Callable[[LiveResult, Mission, str], None]
-"""(result, mission, mission id), called as each mission ends."""
-
-
-class Daemon:
+class Daemon(Operations, Ticking):
     """A mission flown live, then (`Settings.serve`) every mission uploaded after it, one after
     another. `await Daemon(settings).run()`; `stop(reason)` ends the mission flying,
     `shutdown(reason)` that and the service."""
@@ -215,8 +154,7 @@ class Daemon:
         self.streaming = np.zeros(n, dtype=bool)
         self.flying = np.zeros(n, dtype=bool)  # brought up at least once
         self.u1, self.u2 = np.zeros(n), np.zeros(n)  # the latest guidance command
-        self.held = np.zeros(n, dtype=np.int64)  # HELD_*: an operator's takeover
-        self.held_at = np.zeros(n)
+        self.takeovers = Takeovers(n)
         self.network_of = np.array([k[0] for k in self.roster.keys], dtype=np.int64)
         self.sysid_of = np.array([k[1] for k in self.roster.keys], dtype=np.int64)
         self.was_active = np.zeros(n, dtype=bool)  # in the network at the last tick
@@ -249,9 +187,9 @@ class Daemon:
         frame = mav.frame_bytes(msg)
         target = router_target(msg)
         if target == 0:
-            vehicles = [a for (net, _), a in self._vehicle_addrs() if net == network]
+            vehicles = [a for (net, _), a in self.roster.addresses() if net == network]
         else:
-            found = self._vehicle_addr(network, target)
+            found = self.roster.address_of(network, target)
             if found is None:
                 self.router.unroutable += 1
                 return
@@ -264,26 +202,10 @@ class Daemon:
         if what is not None and i is not None and self.mission_t0 is not None:
             self._take_over(i, what)
 
-    def _vehicle_addrs(self) -> list[tuple[tuple[int, int], Addr]]:
-        r = self.roster
-        if r.keys:
-            return list(zip(r.keys, r.addr, strict=True))
-        return [(k, c.addr) for k, c in r.candidates.items()]
-
-    def _vehicle_addr(self, network: int, sysid: int) -> Addr | None:
-        r = self.roster
-        i = r.index.get((network, sysid))
-        if i is not None:
-            return r.addr[i]
-        c = r.candidates.get((network, sysid))
-        return None if c is None else c.addr
-
     def _take_over(self, i: int, what: str) -> None:
         """An operator commanded vehicle i: swarmd holds off until it is back in OFFBOARD."""
-        if self.held[i] == HELD_NONE:
+        if self.takeovers.take(i, self.clock.now()):
             self._vehicle_event(i, f"taken over by an operator ({what}): held off", gcs.WARNING)
-        self.held[i] = HELD_COMMANDED
-        self.held_at[i] = self.clock.now()
 
     def _sysid(self, index: int) -> int:
         return self.roster.keys[index][1]
@@ -408,7 +330,7 @@ class Daemon:
     async def _heartbeats(self) -> None:
         beat = protocol.heartbeat()
         while True:
-            for (network, _), addr in self._vehicle_addrs():
+            for (network, _), addr in self.roster.addresses():
                 self.link.send(network, addr, beat)
             for network in range(self.s.networks):  # swarmd is a component of its own
                 self.link.send_gcs(network, self.link.codecs[network].encode(beat))
@@ -535,161 +457,6 @@ class Daemon:
         k = self.k_last
         gc.collect(2 if k % GC_FULL_EVERY == 0 else 1 if k % GC_MIDDLE_EVERY == 0 else 0)
 
-    def _tick(self, due: float) -> None:
-        wall0 = time.perf_counter()
-        m, p = self.mission, self.params
-        assert self.mission_t0 is not None
-        slot = round((due - self.mission_t0) / m.dt)
-        if self.k_last < 0:
-            self.k0 = slot  # the first tick is mission time 0
-        k = slot - self.k0
-        if self.resumed:  # the mission's clock stood still while held
-            self.resumed = False
-            self.k0 += k - self.k_last - 1
-            k = self.k_last + 1
-            # The threats moved meanwhile: no finite difference across the hold, eqs. (22)-(23).
-            self.memory = dataclasses.replace(
-                self.memory,
-                pred_prev_seen=np.zeros_like(self.memory.pred_prev_seen),
-                target_prev_valid=False,
-            )
-        elapsed = (k - self.k_last) * m.dt if self.k_last >= 0 else m.dt
-        self.k_last = k
-        now = self.clock.now()
-        r = self.roster
-        offboard = r.custom_mode == protocol.OFFBOARD
-        self._update_held(offboard, now)
-        active = (
-            r.fresh(now, self.s.link_timeout, self.s.pose_timeout)
-            & self.flying
-            & offboard
-            & (self.held == HELD_NONE)
-            & ~r.terminated
-        )
-        pose = r.poses()
-        back = active & ~self.was_active & self.ever_active
-        if back.any():
-            self.memory = restart(self.memory, back, pose)
-        picture = self.contacts.picture(now)
-        pred_pos = np.nan_to_num(picture.pred_pos)  # the core ignores what is not seen
-        obs = FleetObservation(pose, active, pred_pos, picture.pred_seen, picture.target)
-        u1, u2, self.memory, info = fleet_guidance(
-            obs,
-            self.memory,
-            elapsed,
-            p.spacing,
-            p.fleet,
-            p.control,
-            p.target.mobile,
-        )
-        self.u1, self.u2 = u1, u2
-        wall1 = time.perf_counter()
-        self._send_setpoints(active)
-        wall2 = time.perf_counter()
-        self.timing.latency.append(wall2 - wall0)
-        self.timing.sending.append(wall2 - wall1)
-        if self.clock.now() - due > LATE * m.dt:
-            self.timing.late += 1
-        self._report_changes(active)  # the bookkeeping waits until the setpoints are out
-        self.was_active = active
-        self.ever_active |= active
-        t = k * m.dt
-        self._record(t, pose, info, picture, active)
-        if t + m.dt >= m.duration - 1e-9:
-            self.stop("duration")
-        elif not active.any() and not (self.flying & ~r.terminated).any():
-            self.stop("fleet lost")
-        elif self._gathered(pose, active, info, picture.target):
-            self.stop("gathered on the target")
-
-    def _update_held(self, offboard: np.ndarray, now: float) -> None:
-        """Taken-over vehicles: away once out of OFFBOARD; handed back once in it again (or
-        never taken at all if a commanded one is still in OFFBOARD after HOLD_GRACE)."""
-        held = self.held
-        held[(held == HELD_COMMANDED) & ~offboard] = HELD_AWAY
-        refused = (held == HELD_COMMANDED) & offboard & (now - self.held_at > HOLD_GRACE)
-        back = (held == HELD_AWAY) & offboard
-        held[refused | back] = HELD_NONE
-        for i in np.flatnonzero(back).tolist():
-            self._vehicle_event(i, "handed back to the swarm")
-
-    def _send_setpoints(self, active: np.ndarray) -> None:
-        """One setpoint to every vehicle in the stream: the guidance's command in the
-        network, zero velocity outside it; altitude held by the vertical speed."""
-        r = self.roster
-        on = active if active.size == self.streaming.size else np.zeros_like(self.streaming)
-        err = self.mission.fleet.altitude - r.rel_alt
-        down = -np.clip(ALT_GAIN * err, -ALT_SPEED, ALT_SPEED)
-        forward = np.where(on, self.u1, 0.0)
-        turn_cw = np.where(on, -self.u2, 0.0)  # MAVLink yaw rate is clockwise
-        boot_ms = int(self.clock.now() * 1000) & 0xFFFFFFFF
-        to = np.flatnonzero(self.streaming & ~r.terminated)
-        networks = self.network_of[to]
-        for network in np.unique(networks).tolist():
-            rows = to[networks == network]
-            frames = self.link.codecs[network].encode_velocity_setpoints(
-                self.sysid_of[rows].tolist(), boot_ms, forward[rows], turn_cw[rows], down[rows]
-            )
-            self.link.send_frames(network, [r.addr[i] for i in rows.tolist()], frames)
-
-    def _record(
-        self, t: float, pose: np.ndarray, info: FleetInfo, picture: Any, active: np.ndarray
-    ) -> None:
-        mode = self.memory.mode
-        acc, recorder = self.acc, self.recorder
-        assert acc is not None  # both made by _fly
-        assert recorder is not None
-        accumulate(acc, t, pose, mode, info, picture.pred_pos, picture.pred_seen, picture.target)
-        pred_pose = np.column_stack((picture.pred_pos, picture.pred_heading))
-        target = np.array([picture.target[0], picture.target[1], 0.0])
-        recorder.put(t, pose, mode, info.cluster, pred_pose, target)
-        if self.publisher is not None:
-            r = self.roster
-            self.publisher.tick(t, pose, r.rel_alt, mode, info.cluster, info.n_clusters, active)
-        if self.reporter is not None and self._any_gcs():
-            boot_ms = int(self.clock.now() * 1000) & 0xFFFFFFFF
-            frames, swarm = self.reporter.tick(t, boot_ms, mode, info.cluster, info.n_clusters)
-            for network, frame in frames:
-                self.link.send_gcs(network, frame)
-            for msg in swarm:
-                for network, codec in enumerate(self.link.codecs):
-                    self.link.send_gcs(network, codec.encode(msg))
-        if self.progress is not None:
-            names = {FleetMode(c).name.lower(): int((mode == c).sum()) for c in FleetMode}
-            self.progress(Status(t, names, info.n_clusters, acc.survivors, mode.size))
-
-    def _any_gcs(self) -> bool:
-        return any(self.router.endpoints(k) for k in range(self.s.networks))
-
-    def _gathered(
-        self, pose: np.ndarray, active: np.ndarray, info: FleetInfo, target: np.ndarray
-    ) -> bool:
-        """The survivors are on the target: every vehicle that can fly in the network is in
-        it (none away on a lost link or a recovery), their centroid within r of the target,
-        one cluster, no one evading. Operators' vehicles do not count."""
-        could = self.flying & ~self.roster.terminated & (self.held == HELD_NONE)
-        if not active.any() or (could & ~active).any() or info.n_clusters != 1:
-            return False
-        if (self.memory.mode[active] == FleetMode.EVADING).any():
-            return False
-        centroid = pose[active, :2].mean(axis=0)
-        return float(norm(centroid - target)) <= self.params.spacing.r
-
-    def _report_changes(self, active: np.ndarray) -> None:
-        left = self.was_active & ~active
-        joined = active & ~self.was_active & self.ever_active
-        for i in np.flatnonzero(left).tolist():
-            if self.roster.terminated[i]:
-                why = "flight terminated"
-            elif self.held[i] != HELD_NONE:
-                why = "operator"
-            else:
-                why = "link or OFFBOARD lost"
-            kind: EventKind = "inactivated" if self.roster.terminated[i] else "left_network"
-            self._vehicle_event(i, f"left the network ({why})", gcs.WARNING, kind)
-        for i in np.flatnonzero(joined).tolist():
-            self._vehicle_event(i, "rejoined the network", kind="rejoined_network")
-
     async def _supervise(self) -> None:
         """Fly back to OFFBOARD any vehicle that is heard again but not in OFFBOARD."""
         plan = self._bring_up_plan()
@@ -701,7 +468,7 @@ class Daemon:
             now = self.clock.now()
             linked = r.linked(now, self.s.link_timeout)
             lost = self.flying & linked & ~r.terminated & (r.custom_mode != protocol.OFFBOARD)
-            lost &= self.held == HELD_NONE  # an operator's vehicle is not flown back
+            lost &= self.takeovers.free  # an operator's vehicle is not flown back
             for i in np.flatnonzero(lost).tolist():
                 if i in self.recovering or self.retry_at.get(i, -math.inf) > now:
                     continue
@@ -770,91 +537,6 @@ class Daemon:
         if phase in ("done", "aborted"):
             self.publisher.bridge.set_mission_state(self.mission_id, phase)
 
-    # MQTT inbound ----------------------------------------------------------------------------
-
-    def _on_upload(self, mission_id: str, mission: Mission) -> str:
-        """Queue an upload to fly after the current mission ("flying": nothing was, it starts
-        now). Without --serve swarmd flies only the mission it was started with: refused."""
-        if not self.s.serve:
-            refused = (
-                f"upload {mission_id}: this swarmd flies only the mission it was started with "
-                f"({self.mission_id}); run it with --serve to fly uploads"
-            )
-            raise MissionError([refused])
-        count, most = mission.fleet.count, self.s.capacity
-        if count > most:
-            too_many = (
-                f"fleet.count: must be <= {most}, got {count} (this swarmd "
-                f"hears {self.s.networks} networks of {self.s.ids_per_network} system ids)"
-            )
-            raise MissionError([too_many])
-        place = self.queue.put(mission_id, mission)
-        self.wake.set()
-        now = self.phase == "idle" and self.auto and place == 1
-        self._event(f"upload {mission_id} ({mission.name}): " + (
-            "flying it now" if now else f"queued, number {place} in line"))  # fmt: skip
-        return "flying" if now else "queued"
-
-    def _on_command(self, name: CommandName) -> None:
-        """hold: every vehicle holds where it is, the guidance and its clock stop; resume: they
-        fly back to OFFBOARD and the mission goes on; abort: every vehicle returns to its launch
-        point and lands, and the queue waits for start; start: the next queued mission flies
-        now (one flying is ended holding, and the next takes the vehicles from there)."""
-        self._event(f"MQTT command: {name}")
-        if name == "hold":
-            self._hold()
-        elif name == "resume":
-            self._resume()
-        elif name == "abort":
-            self.auto = False
-            if self.phase == "idle":
-                log.warning("abort: no mission flying; the queue waits for start")
-            self.return_home = True
-            self.stop("command abort")
-        else:
-            self._start()
-
-    def _hold(self) -> None:
-        if self.paused or self.phase not in ("starting", "flying"):
-            log.warning("hold: no mission flying (%s)", "held" if self.paused else self.phase)
-            return
-        self.paused = True
-        if self.phase == "starting":
-            self._event("hold: the vehicles hold once brought up")
-        else:
-            self._pause()
-
-    def _pause(self) -> None:
-        """Every vehicle swarmd flies to HOLD where it is; each rejoins on resume."""
-        up = self.flying & ~self.roster.terminated & (self.held == HELD_NONE)
-        for i in np.flatnonzero(up).tolist():
-            self._spawn(self._try(i, self.pilot.hold(i)))
-        self.was_active[:] = False
-        self._event(f"held: {int(up.sum())} vehicles hold where they are until resume")
-        self._phase("held")
-
-    def _resume(self) -> None:
-        if not self.paused:
-            log.warning("resume: nothing held (%s)", self.phase)
-            return
-        self.paused = False
-        if self.phase == "held":
-            self.resumed = True
-            self._event("resumed: flying every vehicle back to OFFBOARD")
-            self._phase("flying")
-
-    def _start(self) -> None:
-        if not self.s.serve:
-            log.warning("start: this swarmd flies one mission; run it with --serve to queue")
-            return
-        if not self.queue:
-            log.warning("start: no mission queued")
-            return
-        self.auto = True
-        if self.phase != "idle":
-            self.stop("superseded by start", land=False)
-        self.wake.set()
-
     async def _try(self, i: int, step: Any) -> None:
         try:
             await step
@@ -874,8 +556,6 @@ class Daemon:
 
     def _live_metrics(self) -> dict[str, Any]:
         r = self.roster
-        counts = r.counts
-        link = self.link.counts
         return {
             "wall_time_s": time.perf_counter() - self.wall0,
             "ended": self.ended or "not started",
@@ -884,18 +564,6 @@ class Daemon:
             "terminated": int(r.terminated.sum()),
             "bring_up_failures": dict(self.failures),
             **self.timing.result(),
-            "telemetry": {
-                "frames_in": link.frames_in,
-                "frames_out": link.frames_out,
-                "parse_errors": link.parse_errors,
-                "bad_signatures": link.bad_signatures,
-                "handler_errors": link.handler_errors,
-                "unknown_system": counts.unknown_system,
-                "other_component": counts.other_component,
-                "out_of_order": counts.out_of_order,
-                "bad_values": counts.bad_values,
-                "adsb_reports": self.contacts.reports,
-                "adsb_unknown": self.contacts.unknown,
-            },
+            "telemetry": telemetry(self.link.counts, r.counts, self.contacts),
             "events": list(self.events),
         }

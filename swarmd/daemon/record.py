@@ -10,6 +10,9 @@ import numpy as np
 
 from swarmd.core.fleet import FleetInfo
 from swarmd.core.geometry import BoolArray, FloatArray, IntArray
+from swarmd.daemon.contacts import Contacts
+from swarmd.daemon.link import LinkCounts
+from swarmd.daemon.roster import Counts
 from swarmd.sim.metrics import MetricsAccumulator
 from swarmd.sim.runner import Trajectory
 
@@ -121,3 +124,21 @@ def accumulate(
         np.full(pred.shape[0], -1, dtype=np.int64),
         target,
     )
+
+
+def telemetry(link: LinkCounts, counts: Counts, contacts: Contacts) -> dict[str, int]:
+    """The counters of odd input, for metrics: the link's and the roster's since swarmd
+    started (a serving swarmd keeps its links across missions), the ADS-B ones per mission."""
+    return {
+        "frames_in": link.frames_in,
+        "frames_out": link.frames_out,
+        "parse_errors": link.parse_errors,
+        "bad_signatures": link.bad_signatures,
+        "handler_errors": link.handler_errors,
+        "unknown_system": counts.unknown_system,
+        "other_component": counts.other_component,
+        "out_of_order": counts.out_of_order,
+        "bad_values": counts.bad_values,
+        "adsb_reports": contacts.reports,
+        "adsb_unknown": contacts.unknown,
+    }

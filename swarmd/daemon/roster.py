@@ -263,6 +263,21 @@ class Roster:
             & (now - self.attitude_t <= pose_timeout)
         )
 
+    def addresses(self) -> list[tuple[Key, Addr]]:
+        """Where each vehicle is heard from: the fleet's, or every candidate's before it is
+        assigned."""
+        if self.keys:
+            return list(zip(self.keys, self.addr, strict=True))
+        return [(k, c.addr) for k, c in self.candidates.items()]
+
+    def address_of(self, network: int, sysid: int) -> Addr | None:
+        """Where a vehicle is heard from, in the fleet or only a candidate; None if never."""
+        i = self.index.get((network, sysid))
+        if i is not None:
+            return self.addr[i]
+        c = self.candidates.get((network, sysid))
+        return None if c is None else c.addr
+
     def linked(self, now: float, link_timeout: float) -> BoolArray:
         return np.asarray(now - self.heartbeat_t <= link_timeout)
 

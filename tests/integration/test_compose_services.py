@@ -32,8 +32,8 @@ import pytest
 from paho.mqtt.enums import CallbackAPIVersion
 
 from swarmd import mavlink as mav
-from swarmd.daemon.daemon import mission_id_of
 from swarmd.daemon.demo import free_ports
+from swarmd.daemon.settings import mission_id_of
 from swarmd.mission import load_mission
 from swarmd.mqtt.payloads import Summary
 

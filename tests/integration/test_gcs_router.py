@@ -17,8 +17,10 @@ import pytest
 from sim_autopilot.fleet import FleetHost
 from sim_autopilot.px4 import Mode
 from swarmd import mavlink as mav
-from swarmd.daemon.daemon import HELD_NONE, Daemon, Settings
+from swarmd.daemon.daemon import Daemon
 from swarmd.daemon.demo import free_ports
+from swarmd.daemon.settings import Settings
+from swarmd.daemon.takeover import HELD_NONE
 from swarmd.mission import Mission, mission_from_data
 
 pytestmark = pytest.mark.integration
@@ -109,11 +111,11 @@ async def scenario() -> tuple[Station, FleetHost, Daemon, dict[str, Any]]:
         station.send(swarmd, command(2, RTL))
         await daemon.clock.sleep(4.0)
         seen["modes_after_rtl"] = [v.state.mode for v in host.vehicles]
-        seen["held_after_rtl"] = int(daemon.held[1])
+        seen["held_after_rtl"] = int(daemon.takeovers.state[1])
         station.send(swarmd, command(2, SET_MODE, 1.0, OFFBOARD_MAIN, 0.0))
         await daemon.clock.sleep(3.0)
         seen["mode_handed_back"] = host.vehicles[1].state.mode
-        seen["held_handed_back"] = int(daemon.held[1])
+        seen["held_handed_back"] = int(daemon.takeovers.state[1])
         daemon.stop("test", land=False)
         await asyncio.wait_for(flying, 60)
         station.pump()

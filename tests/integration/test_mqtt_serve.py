@@ -19,8 +19,9 @@ import pytest
 
 from sim_autopilot.fleet import FleetHost
 from sim_autopilot.px4 import LandedState, Mode
-from swarmd.daemon.daemon import Daemon, LiveResult, Settings
+from swarmd.daemon.daemon import Daemon
 from swarmd.daemon.demo import free_ports
+from swarmd.daemon.settings import LiveResult, Settings
 from swarmd.mission import Mission, mission_from_data
 from swarmd.mqtt.settings import MqttSettings
 from tests.integration.mosquitto import (

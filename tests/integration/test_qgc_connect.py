@@ -13,8 +13,9 @@ import pytest
 
 from sim_autopilot import params
 from sim_autopilot.fleet import FleetHost
-from swarmd.daemon.daemon import Daemon, Settings
+from swarmd.daemon.daemon import Daemon
 from swarmd.daemon.demo import free_ports
+from swarmd.daemon.settings import Settings
 from swarmd.mission import mission_from_data
 from tests.integration.qgc import (
     AUTOPILOT_VERSION,

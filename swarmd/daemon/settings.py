@@ -1,0 +1,72 @@
+"""What the live daemon is told and what it hands back: its settings (built once at the edge),
+a tick's status line, a mission's result."""
+
+from __future__ import annotations
+
+import math
+import re
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+from swarmd.cli_types import IDS_PER_NETWORK
+from swarmd.daemon.link import Addr
+from swarmd.daemon.tlog import Tlog
+from swarmd.mission import Mission
+from swarmd.mqtt.settings import MqttSettings
+from swarmd.sim.runner import Trajectory
+
+
+@dataclass(frozen=True, slots=True)
+class Settings:
+    """Everything `swarmd run` is told, built once at the edge."""
+
+    mission: Mission
+    listen: Addr = ("127.0.0.1", 14540)
+    mqtt: MqttSettings | None = None  # publish state and take commands over MQTT
+    ids_per_network: int = IDS_PER_NETWORK
+    time_scale: float = 1.0
+    discovery_timeout: float = 30.0  # mission seconds to wait for the whole fleet
+    signing_key: bytes | None = None
+    link_timeout: float = 1.5  # mission seconds without a heartbeat: out of the network
+    pose_timeout: float = 1.5  # mission seconds without position or attitude: same
+    hold_s: float = 2.0  # mission seconds of hold before landing at the end
+    tlog: Tlog | None = None
+    gcs: tuple[Addr, ...] = ()  # ground stations to forward the fleet to (network k: port + k)
+    serve: bool = False  # after the mission, fly MQTT uploads as they come, until a signal
+
+    @property
+    def networks(self) -> int:
+        return max(1, math.ceil(self.mission.fleet.count / self.ids_per_network))
+
+    @property
+    def capacity(self) -> int:
+        """The most vehicles the links can hear: every system id of every network."""
+        return self.networks * self.ids_per_network
+
+
+@dataclass(frozen=True, slots=True)
+class Status:
+    """A tick's one-line view, for progress displays."""
+
+    t: float
+    modes: dict[str, int]
+    clusters: int
+    survivors: int
+    fleet: int
+
+
+@dataclass(slots=True)
+class LiveResult:
+    metrics: dict[str, Any]
+    trajectory: Trajectory
+    events: list[str] = field(default_factory=list)
+
+
+def mission_id_of(mission: Mission) -> str:
+    """A mission file's id on MQTT: its name, made a valid upload id."""
+    return re.sub(r"[^A-Za-z0-9_.:@-]", "-", mission.name)[:128] or "mission"
+
+
+OnMissionDone = Callable[[LiveResult, Mission, str], None]
+"""(result, mission, mission id), called as each mission ends."""
