@@ -12,7 +12,7 @@ from swarmd.errors import ConfigError
 from swarmd.mission import load_mission
 from swarmd.sim.figures import write_figures
 from swarmd.sim.output import summary, trajectory_arrays, write_metrics, write_npz
-from swarmd.sim.runner import Progress, simulate
+from swarmd.sim.runner import ENGINES, Progress, simulate
 
 
 def _seed(text: str) -> int:
@@ -55,7 +55,7 @@ def run_simulate(args: argparse.Namespace) -> int:
     except OSError as exc:
         raise ConfigError(f"--out: cannot create directory {str(out)!r}: {exc.strerror}") from None
     with _progress_bar(mission.name, not args.quiet) as bar:
-        result = simulate(mission, args.seed, progress=_callback(bar))
+        result = simulate(mission, args.seed, progress=_callback(bar), engine=args.engine)
     traj = result.trajectory
     assert traj is not None
     written = [out / "metrics.json", out / "trajectory.npz"]
@@ -81,6 +81,13 @@ def add_simulate_command(commands: argparse._SubParsersAction[argparse.ArgumentP
     )
     parser.add_argument(
         "--seed", type=_seed, default=None, help="override the mission's seed (integer >= 0)"
+    )
+    parser.add_argument(
+        "--engine",
+        choices=ENGINES,
+        default="compiled",
+        help="the fleet guidance flown: compiled (numba, the default) or reference (the numpy "
+        "core it is tested against)",
     )
     parser.add_argument("--no-figures", action="store_true", help="skip the two PNG figures")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")

@@ -1,15 +1,20 @@
 """Fly a mission offline with the core's world step. The loop is the edge: it owns the random
-generator (seeded from the mission), the wall clock and the recording."""
+generator (seeded from the mission), the wall clock and the recording.
+
+Engines: "compiled" (the default) flies the fleet's guidance with swarmd.kernel's numba twin of
+the core's, "reference" with the core's numpy definition; both satisfy the same laws and agree
+tick by tick to rounding, but a long mission amplifies rounding, so their trajectories part."""
 
 from __future__ import annotations
 
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 
+from swarmd.core.fleet import Guidance, fleet_guidance
 from swarmd.core.geometry import FloatArray, IntArray
 from swarmd.core.plant import disc_disturbance
 from swarmd.core.world import World, step
@@ -17,6 +22,18 @@ from swarmd.mission import Mission, fleet_poses, predator_poses, target_pose, wo
 from swarmd.sim.metrics import MetricsAccumulator
 
 Progress = Callable[[int, int], None]  # (ticks done, ticks in all)
+Engine = Literal["compiled", "reference"]
+ENGINES: tuple[Engine, ...] = ("compiled", "reference")
+
+
+def guidance_of(engine: Engine) -> Guidance:
+    """The fleet guidance an engine flies."""
+    if engine == "reference":
+        return fleet_guidance
+    # numba takes about half a second to import: only for the runs that use it.
+    from swarmd.kernel.guidance import fleet_guidance as compiled  # noqa: PLC0415
+
+    return compiled
 
 
 @dataclass(frozen=True, slots=True, eq=False)
@@ -52,6 +69,7 @@ def simulate(
     *,
     record: bool = True,
     progress: Progress | None = None,
+    engine: Engine = "compiled",
 ) -> SimResult:
     """Run the mission; the same mission and seed give bit-identical trajectory and metrics
     (except wall_time_s)."""
@@ -72,12 +90,14 @@ def simulate(
         fleet_size=n,
         n_predators=n_pred,
     )
+    guidance = guidance_of(engine)
     rec = _Recorder(n_steps, n, n_pred) if record else None
     every = max(1, n_steps // 100)
     start = time.perf_counter()
     for k in range(n_steps):
         before = world
-        world, info = step(world, params, dt, disc_disturbance(rng, n + n_pred + 1, bound))
+        disturbance = disc_disturbance(rng, n + n_pred + 1, bound)
+        world, info = step(world, params, dt, disturbance, guidance)
         t = k * dt
         mode = world.fleet_memory.mode
         adv = world.adversaries
@@ -97,7 +117,13 @@ def simulate(
         if progress is not None and (k % every == 0 or k == n_steps - 1):
             progress(k + 1, n_steps)
     wall = time.perf_counter() - start
-    metrics = {"mission": mission.name, "seed": seed, **acc.result(), "wall_time_s": wall}
+    metrics = {
+        "mission": mission.name,
+        "seed": seed,
+        "engine": engine,
+        **acc.result(),
+        "wall_time_s": wall,
+    }
     return SimResult(mission.name, seed, metrics, rec.done() if rec is not None else None)
 
 

@@ -6,7 +6,10 @@ import ast
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[2]
-CORE_ALLOWED = {"numpy", "scipy", "sklearn", "__future__", "dataclasses", "enum", "typing", "math"}
+CORE_ALLOWED = {
+    "numpy", "scipy", "sklearn", "__future__", "dataclasses", "enum", "typing", "math",
+    "collections",
+}  # fmt: skip
 IO_MODULES = {
     "socket", "asyncio", "time", "logging", "random", "datetime", "threading", "os", "sys",
     "pathlib", "io", "json", "subprocess", "pymavlink", "aiomqtt", "matplotlib", "tqdm",
@@ -42,6 +45,18 @@ def test_core_imports_only_numerics_and_itself() -> None:
             top = dep.split(".")[0]
             assert dep.startswith("swarmd.core") or top in CORE_ALLOWED, (name, dep)
             assert top not in IO_MODULES, (name, dep)
+
+
+def test_the_kernel_twins_the_core_and_knows_no_edge() -> None:
+    """swarmd.kernel compiles laws of the core: it may use the core, numba and numpy (and the
+    file system, for numba's cache folder), never MAVLink, MQTT, missions or the simulator."""
+    allowed = {"numba", "numpy", "__future__", "typing", "hashlib", "os", "pathlib"}
+    for name, imported in modules("swarmd/kernel").items():
+        for dep in imported:
+            inside = dep.startswith(("swarmd.core", "swarmd.kernel"))
+            assert inside or dep.split(".")[0] in allowed, (name, dep)
+    for name, imported in modules("swarmd/core").items():
+        assert not any(d.startswith("swarmd.kernel") for d in imported), name
 
 
 def test_swarmd_never_imports_sim_autopilot() -> None:
