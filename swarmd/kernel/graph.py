@@ -16,18 +16,54 @@ NJIT: dict[str, Any] = {"cache": True, "nogil": True, "fastmath": False, "error_
 
 
 @numba.njit(**NJIT)
+def _scan(spos: Any, order: Any, skey: Any, span: int, r2: float, ei: Any, ej: Any) -> int:
+    """Visit every pair of points in the same or neighbouring cells once; count those within
+    the radius, and write them into (ei, ej) when these are long enough (a second pass).
+    `spos` holds the points in cell order (contiguous cells), `order` their original index."""
+    n = spos.shape[0]
+    fill = ei.shape[0] > 0
+    m = 0
+    start = 0
+    while start < n:
+        ck = skey[start]
+        stop = start
+        while stop < n and skey[stop] == ck:
+            stop += 1
+        for ddx in range(-1, 2):
+            for ddy in range(-1, 2):
+                nk = ck + ddx * span + ddy
+                if nk < ck:
+                    continue  # each pair of distinct cells once: from the lower key
+                lo = start if nk == ck else np.searchsorted(skey, nk)
+                if lo >= n or skey[lo] != nk:
+                    continue
+                hi = lo
+                while hi < n and skey[hi] == nk:
+                    hi += 1
+                for a in range(start, stop):
+                    px, py = spos[a, 0], spos[a, 1]
+                    for b in range(a + 1 if nk == ck else lo, hi):
+                        dx = spos[b, 0] - px
+                        dy = spos[b, 1] - py
+                        if dx * dx + dy * dy <= r2:
+                            if fill:
+                                p, q = order[a], order[b]
+                                ei[m], ej[m] = min(p, q), max(p, q)
+                            m += 1
+        start = stop
+    return m
+
+
+@numba.njit(**NJIT)
 def radius_pairs(pos: Any, radius: float) -> tuple[Any, Any, Any, Any]:
     """(i, j, dist, offset) of every pair with ||x_j - x_i|| <= radius, i < j, offset x_j - x_i.
 
     Points are binned into square cells of side `radius` and sorted by cell; each cell is paired
-    with itself and its eight neighbours, found by binary search in the sorted cell keys."""
+    with itself and its eight neighbours, found by binary search in the sorted cell keys. One
+    pass counts the pairs, a second writes them (cheaper than growing arrays in the loop)."""
     n = pos.shape[0]
-    cap = max(16, 8 * n)
-    ei = np.empty(cap, np.int64)
-    ej = np.empty(cap, np.int64)
-    m = 0
     if n < 2 or not radius > 0.0:
-        return ei[:0], ej[:0], np.empty(0), np.empty((0, 2))
+        return np.empty(0, np.int64), np.empty(0, np.int64), np.empty(0), np.empty((0, 2))
     inv = 1.0 / radius
     cx = np.empty(n, np.int64)
     cy = np.empty(n, np.int64)
@@ -40,45 +76,14 @@ def radius_pairs(pos: Any, radius: float) -> tuple[Any, Any, Any, Any]:
     order = np.argsort(key, kind="mergesort")
     skey = key[order]
     r2 = radius * radius
-    start = 0
-    while start < n:
-        ck = skey[start]
-        stop = start
-        while stop < n and skey[stop] == ck:
-            stop += 1
-        for ddx in range(-1, 2):
-            for ddy in range(-1, 2):
-                nk = ck + ddx * span + ddy
-                if nk < ck:
-                    continue  # each pair of distinct cells once: from the lower key
-                lo = np.searchsorted(skey, nk)
-                if lo >= n or skey[lo] != nk:
-                    continue
-                hi = lo
-                while hi < n and skey[hi] == nk:
-                    hi += 1
-                for a in range(start, stop):
-                    p = order[a]
-                    b0 = a + 1 if nk == ck else lo
-                    for b in range(b0, hi):
-                        q = order[b]
-                        dx = pos[q, 0] - pos[p, 0]
-                        dy = pos[q, 1] - pos[p, 1]
-                        if dx * dx + dy * dy <= r2:
-                            if m == cap:
-                                cap *= 2
-                                ei2 = np.empty(cap, np.int64)
-                                ej2 = np.empty(cap, np.int64)
-                                ei2[:m] = ei[:m]
-                                ej2[:m] = ej[:m]
-                                ei, ej = ei2, ej2
-                            if p < q:
-                                ei[m], ej[m] = p, q
-                            else:
-                                ei[m], ej[m] = q, p
-                            m += 1
-        start = stop
-    ei, ej = ei[:m].copy(), ej[:m].copy()
+    spos = np.empty((n, 2))
+    for a in range(n):
+        spos[a, 0], spos[a, 1] = pos[order[a], 0], pos[order[a], 1]
+    none = np.empty(0, np.int64)
+    m = _scan(spos, order, skey, span, r2, none, none)
+    ei = np.empty(m, np.int64)
+    ej = np.empty(m, np.int64)
+    _scan(spos, order, skey, span, r2, ei, ej)
     offset = np.empty((m, 2))
     dist = np.empty(m)
     for e in range(m):
