@@ -63,6 +63,7 @@ from swarmd.daemon.settings import LiveResult, OnMissionDone, Settings, Status, 
 from swarmd.daemon.takeover import Takeovers
 from swarmd.daemon.ticking import Ticking
 from swarmd.errors import LinkError
+from swarmd.kernel.guidance import warm_up
 from swarmd.mission import Mission, target_pose, world_params
 from swarmd.mqtt.bridge import MqttBridge
 from swarmd.mqtt.payloads import EventKind, MissionPhase
@@ -274,8 +275,12 @@ class Daemon(Operations, Ticking):
             ]
             for task in background:
                 task.add_done_callback(self._background_done)
+            # The compiled guidance is loaded (compiled, the first time on a machine) while the
+            # fleet is discovered, so that no tick waits for it.
+            warming = asyncio.create_task(asyncio.to_thread(warm_up))
             try:
                 await self._discover()
+                await warming
                 while True:
                     result = await self._mission()
                     nxt = await self._next() if self.s.serve else None
@@ -288,6 +293,7 @@ class Daemon(Operations, Ticking):
                 for task in background:
                     task.cancel()
                 await asyncio.gather(*background, return_exceptions=True)
+                await asyncio.gather(warming, return_exceptions=True)
         return result
 
     async def _mission(self) -> LiveResult:

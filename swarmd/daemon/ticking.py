@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 
 from swarmd.clock import Clock
-from swarmd.core.fleet import FleetInfo, FleetMemory, FleetObservation, fleet_guidance, restart
+from swarmd.core.fleet import FleetInfo, FleetMemory, FleetObservation, restart
 from swarmd.core.geometry import BoolArray, FloatArray, IntArray, norm
 from swarmd.core.modes import FleetMode
 from swarmd.core.params import WorldParams
@@ -28,6 +28,7 @@ from swarmd.daemon.roster import Roster
 from swarmd.daemon.router import Router
 from swarmd.daemon.settings import Settings, Status
 from swarmd.daemon.takeover import Takeovers
+from swarmd.kernel.guidance import fleet_guidance  # the compiled twin of the core's
 from swarmd.mission import Mission
 from swarmd.mqtt.payloads import EventKind
 from swarmd.sim.metrics import MetricsAccumulator

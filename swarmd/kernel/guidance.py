@@ -144,6 +144,24 @@ def _tick(
     return u1, u2, vg, v, new_ref, new_theta, escape, esc_origin, esc_heading, esc_step, mode
 
 
+def warm_up() -> None:
+    """Compile (or load from the disk cache) every kernel a tick may call, on a tiny split
+    fleet with a predator near, so that no real tick pays for it (a first compile takes
+    seconds)."""
+    pose = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.5], [50.0, 0.0, 1.0]])
+    obs = FleetObservation(
+        pose, np.ones(3, dtype=bool), np.array([[0.5, 0.5]]), np.ones(1, dtype=bool), np.zeros(2)
+    )
+    spacing = SpacingParams(r=1.0, eps=0.1, social_range=1.1, comm_range=2.0)
+    fleet = FleetParams(
+        alpha=1.0, beta=1.0, gamma=1.0, lam=0.5, mu=0.5, v_max=1.0, speed_max=1.0,
+        yaw_rate_max=1.0, r_p=1.0, r_down=0.1, sensing_range=10.0, evasion_angle=0.5,
+        evasion_speed=1.0, evasion_planner="line", pursuit_radius=1.0, arrival_radius=1.0,
+    )  # fmt: skip
+    ctl = ControlParams(k1=1.0, A_c=-np.eye(2), eta=0.1, boundary_layer=0.5, cos_min=0.1, leash=1.0)
+    fleet_guidance(obs, FleetMemory.initial(pose, 1), 0.1, spacing, fleet, ctl, False)
+
+
 def fleet_guidance(
     obs: FleetObservation,
     mem: FleetMemory,

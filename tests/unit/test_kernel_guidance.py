@@ -6,6 +6,8 @@ evasion planners and both kinds of target. The graph pieces are checked on their
 from __future__ import annotations
 
 import dataclasses
+import subprocess
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -166,3 +168,37 @@ def test_radius_pairs_and_components_equal_the_reference(
 def test_no_pairs_without_a_positive_radius(radius: float) -> None:
     ei, _, _, _ = graph.radius_pairs(np.zeros((5, 2)), radius)
     assert ei.size == 0
+
+
+WARM_CHECK = """
+import numpy as np
+from swarmd.core.fleet import FleetMemory, FleetObservation, restart
+from swarmd.kernel import graph, laws
+from swarmd.kernel.guidance import _network, _tick, fleet_guidance, warm_up
+from swarmd.mission import load_mission, world_params
+p = world_params(load_mission(MISSION))
+warm_up()
+kernels = (_network, _tick, laws.nearest_other_cluster, graph.nearest_distance)
+before = [len(k.signatures) for k in kernels]
+rng = np.random.default_rng(5)
+pose = np.zeros((30, 3))
+pose[:, :2] = rng.uniform(0.0, 80.0, (30, 2))  # as Roster.poses builds it
+mem = restart(FleetMemory.initial(pose, 2), np.arange(30) < 3, pose)
+active = np.isfinite(pose[:, 0]) & (np.arange(30) != 4)
+pred = np.nan_to_num(np.array([[10.0, 10.0], [np.nan, np.nan]]))
+obs = FleetObservation(pose, active, pred, np.array([True, False]), np.array([40.0, 40.0]))
+for _ in range(3):
+    _, _, mem, _ = fleet_guidance(obs, mem, 0.1, p.spacing, p.fleet, p.control, False)
+print(before == [len(k.signatures) for k in kernels], before)
+"""
+
+
+def test_warm_up_compiles_what_the_daemon_calls() -> None:
+    """A tick after warm_up compiles nothing new: a new specialisation would stall a live tick
+    for seconds (the daemon warms up during discovery). In a fresh process, so that no other
+    test has compiled it first."""
+    code = WARM_CHECK.replace("MISSION", repr(str(MISSIONS / "attack.json")))
+    run = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, timeout=300, check=True
+    )
+    assert run.stdout.startswith("True"), run.stdout + run.stderr
