@@ -97,6 +97,7 @@ async def _measure(mission: Any, port: int, pid: int, n: int, seconds: float) ->
     lat = sorted(daemon.timing.latency[ticks0:])
     sending = sorted(daemon.timing.sending[ticks0:])
     late = daemon.timing.late - late0
+    behind = sorted(daemon.timing.behind[ticks0:])
     daemon.stop("benchmark", land=False)
     await task
 
@@ -113,6 +114,8 @@ async def _measure(mission: Any, port: int, pid: int, n: int, seconds: float) ->
         "p99_ms": pct(0.99),
         "send_p50_ms": pct(0.50, sending),
         "send_p99_ms": pct(0.99, sending),
+        "behind_p99_ms": pct(0.99, behind),
+        "behind_max_ms": behind[-1] * 1e3 if behind else None,
         "swarmd_cpu_pct": 100.0 * cpu / wall,
         "sim_cpu_pct": 100.0 * sim_cpu / wall,
         "failures": sorted(set(daemon.failures.values())),

@@ -9,7 +9,6 @@ active network is split into more than one cluster; FORAGING otherwise.
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -99,13 +98,6 @@ def restart(mem: FleetMemory, rows: BoolArray, pose: FloatArray) -> FleetMemory:
         target_prev=mem.target_prev,
         target_prev_valid=mem.target_prev_valid,
     )
-
-
-Guidance = Callable[
-    [FleetObservation, "FleetMemory", float, SpacingParams, FleetParams, ControlParams, bool],
-    tuple[FloatArray, FloatArray, "FleetMemory", "FleetInfo"],
-]
-"""The signature of `fleet_guidance`: what a twin of it (swarmd.kernel) must take and give."""
 
 
 @dataclass(frozen=True, slots=True, eq=False)

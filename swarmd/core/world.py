@@ -8,13 +8,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from swarmd.core.fleet import (
-    FleetInfo,
-    FleetMemory,
-    FleetObservation,
-    Guidance,
-    fleet_guidance,
-)
+from swarmd.core.fleet import FleetInfo, FleetMemory, FleetObservation, fleet_guidance
 from swarmd.core.geometry import BoolArray, FloatArray, IntArray
 from swarmd.core.modes import PredatorMode, TargetMode
 from swarmd.core.params import WorldParams
@@ -194,15 +188,10 @@ def advance(
 
 
 def step(
-    world: World,
-    params: WorldParams,
-    dt: float,
-    disturbance: FloatArray | None = None,
-    guidance: Guidance = fleet_guidance,
+    world: World, params: WorldParams, dt: float, disturbance: FloatArray | None = None
 ) -> tuple[World, StepInfo]:
-    """One tick of the whole model: fleet guidance and control, then `advance`. `guidance` is
-    the core's fleet_guidance unless a twin of it is given (swarmd.kernel's compiled one)."""
-    u1, u2, memory, info = guidance(
+    """One tick of the whole model: fleet guidance and control, then `advance`."""
+    u1, u2, memory, info = fleet_guidance(
         observe(world),
         world.fleet_memory,
         dt,

@@ -74,6 +74,7 @@ class Timing:
 
     latency: list[float] = field(default_factory=list)
     sending: list[float] = field(default_factory=list)  # the part spent sending setpoints
+    behind: list[float] = field(default_factory=list)  # mission s after the deadline
     late: int = 0
     skipped: int = 0  # whole periods missed (the loop resynchronises instead of bursting)
 
@@ -89,6 +90,10 @@ class Timing:
             "late_ticks": self.late,
             "late_tick_fraction": self.late / ticks if ticks else None,
             "skipped_periods": self.skipped,
+            "tick_behind_ms_p99": (
+                round(float(np.percentile(self.behind, 99)) * 1e3, 4) if ticks else None
+            ),
+            "tick_behind_ms_max": round(max(self.behind) * 1e3, 4) if ticks else None,
             "tick_latency_ms_p50": pct(50),
             "tick_latency_ms_p99": pct(99),
             "tick_latency_ms_max": round(float(lat.max()), 4) if ticks else None,

@@ -132,7 +132,9 @@ class Ticking(abc.ABC):
         wall2 = time.perf_counter()
         self.timing.latency.append(wall2 - wall0)
         self.timing.sending.append(wall2 - wall1)
-        if self.clock.now() - due > LATE * m.dt:
+        behind = self.clock.now() - due  # mission seconds after the deadline, setpoints out
+        self.timing.behind.append(behind)
+        if behind > LATE * m.dt:
             self.timing.late += 1
         self._report_changes(active)  # the bookkeeping waits until the setpoints are out
         self.was_active = active

@@ -1,9 +1,9 @@
 """Fly a mission offline with the core's world step. The loop is the edge: it owns the random
 generator (seeded from the mission), the wall clock and the recording.
 
-Engines: "compiled" (the default) flies the fleet's guidance with swarmd.kernel's numba twin of
-the core's, "reference" with the core's numpy definition; both satisfy the same laws and agree
-tick by tick to rounding, but a long mission amplifies rounding, so their trajectories part."""
+Engines: "compiled" (the default) flies swarmd.kernel's numba twin of the core's world step,
+"reference" the core's numpy definition; both satisfy the same laws and agree tick by tick to
+rounding, but a long mission amplifies rounding, so their trajectories part."""
 
 from __future__ import annotations
 
@@ -14,10 +14,10 @@ from typing import Any, Literal
 
 import numpy as np
 
-from swarmd.core.fleet import Guidance, fleet_guidance
 from swarmd.core.geometry import FloatArray, IntArray
+from swarmd.core.params import WorldParams
 from swarmd.core.plant import disc_disturbance
-from swarmd.core.world import World, step
+from swarmd.core.world import StepInfo, World, step
 from swarmd.mission import Mission, fleet_poses, predator_poses, target_pose, world_params
 from swarmd.sim.metrics import MetricsAccumulator
 
@@ -26,12 +26,15 @@ Engine = Literal["compiled", "reference"]
 ENGINES: tuple[Engine, ...] = ("compiled", "reference")
 
 
-def guidance_of(engine: Engine) -> Guidance:
-    """The fleet guidance an engine flies."""
+Step = Callable[[World, WorldParams, float, FloatArray | None], tuple[World, StepInfo]]
+
+
+def step_of(engine: Engine) -> Step:
+    """The world step an engine flies."""
     if engine == "reference":
-        return fleet_guidance
+        return step
     # numba takes about half a second to import: only for the runs that use it.
-    from swarmd.kernel.guidance import fleet_guidance as compiled  # noqa: PLC0415
+    from swarmd.kernel.world import step as compiled  # noqa: PLC0415
 
     return compiled
 
@@ -90,14 +93,14 @@ def simulate(
         fleet_size=n,
         n_predators=n_pred,
     )
-    guidance = guidance_of(engine)
+    tick = step_of(engine)
     rec = _Recorder(n_steps, n, n_pred) if record else None
     every = max(1, n_steps // 100)
     start = time.perf_counter()
     for k in range(n_steps):
         before = world
         disturbance = disc_disturbance(rng, n + n_pred + 1, bound)
-        world, info = step(world, params, dt, disturbance, guidance)
+        world, info = tick(world, params, dt, disturbance)
         t = k * dt
         mode = world.fleet_memory.mode
         adv = world.adversaries
