@@ -32,9 +32,16 @@ def unicycle_step(
 
 def disc_disturbance(rng: np.random.Generator, n: int, bound: float) -> FloatArray:
     """n draws of Delta uniform in the disc ||Delta|| <= bound (eq. 38)."""
+    one: FloatArray = disc_disturbances(rng, 1, n, bound)[0]
+    return one
+
+
+def disc_disturbances(rng: np.random.Generator, ticks: int, n: int, bound: float) -> FloatArray:
+    """(ticks, n, 2): `ticks` successive calls of disc_disturbance in one draw, the same numbers
+    (the generator fills the (ticks, 2, n) block in the order the calls would draw it)."""
     if bound <= 0.0 or n == 0:
-        return np.zeros((n, 2))
-    u = rng.random((2, n))
-    radius = bound * np.sqrt(u[0])
-    angle = u[1] * (2.0 * np.pi)
-    return np.stack((radius * np.cos(angle), radius * np.sin(angle)), axis=1)
+        return np.zeros((ticks, n, 2))
+    u = rng.random((ticks, 2, n))
+    radius = bound * np.sqrt(u[:, 0])
+    angle = u[:, 1] * (2.0 * np.pi)
+    return np.stack((radius * np.cos(angle), radius * np.sin(angle)), axis=2)

@@ -28,6 +28,7 @@ from swarmd.kernel.graph import NJIT, component_labels, nearest_distance, radius
 BRUTE_FORCE_MAX = 1000  # UAVs: above, the nearest other cluster comes from the k-d tree
 FORAGING, EVADING = int(FleetMode.FORAGING), int(FleetMode.EVADING)
 REUNITING, PURSUING = int(FleetMode.REUNITING), int(FleetMode.PURSUING)
+INACTIVE = int(FleetMode.INACTIVE)
 
 
 @numba.njit(**NJIT)
@@ -42,14 +43,13 @@ def _tick(
     pose: Any, vg_prev: Any, v_prev: Any, ref_prev: Any, theta_prev: Any, primed: Any,
     escaping: Any, esc_origin_prev: Any, esc_heading_prev: Any, esc_step_prev: Any,
     pred_vel: Any, pred_pos: Any, pred_seen: Any, target: Any, target_vel: Any,
-    ei: Any, ej: Any, dist: Any, offset: Any, n_clusters: int, other: Any,
-    dt: float, r: float, social: float, cohesion: float,
-    alpha: float, beta: float, gamma: float, lam: float, mu: float, v_max: float,
-    speed_max: float, yaw_max: float, r_p: float, sensing: float, evasion_angle: float,
-    evasion_speed: float, line_planner: bool, pursuit_radius: float, arrival_radius: float,
-    target_mobile: bool, k1: float, a_c: Any, eta: float, phi: float, cos_min: float,
-    leash: float,
+    ei: Any, ej: Any, dist: Any, offset: Any, n_clusters: int, other: Any, dt: float,
+    prm: Any, a_c: Any,
 ) -> tuple[Any, Any, Any, Any, Any, Any, Any, Any, Any, Any, Any]:  # fmt: skip
+    (r, social, cohesion, alpha, beta, gamma, lam, mu, v_max, speed_max, yaw_max, r_p, sensing,
+     evasion_angle, evasion_speed, line, pursuit_radius, arrival_radius, mobile, k1, eta, phi,
+     cos_min, leash) = prm  # fmt: skip
+    line_planner, target_mobile = line > 0.5, mobile > 0.5
     n = pose.shape[0]
     pos = pose[:, :2]
     delta = laws.spacing_potential(n, ei, ej, dist, offset, r, social, cohesion)
@@ -144,6 +144,35 @@ def _tick(
     return u1, u2, vg, v, new_ref, new_theta, escape, esc_origin, esc_heading, esc_step, mode
 
 
+_PACKED: dict[tuple[int, int, int, bool], tuple[Any, ...]] = {}
+
+
+def _packed(
+    spacing: SpacingParams, fleet: FleetParams, ctl: ControlParams, mobile: bool
+) -> tuple[FloatArray, FloatArray]:
+    """The tick's scalar parameters as one array (a numba call checks each argument: 24 floats
+    would cost more than the arithmetic), kept per parameter objects (frozen, so the same
+    objects mean the same values; they are kept alive with their array)."""
+    key = (id(spacing), id(fleet), id(ctl), mobile)
+    hit = _PACKED.get(key)
+    if hit is None or hit[0] is not spacing or hit[1] is not fleet or hit[2] is not ctl:
+        prm = np.array(
+            [
+                spacing.r, spacing.social_range, spacing.cohesion, fleet.alpha, fleet.beta,
+                fleet.gamma, fleet.lam, fleet.mu, fleet.v_max, float(fleet.speed_max),
+                fleet.yaw_rate_max, fleet.r_p, fleet.sensing_range, fleet.evasion_angle,
+                fleet.evasion_speed, float(fleet.evasion_planner == "line"), fleet.pursuit_radius,
+                fleet.arrival_radius, float(mobile), ctl.k1, ctl.eta, ctl.boundary_layer,
+                ctl.cos_min, ctl.leash,
+            ]
+        )  # fmt: skip
+        a_c = np.ascontiguousarray(ctl.A_c, dtype=np.float64)
+        if len(_PACKED) > 64:
+            _PACKED.clear()
+        hit = _PACKED[key] = (spacing, fleet, ctl, prm, a_c)
+    return hit[3], hit[4]
+
+
 def warm_up() -> None:
     """Compile (or load from the disk cache) every kernel a tick may call, on a tiny split
     fleet with a predator near, so that no real tick pays for it (a first compile takes
@@ -193,20 +222,14 @@ def fleet_guidance(
     else:
         other, _ = reference_nearest_other(pose[:, :2], labels, n_clusters, spacing.reunion_range)
     tr = mem.tracker
+    prm, a_c = _packed(spacing, fleet, ctl, target_mobile)
     u1, u2, vg, v, ref, theta_d, escape, esc_origin, esc_heading, esc_step, mode_active = _tick(
         pose, sel(mem.vg), sel(mem.v_prev), sel(tr.ref), sel(tr.theta_d), sel(tr.primed),
         sel(mem.escaping), sel(mem.esc_origin), sel(mem.esc_heading), sel(mem.esc_step),
         np.ascontiguousarray(pred_vel), np.ascontiguousarray(obs.pred_pos, dtype=np.float64),
         np.ascontiguousarray(obs.pred_seen), np.ascontiguousarray(obs.target, dtype=np.float64),
         np.ascontiguousarray(target_vel, dtype=np.float64),
-        ei, ej, dist, offset, n_clusters, other,
-        dt, spacing.r, spacing.social_range, spacing.cohesion,
-        fleet.alpha, fleet.beta, fleet.gamma, fleet.lam, fleet.mu, fleet.v_max,
-        float(fleet.speed_max), fleet.yaw_rate_max, fleet.r_p, fleet.sensing_range,
-        fleet.evasion_angle, fleet.evasion_speed, fleet.evasion_planner == "line",
-        fleet.pursuit_radius, fleet.arrival_radius, target_mobile,
-        ctl.k1, np.ascontiguousarray(ctl.A_c, dtype=np.float64), ctl.eta, ctl.boundary_layer,
-        ctl.cos_min, ctl.leash,
+        ei, ej, dist, offset, n_clusters, other, dt, prm, a_c,
     )  # fmt: skip
 
     def put(full: np.ndarray, part: np.ndarray) -> np.ndarray:
@@ -216,13 +239,20 @@ def fleet_guidance(
         out[idx] = part
         return out
 
+    def fill(value: float, part: np.ndarray) -> np.ndarray:
+        if everyone:
+            return part
+        out = np.full(n, value, dtype=part.dtype)
+        out[idx] = part
+        return out
+
     new_mem = FleetMemory(
         tracker=Tracker(
             put(tr.ref, ref), put(tr.theta_d, theta_d), put(tr.primed, np.ones(idx.size, bool))
         ),
         vg=put(mem.vg, vg),
         v_prev=put(mem.v_prev, v),
-        mode=put(np.full(n, FleetMode.INACTIVE, dtype=np.int64), mode_active),
+        mode=fill(INACTIVE, mode_active),
         escaping=put(mem.escaping, escape),
         esc_origin=put(mem.esc_origin, esc_origin),
         esc_heading=put(mem.esc_heading, esc_heading),
@@ -234,13 +264,13 @@ def fleet_guidance(
     )
     nearest = nearest_distance(idx.size, ei, ej, dist)
     info = FleetInfo(
-        put(np.full(n, -1, dtype=np.int64), labels),
+        fill(-1, labels),
         n_clusters,
-        put(np.full(n, np.inf), nearest),
-        idx[ei],
-        idx[ej],
+        fill(np.inf, nearest),
+        ei if everyone else idx[ei],
+        ej if everyone else idx[ej],
         dist,
         pred_vel,
         target_vel,
     )
-    return put(np.zeros(n), u1), put(np.zeros(n), u2), new_mem, info
+    return fill(0.0, u1), fill(0.0, u2), new_mem, info

@@ -19,9 +19,8 @@ from typing import Any
 
 import numpy as np
 
-from swarmd.core.coherence import in_spacing_band
-from swarmd.core.geometry import BoolArray, FloatArray, IntArray, norm
-from swarmd.core.modes import FleetMode
+from swarmd.core.geometry import BoolArray, FloatArray, IntArray
+from swarmd.kernel.metrics import tick_sums
 
 HOLD_FRACTION = 0.9
 
@@ -67,53 +66,32 @@ class MetricsAccumulator:
         pred_prey: IntArray,
         target: FloatArray,
     ) -> None:
-        """Fold in one tick: the state at time t and what the guidance decided at t."""
-        self.steps += 1
-        active = mode != FleetMode.INACTIVE
-        self.survivors = int(active.sum())
-        band = in_spacing_band(nearest, self.r, self.eps)
-        foraging = mode == FleetMode.FORAGING
-        self.foraging_ticks += int(foraging.sum())
-        self.compliant_ticks += int((foraging & band).sum())
-
-        calm = active & (mode != FleetMode.EVADING)
+        """Fold in one tick: the state at time t and what the guidance decided at t (the
+        tick's sums in one compiled call, swarmd.kernel.metrics)."""
         ei, ej, ed = edges
-        if ed.size:
-            both = np.take(calm, ei) & np.take(calm, ej)
-            closest = float(np.min(ed, where=both, initial=np.inf))
-            self.min_separation = min(self.min_separation, closest)
-
+        (survivors, foraging, compliant, closest, to_target, pair, shared, centroid, evading,
+         calm, calm_band) = tick_sums(
+            np.ascontiguousarray(fleet_pos, dtype=np.float64), mode, nearest, ei, ej, ed,
+            np.ascontiguousarray(pred_pos, dtype=np.float64), pred_prey,
+            np.ascontiguousarray(target, dtype=np.float64), self._pred_left_zone,
+            self.r, self.eps, self.r_ft,
+        )  # fmt: skip
+        self.steps += 1
+        self.survivors = survivors
+        self.foraging_ticks += foraging
+        self.compliant_ticks += compliant
+        self.min_separation = min(self.min_separation, closest)
         self.max_clusters = max(self.max_clusters, n_clusters)
         self.final_clusters = n_clusters
-
-        if self.n_predators:
-            d_target = norm(pred_pos - target[None, :])
-            self._pred_left_zone |= d_target >= self.r_ft
-            if self._pred_left_zone.any():
-                self.predator_min_target_distance = min(
-                    self.predator_min_target_distance, float(d_target[self._pred_left_zone].min())
-                )
-            if self.n_predators > 1:
-                d = norm(pred_pos[:, None, :] - pred_pos[None, :, :])
-                d[np.diag_indices(self.n_predators)] = np.inf
-                self.predator_min_separation = min(self.predator_min_separation, float(d.min()))
-            hunted = pred_prey[pred_prey >= 0]
-            if hunted.size != np.unique(hunted).size:
-                self.shared_prey_ticks += 1
-
-        if self.time_to_target_s is None and active.any():
-            centroid = fleet_pos[active].mean(axis=0)
-            if float(norm(centroid - target)) <= self.r:
-                self.time_to_target_s = t
-
-        if (mode == FleetMode.EVADING).any():
+        self.predator_min_target_distance = min(self.predator_min_target_distance, to_target)
+        self.predator_min_separation = min(self.predator_min_separation, pair)
+        self.shared_prey_ticks += int(shared)
+        if self.time_to_target_s is None and centroid <= self.r:
+            self.time_to_target_s = t
+        if evading:
             self.last_attack_end = t + self.dt
             self.spacing_held_at = None
-        elif (
-            self.spacing_held_at is None
-            and calm.any()
-            and float(band[calm].mean()) >= HOLD_FRACTION
-        ):
+        elif self.spacing_held_at is None and calm and calm_band / calm >= HOLD_FRACTION:
             self.spacing_held_at = t
 
     def result(self) -> dict[str, Any]:

@@ -16,13 +16,14 @@ import numpy as np
 
 from swarmd.core.geometry import FloatArray, IntArray
 from swarmd.core.params import WorldParams
-from swarmd.core.plant import disc_disturbance
+from swarmd.core.plant import disc_disturbances
 from swarmd.core.world import StepInfo, World, step
 from swarmd.mission import Mission, fleet_poses, predator_poses, target_pose, world_params
 from swarmd.sim.metrics import MetricsAccumulator
 
 Progress = Callable[[int, int], None]  # (ticks done, ticks in all)
 Engine = Literal["compiled", "reference"]
+DRAW_TICKS = 128  # disturbance drawn for this many ticks at once
 ENGINES: tuple[Engine, ...] = ("compiled", "reference")
 
 
@@ -99,8 +100,9 @@ def simulate(
     start = time.perf_counter()
     for k in range(n_steps):
         before = world
-        disturbance = disc_disturbance(rng, n + n_pred + 1, bound)
-        world, info = tick(world, params, dt, disturbance)
+        if k % DRAW_TICKS == 0:  # the same numbers as a draw per tick, fewer calls
+            draws = disc_disturbances(rng, min(DRAW_TICKS, n_steps - k), n + n_pred + 1, bound)
+        world, info = tick(world, params, dt, draws[k % DRAW_TICKS])
         t = k * dt
         mode = world.fleet_memory.mode
         adv = world.adversaries

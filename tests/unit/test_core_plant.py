@@ -9,7 +9,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from swarmd.core.plant import disc_disturbance, unicycle_step
+from swarmd.core.plant import disc_disturbance, disc_disturbances, unicycle_step
 
 finite = {"allow_nan": False, "allow_infinity": False}
 poses = st.lists(
@@ -77,6 +77,19 @@ def test_disc_disturbance_is_bounded_and_reproducible(seed: int, n: int, bound: 
     assert a.shape == (n, 2)
     np.testing.assert_array_equal(a, b)
     assert np.all(np.hypot(a[:, 0], a[:, 1]) <= bound * (1.0 + 1e-12))
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.integers(0, 2**32 - 1), st.integers(1, 6), st.integers(0, 50), st.floats(0.0, 2.0))
+def test_a_block_of_draws_is_the_same_as_a_draw_per_tick(
+    seed: int, ticks: int, n: int, bound: float
+) -> None:
+    """What the simulator draws in blocks is what it would draw tick by tick, bit for bit."""
+    rng = np.random.default_rng(seed)
+    one_by_one = [disc_disturbance(rng, n, bound) for _ in range(ticks)]
+    block = disc_disturbances(np.random.default_rng(seed), ticks, n, bound)
+    assert block.shape == (ticks, n, 2)
+    np.testing.assert_array_equal(block, np.array(one_by_one).reshape(ticks, n, 2))
 
 
 def test_disc_disturbance_fills_the_disc_uniformly() -> None:

@@ -1,0 +1,94 @@
+"""MetricsAccumulator's compiled tick sums (swarmd.kernel.metrics) against the plain numpy
+accumulation they replaced, kept here as the reference: random sequences of ticks, with UAVs
+caught, evading and foraging, predators entering and leaving the target's zone and sharing
+prey, give the same metrics."""
+
+from __future__ import annotations
+
+import numpy as np
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from swarmd.core.coherence import in_spacing_band
+from swarmd.core.geometry import norm
+from swarmd.core.modes import FleetMode
+from swarmd.sim.metrics import HOLD_FRACTION, MetricsAccumulator
+
+
+class Reference(MetricsAccumulator):
+    """MetricsAccumulator.update as it was in numpy (before the compiled sums)."""
+
+    def update(  # type: ignore[override]
+        self, t, fleet_pos, mode, nearest, edges, n_clusters, pred_pos, pred_prey, target
+    ):
+        self.steps += 1
+        active = mode != FleetMode.INACTIVE
+        self.survivors = int(active.sum())
+        band = in_spacing_band(nearest, self.r, self.eps)
+        foraging = mode == FleetMode.FORAGING
+        self.foraging_ticks += int(foraging.sum())
+        self.compliant_ticks += int((foraging & band).sum())
+        calm = active & (mode != FleetMode.EVADING)
+        ei, ej, ed = edges
+        if ed.size:
+            both = np.take(calm, ei) & np.take(calm, ej)
+            self.min_separation = min(
+                self.min_separation, float(np.min(ed, where=both, initial=np.inf))
+            )
+        self.max_clusters = max(self.max_clusters, n_clusters)
+        self.final_clusters = n_clusters
+        if self.n_predators:
+            d_target = norm(pred_pos - target[None, :])
+            self._pred_left_zone |= d_target >= self.r_ft
+            if self._pred_left_zone.any():
+                self.predator_min_target_distance = min(
+                    self.predator_min_target_distance, float(d_target[self._pred_left_zone].min())
+                )
+            if self.n_predators > 1:
+                d = norm(pred_pos[:, None, :] - pred_pos[None, :, :])
+                d[np.diag_indices(self.n_predators)] = np.inf
+                self.predator_min_separation = min(self.predator_min_separation, float(d.min()))
+            hunted = pred_prey[pred_prey >= 0]
+            if hunted.size != np.unique(hunted).size:
+                self.shared_prey_ticks += 1
+        if (
+            self.time_to_target_s is None
+            and active.any()
+            and float(norm(fleet_pos[active].mean(axis=0) - target)) <= self.r
+        ):
+            self.time_to_target_s = t
+        if (mode == FleetMode.EVADING).any():
+            self.last_attack_end = t + self.dt
+            self.spacing_held_at = None
+        elif (
+            self.spacing_held_at is None
+            and calm.any()
+            and float(band[calm].mean()) >= HOLD_FRACTION
+        ):
+            self.spacing_held_at = t
+
+
+@settings(max_examples=120, deadline=None)
+@given(st.integers(0, 2**31), st.integers(0, 30), st.integers(0, 4), st.integers(1, 25))
+def test_the_compiled_sums_give_the_reference_metrics(
+    seed: int, n: int, p: int, ticks: int
+) -> None:
+    rng = np.random.default_rng(seed)
+    kw = {"r": 4.0, "eps": 0.5, "r_ft": 12.0, "dt": 0.1, "fleet_size": n, "n_predators": p}
+    ours, ref = MetricsAccumulator(**kw), Reference(**kw)
+    target = rng.uniform(-10, 10, 2)
+    for k in range(ticks):
+        pos = target + rng.normal(0.0, 8.0, (n, 2))
+        modes = rng.choice([0, 0, 0, 1, 2, 3, 4], n) if rng.random() < 0.8 else np.zeros(n, int)
+        nearest = np.where(rng.random(n) < 0.8, rng.uniform(3.0, 5.0, n), np.inf)
+        m = int(rng.integers(0, 3 * n + 1))
+        i = rng.integers(0, max(n, 1), m)
+        j = rng.integers(0, max(n, 1), m)
+        edges = (i, j, rng.uniform(1.0, 8.0, m)) if n else (i[:0], j[:0], np.zeros(0))
+        pred = target + rng.normal(0.0, 12.0, (p, 2))
+        prey = rng.integers(-1, max(n, 1), p)
+        args = (k * 0.1, pos, modes.astype(np.int64), nearest, edges, int(rng.integers(1, 4)),
+                pred, prey.astype(np.int64), target)  # fmt: skip
+        ours.update(*args)
+        ref.update(*args)
+    assert ours.result() == ref.result()
