@@ -17,11 +17,12 @@ NJIT: dict[str, Any] = {"cache": True, "nogil": True, "fastmath": False, "error_
 
 @numba.njit(**NJIT)
 def _scan(spos: Any, order: Any, skey: Any, span: int, r2: float, ei: Any, ej: Any) -> int:
-    """Visit every pair of points in the same or neighbouring cells once; count those within
-    the radius, and write them into (ei, ej) when these are long enough (a second pass).
-    `spos` holds the points in cell order (contiguous cells), `order` their original index."""
+    """Visit every pair of points in the same or neighbouring cells once; write those within
+    the radius into (ei, ej) while there is room, and return how many there are (more than
+    the room: the caller scans again with enough). `spos` holds the points in cell order
+    (contiguous cells), `order` their original index."""
     n = spos.shape[0]
-    fill = ei.shape[0] > 0
+    room = ei.shape[0]
     m = 0
     start = 0
     while start < n:
@@ -46,7 +47,7 @@ def _scan(spos: Any, order: Any, skey: Any, span: int, r2: float, ei: Any, ej: A
                         dx = spos[b, 0] - px
                         dy = spos[b, 1] - py
                         if dx * dx + dy * dy <= r2:
-                            if fill:
+                            if m < room:
                                 p, q = order[a], order[b]
                                 ei[m], ej[m] = min(p, q), max(p, q)
                             m += 1
@@ -60,7 +61,9 @@ def radius_pairs(pos: Any, radius: float) -> tuple[Any, Any, Any, Any]:
 
     Points are binned into square cells of side `radius` and sorted by cell; each cell is paired
     with itself and its eight neighbours, found by binary search in the sorted cell keys. One
-    pass counts the pairs, a second writes them (cheaper than growing arrays in the loop)."""
+    pass writes the pairs into room for 8 per point (a 4 m lattice has 6 within 8 m); a fleet
+    packed denser is scanned again with room for all (cheaper than growing arrays in the
+    loop)."""
     n = pos.shape[0]
     if n < 2 or not radius > 0.0:
         return np.empty(0, np.int64), np.empty(0, np.int64), np.empty(0), np.empty((0, 2))
@@ -79,11 +82,14 @@ def radius_pairs(pos: Any, radius: float) -> tuple[Any, Any, Any, Any]:
     spos = np.empty((n, 2))
     for a in range(n):
         spos[a, 0], spos[a, 1] = pos[order[a], 0], pos[order[a], 1]
-    none = np.empty(0, np.int64)
-    m = _scan(spos, order, skey, span, r2, none, none)
-    ei = np.empty(m, np.int64)
-    ej = np.empty(m, np.int64)
-    _scan(spos, order, skey, span, r2, ei, ej)
+    ei = np.empty(8 * n, np.int64)
+    ej = np.empty(8 * n, np.int64)
+    m = _scan(spos, order, skey, span, r2, ei, ej)
+    if m > ei.shape[0]:
+        ei = np.empty(m, np.int64)
+        ej = np.empty(m, np.int64)
+        _scan(spos, order, skey, span, r2, ei, ej)
+    ei, ej = ei[:m], ej[:m]
     offset = np.empty((m, 2))
     dist = np.empty(m)
     for e in range(m):

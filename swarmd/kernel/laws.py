@@ -159,23 +159,29 @@ def fish_velocity(
 @numba.njit(**NJIT)
 def nearest_other_cluster(pos: Any, labels: Any, reunion_range: float) -> tuple[Any, Any]:
     """swarmd.core.reunion.nearest_other_cluster by brute force (for fleets small enough):
-    the nearest UAV of another cluster within the reunion range, -1 and inf if none."""
+    the nearest UAV of another cluster within the reunion range, -1 and inf if none. Each pair
+    is measured once, for both ends; on a tie the lower index wins."""
     n = pos.shape[0]
     best_i = np.full(n, -1, np.int64)
+    best_d2 = np.full(n, np.inf)
+    for k in range(n):
+        xk, yk, lk = pos[k, 0], pos[k, 1], labels[k]
+        for m in range(k + 1, n):
+            if labels[m] == lk:
+                continue
+            dx = pos[m, 0] - xk
+            dy = pos[m, 1] - yk
+            d2 = dx * dx + dy * dy
+            if d2 < best_d2[k]:
+                best_d2[k] = d2
+                best_i[k] = m
+            if d2 < best_d2[m]:
+                best_d2[m] = d2
+                best_i[m] = k
     best_d = np.full(n, np.inf)
     for k in range(n):
-        bd2 = np.inf
-        for m in range(n):
-            if labels[m] == labels[k]:
-                continue
-            dx = pos[m, 0] - pos[k, 0]
-            dy = pos[m, 1] - pos[k, 1]
-            d2 = dx * dx + dy * dy
-            if d2 < bd2:
-                bd2 = d2
-                best_i[k] = m
         if best_i[k] >= 0:
-            d = np.sqrt(bd2)
+            d = np.sqrt(best_d2[k])
             if d <= reunion_range:
                 best_d[k] = d
             else:
