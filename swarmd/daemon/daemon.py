@@ -281,6 +281,12 @@ class Daemon(Operations, Ticking):
             try:
                 await self._discover()
                 await warming
+                # A full collection of everything loaded so far (the compiled kernels too),
+                # now that nothing waits on it, and that much out of every later collection's
+                # walk: frozen before the warm-up ended, numba's objects made a full collection
+                # in the mission take 50 ms, a late tick.
+                gc.collect()
+                gc.freeze()
                 while True:
                     result = await self._mission()
                     nxt = await self._next() if self.s.serve else None
@@ -359,10 +365,6 @@ class Daemon(Operations, Ticking):
                 "sim-autopilot (or the fleet) sending there?"
             )
         extra = self.roster.assign(want)
-        # A full collection of everything loaded so far, now that nothing waits on it, and
-        # that much out of every later collection's walk.
-        gc.collect()
-        gc.freeze()
         self._assign(extra, "answered")
 
     def _assign(self, extra: list[tuple[int, int]], heard: str) -> None:
