@@ -41,8 +41,13 @@ COPY --from=build /opt/venv /opt/venv
 COPY missions /app/missions
 WORKDIR /app
 USER swarmd
-# Matplotlib's font cache, built once here rather than at every container's first figure.
-RUN python -c "import matplotlib.font_manager"
+# Matplotlib's font cache, and the compiled kernels (swarmd.kernel), built once here rather
+# than at every container's first figure or first tick.
+RUN python -c "import matplotlib.font_manager" \
+    && python -c "from swarmd.kernel.guidance import warm_up; warm_up()" \
+    && swarmd simulate /app/missions/fig12-close.json --out /tmp/warm --no-figures --quiet \
+        > /dev/null \
+    && rm -rf /tmp/warm
 # Where swarmd listens for the vehicles (network k on 14540 + k).
 EXPOSE 14540/udp
 ENTRYPOINT ["swarmd"]

@@ -12,7 +12,9 @@ from typing import Any
 import numba
 import numpy as np
 
-NJIT: dict[str, Any] = {"cache": True, "nogil": True, "fastmath": False, "error_model": "numpy"}
+from swarmd.kernel import CACHE
+
+NJIT: dict[str, Any] = {"cache": CACHE, "nogil": True, "fastmath": False, "error_model": "numpy"}
 
 
 @numba.njit(**NJIT)

@@ -202,3 +202,20 @@ def test_warm_up_compiles_what_the_daemon_calls() -> None:
         [sys.executable, "-c", code], capture_output=True, text=True, timeout=300, check=True
     )
     assert run.stdout.startswith("True"), run.stdout + run.stderr
+
+
+@pytest.mark.parametrize("writable", [True, False])
+def test_the_kernels_run_with_or_without_a_writable_cache(tmp_path: Path, writable: bool) -> None:
+    """The disk cache goes where it can be written; without any place, kernels still run."""
+    code = (
+        "import numpy as np, swarmd.kernel as k; from swarmd.kernel import graph; "
+        "print(k.CACHE, graph.component_labels(3, np.array([0]), np.array([2]))[1])"
+    )
+    env = {"PATH": "/usr/bin:/bin", "HOME": str(tmp_path)}
+    env["NUMBA_CACHE_DIR"] = str(tmp_path / "cache") if writable else "/proc/no-such-dir"
+    run = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, timeout=300, env=env,
+        check=False,
+    )  # fmt: skip
+    assert run.returncode == 0, run.stderr
+    assert run.stdout.split() == [str(writable), "2"]
