@@ -58,6 +58,8 @@ def one(n: int, seconds: float, pin: bool) -> dict[str, Any]:
     # No predators: in the grown grid they start among the vehicles and catch some still on
     # the ground, and "flown" would measure the scenario instead of the daemon.
     data["predators"]["agents"] = []
+    # Out of reach: a fleet gathered on the target ends the mission, and the measurement with it.
+    data["target"]["position"] = [0.0, 20000.0]
     data["duration"] = 3600.0
     mission = mission_from_data(data)
     port = free_ports(1, 15540)
@@ -119,6 +121,8 @@ async def _measure(mission: Any, port: int, pid: int, n: int, seconds: float) ->
         "swarmd_cpu_pct": 100.0 * cpu / wall,
         "sim_cpu_pct": 100.0 * sim_cpu / wall,
         "failures": sorted(set(daemon.failures.values())),
+        "ended": daemon.ended,
+        "events": daemon.events[-5:],
     }
 
 

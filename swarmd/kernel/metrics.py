@@ -20,6 +20,10 @@ FORAGING, EVADING, INACTIVE = (
 )
 
 
+TickSums = tuple[int, int, int, float, float, float, bool, float, bool, int, int]
+"""What tick_sums returns (see there)."""
+
+
 @numba.njit(**NJIT)
 def tick_sums(
     fleet_pos: Any, mode: Any, nearest: Any, ei: Any, ej: Any, ed: Any, pred_pos: Any,

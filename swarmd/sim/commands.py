@@ -86,8 +86,8 @@ def add_simulate_command(commands: argparse._SubParsersAction[argparse.ArgumentP
         "--engine",
         choices=ENGINES,
         default="compiled",
-        help="the fleet guidance flown: compiled (numba, the default) or reference (the numpy "
-        "core it is tested against)",
+        help="the world step flown: compiled (numba, the default), stepwise (compiled, a call "
+        "per law group: the same numbers, slower) or reference (the numpy core)",
     )
     parser.add_argument("--no-figures", action="store_true", help="skip the two PNG figures")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")

@@ -20,7 +20,7 @@ from typing import Any
 import numpy as np
 
 from swarmd.core.geometry import BoolArray, FloatArray, IntArray
-from swarmd.kernel.metrics import tick_sums
+from swarmd.kernel.metrics import TickSums, tick_sums
 
 HOLD_FRACTION = 0.9
 
@@ -48,11 +48,11 @@ class MetricsAccumulator:
     last_attack_end: float = 0.0
     spacing_held_at: float | None = None
     survivors: int = field(init=False)
-    _pred_left_zone: BoolArray = field(init=False)
+    pred_left_zone: BoolArray = field(init=False)
 
     def __post_init__(self) -> None:
         self.survivors = self.fleet_size
-        self._pred_left_zone = np.zeros(self.n_predators, dtype=bool)
+        self.pred_left_zone = np.zeros(self.n_predators, dtype=bool)
 
     def update(
         self,
@@ -69,13 +69,18 @@ class MetricsAccumulator:
         """Fold in one tick: the state at time t and what the guidance decided at t (the
         tick's sums in one compiled call, swarmd.kernel.metrics)."""
         ei, ej, ed = edges
-        (survivors, foraging, compliant, closest, to_target, pair, shared, centroid, evading,
-         calm, calm_band) = tick_sums(
+        sums = tick_sums(
             np.ascontiguousarray(fleet_pos, dtype=np.float64), mode, nearest, ei, ej, ed,
             np.ascontiguousarray(pred_pos, dtype=np.float64), pred_prey,
-            np.ascontiguousarray(target, dtype=np.float64), self._pred_left_zone,
+            np.ascontiguousarray(target, dtype=np.float64), self.pred_left_zone,
             self.r, self.eps, self.r_ft,
         )  # fmt: skip
+        self.add(t, sums, n_clusters)
+
+    def add(self, t: float, sums: TickSums, n_clusters: int) -> None:
+        """Fold in one tick's sums (swarmd.kernel.metrics.tick_sums) and cluster count."""
+        (survivors, foraging, compliant, closest, to_target, pair, shared, centroid, evading,
+         calm, calm_band) = sums  # fmt: skip
         self.steps += 1
         self.survivors = survivors
         self.foraging_ticks += foraging

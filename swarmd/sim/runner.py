@@ -1,9 +1,11 @@
 """Fly a mission offline with the core's world step. The loop is the edge: it owns the random
 generator (seeded from the mission), the wall clock and the recording.
 
-Engines: "compiled" (the default) flies swarmd.kernel's numba twin of the core's world step,
-"reference" the core's numpy definition; both satisfy the same laws and agree tick by tick to
-rounding, but a long mission amplifies rounding, so their trajectories part."""
+Engines: "compiled" (the default) flies swarmd.kernel's numba twin of the core's world step, the
+whole tick in one call (kernel.loop) where it can, else tick by tick as "stepwise" does (the
+same numbers, bit for bit); "reference" flies the core's numpy definition. Compiled and
+reference agree tick by tick to rounding, but a long mission amplifies rounding, so their
+trajectories part."""
 
 from __future__ import annotations
 
@@ -22,9 +24,9 @@ from swarmd.mission import Mission, fleet_poses, predator_poses, target_pose, wo
 from swarmd.sim.metrics import MetricsAccumulator
 
 Progress = Callable[[int, int], None]  # (ticks done, ticks in all)
-Engine = Literal["compiled", "reference"]
+Engine = Literal["compiled", "stepwise", "reference"]
 DRAW_TICKS = 128  # disturbance drawn for this many ticks at once
-ENGINES: tuple[Engine, ...] = ("compiled", "reference")
+ENGINES: tuple[Engine, ...] = ("compiled", "stepwise", "reference")
 
 
 Step = Callable[[World, WorldParams, float, FloatArray | None], tuple[World, StepInfo]]
@@ -33,11 +35,11 @@ Step = Callable[[World, WorldParams, float, FloatArray | None], tuple[World, Ste
 def step_of(engine: Engine) -> Step:
     """The world step an engine flies."""
     if engine == "reference":
-        return step
+        return step  # the core's
     # numba takes about half a second to import: only for the runs that use it.
     from swarmd.kernel.world import step as compiled  # noqa: PLC0415
 
-    return compiled
+    return compiled  # "compiled" flies it where the fused tick cannot, "stepwise" always
 
 
 @dataclass(frozen=True, slots=True, eq=False)
@@ -95,6 +97,12 @@ def simulate(
         n_predators=n_pred,
     )
     tick = step_of(engine)
+    flat = None
+    if engine == "compiled":
+        # numba takes about half a second to import: only for the runs that use it.
+        from swarmd.kernel.loop import FlatWorld, fused_step, supports  # noqa: PLC0415
+
+        flat = FlatWorld.of(world) if supports(params, n) else None
     rec = _Recorder(n_steps, n, n_pred) if record else None
     every = max(1, n_steps // 100)
     start = time.perf_counter()
@@ -102,8 +110,18 @@ def simulate(
         before = world
         if k % DRAW_TICKS == 0:  # the same numbers as a draw per tick, fewer calls
             draws = disc_disturbances(rng, min(DRAW_TICKS, n_steps - k), n + n_pred + 1, bound)
-        world, info = tick(world, params, dt, draws[k % DRAW_TICKS])
         t = k * dt
+        if flat is not None:  # the whole tick in one compiled call
+            poses = (flat.fleet_pose, flat.pred_pose, flat.target_pose)  # replaced, not changed
+            out = fused_step(flat, params, dt, draws[k % DRAW_TICKS], acc.pred_left_zone,
+                             acc.r, acc.eps, acc.r_ft)  # fmt: skip
+            acc.add(t, out.sums, out.n_clusters)
+            if rec is not None:
+                rec.put(k, t, poses, flat.mode, out.cluster, flat.pred_mode, flat.target_mode)
+            if progress is not None and (k % every == 0 or k == n_steps - 1):
+                progress(k + 1, n_steps)
+            continue
+        world, info = tick(world, params, dt, draws[k % DRAW_TICKS])
         mode = world.fleet_memory.mode
         adv = world.adversaries
         acc.update(
@@ -118,7 +136,12 @@ def simulate(
             before.adversaries.target_pose[:2],
         )
         if rec is not None:
-            rec.put(k, t, before, mode, info.fleet.cluster, adv.pred_mode, adv.target_mode)
+            poses = (
+                before.fleet_pose,
+                before.adversaries.pred_pose,
+                before.adversaries.target_pose,
+            )
+            rec.put(k, t, poses, mode, info.fleet.cluster, adv.pred_mode, adv.target_mode)
         if progress is not None and (k % every == 0 or k == n_steps - 1):
             progress(k + 1, n_steps)
     wall = time.perf_counter() - start
@@ -149,19 +172,18 @@ class _Recorder:
         self,
         k: int,
         t: float,
-        before: World,
+        poses: tuple[FloatArray, FloatArray, FloatArray],
         mode: IntArray,
         cluster: IntArray,
         pred_mode: IntArray,
         target_mode: int,
     ) -> None:
+        """Tick k: the (fleet, predator, target) poses it started from, the modes decided."""
         self.t[k] = t
-        self.fleet_pose[k] = before.fleet_pose
+        self.fleet_pose[k], self.predator_pose[k], self.target_pose[k] = poses
         self.fleet_mode[k] = mode
         self.fleet_cluster[k] = cluster
-        self.predator_pose[k] = before.adversaries.pred_pose
         self.predator_mode[k] = pred_mode
-        self.target_pose[k] = before.adversaries.target_pose
         self.target_mode[k] = target_mode
 
     def done(self) -> Trajectory:

@@ -50,7 +50,10 @@ def test_core_imports_only_numerics_and_itself() -> None:
 def test_the_kernel_twins_the_core_and_knows_no_edge() -> None:
     """swarmd.kernel compiles laws of the core: it may use the core, numba and numpy (and the
     file system, for numba's cache folder), never MAVLink, MQTT, missions or the simulator."""
-    allowed = {"numba", "numpy", "__future__", "typing", "hashlib", "os", "pathlib", "tempfile"}
+    allowed = {
+        "numba", "numpy", "__future__", "typing", "dataclasses", "hashlib", "os", "pathlib",
+        "tempfile",
+    }  # fmt: skip
     for name, imported in modules("swarmd/kernel").items():
         for dep in imported:
             inside = dep.startswith(("swarmd.core", "swarmd.kernel"))

@@ -39,10 +39,10 @@ class Reference(MetricsAccumulator):
         self.final_clusters = n_clusters
         if self.n_predators:
             d_target = norm(pred_pos - target[None, :])
-            self._pred_left_zone |= d_target >= self.r_ft
-            if self._pred_left_zone.any():
+            self.pred_left_zone |= d_target >= self.r_ft
+            if self.pred_left_zone.any():
                 self.predator_min_target_distance = min(
-                    self.predator_min_target_distance, float(d_target[self._pred_left_zone].min())
+                    self.predator_min_target_distance, float(d_target[self.pred_left_zone].min())
                 )
             if self.n_predators > 1:
                 d = norm(pred_pos[:, None, :] - pred_pos[None, :, :])
