@@ -27,7 +27,7 @@ pytestmark = [pytest.mark.integration, pytest.mark.scenario]
 ROOT = Path(__file__).resolve().parents[2]
 MISSIONS = ROOT / "missions"
 SCALE = 3.0
-TIMEOUT = 300.0  # wall seconds a whole flight may take, bring-up and landing included
+TIMEOUT = 420.0  # wall seconds a whole flight may take, bring-up and landing included
 SILENT = 5  # the fleet index whose link the fault mission silences
 SILENCE = (15.0, 30.0)
 
@@ -92,7 +92,12 @@ def foraging_data() -> dict[str, Any]:
 
 @pytest.fixture(scope="module")
 def attack(tmp_path_factory: pytest.TempPathFactory) -> Flight:
-    return fly(mission_data("attack"), tmp_path_factory.mktemp("attack"))
+    # The fleet gathers on the target at about 190 s offline and 220 s live, of the mission's
+    # 300: a loaded machine (CI) has run past 300 s. The claims are about how the mission
+    # ends, not how soon, so the duration is only the backstop here.
+    data = mission_data("attack")
+    data["duration"] = 600.0
+    return fly(data, tmp_path_factory.mktemp("attack"))
 
 
 @pytest.fixture(scope="module")
