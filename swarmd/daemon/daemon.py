@@ -444,10 +444,11 @@ class Daemon(Operations, Ticking):
             await asyncio.gather(supervisor, *self._tasks, return_exceptions=True)
 
     async def _setpoint_loop(self) -> None:
-        """Every dt: a guidance tick once the mission runs, the setpoints in any case."""
-        dt = self.mission.dt
+        """Every dt: a guidance tick once the mission runs, the setpoints in any case (dt is
+        the current mission's: a served mission may fly at another rate than the one before)."""
         due = self.clock.now()
         while True:
+            dt = self.mission.dt
             due += dt
             await self.clock.sleep_until(due)
             behind = math.floor((self.clock.now() - due) / dt)

@@ -39,10 +39,11 @@ SCALE = 5.0
 FLEET = 4
 
 
-def mission_data(name: str, duration: float, count: int = FLEET) -> dict[str, Any]:
+def mission_data(name: str, duration: float, count: int = FLEET, dt: float = 0.1) -> dict[str, Any]:
     return {
         "name": name,
         "duration": duration,
+        "dt": dt,
         "fleet": {
             "count": count,
             "altitude": 3.0,
@@ -144,7 +145,7 @@ async def serve(
 def test_an_accepted_upload_flies_after_the_mission_once_and_a_bad_one_changes_nothing(
     mosquitto: Broker,
 ) -> None:
-    second = mission_data("second", 4.0, count=3)
+    second = mission_data("second", 4.0, count=3, dt=0.2)  # and at another rate
 
     async def script(s: Serving) -> None:
         await s.upload("second-1", second)
@@ -164,6 +165,7 @@ def test_an_accepted_upload_flies_after_the_mission_once_and_a_bad_one_changes_n
     assert flown.metrics["mission"] == "second"
     assert flown.metrics["vehicles_flown"] == 3  # the mission's fleet: the first three
     assert flown.trajectory.fleet_pose.shape[1] == 3
+    np.testing.assert_allclose(np.diff(flown.trajectory.t), 0.2)  # the mission's own dt
     assert s.verdicts("second-1") == ["queued", "duplicate", "flying", "done"]
     assert s.verdicts("bad-1") == ["rejected"]
     bad = [v for v in (m.json() for m in s.watcher.on("/mission/status")) if v["id"] == "bad-1"]
