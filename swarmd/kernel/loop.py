@@ -15,10 +15,8 @@ from typing import Any
 import numba
 import numpy as np
 
-from swarmd.core.fleet import FleetMemory
 from swarmd.core.params import WorldParams
-from swarmd.core.tracking import Tracker
-from swarmd.core.world import Adversaries, World
+from swarmd.core.world import World
 from swarmd.kernel import laws
 from swarmd.kernel.graph import NJIT, nearest_distance
 from swarmd.kernel.guidance import BRUTE_FORCE_MAX, INACTIVE, _network, _packed, _tick
@@ -114,7 +112,6 @@ class FlatWorld:
     target_ref: Any
     target_theta: Any
     target_primed: Any
-    k: int = 0
 
     @staticmethod
     def of(w: World) -> FlatWorld:
@@ -131,25 +128,8 @@ class FlatWorld:
             c(a.pred_pose), c(a.pred_home), c(a.pred_mode), c(a.pred_prey),
             c(a.pred_tracker.ref), c(a.pred_tracker.theta_d), c(a.pred_tracker.primed),
             c(a.target_pose), a.target_mode, c(a.target_tracker.ref),
-            c(a.target_tracker.theta_d), c(a.target_tracker.primed), w.k,
+            c(a.target_tracker.theta_d), c(a.target_tracker.primed),
         )  # fmt: skip
-
-    def world(self, dt: float) -> World:
-        memory = FleetMemory(
-            Tracker(self.ref.copy(), self.theta_d.copy(), self.primed.copy()),
-            self.vg.copy(), self.v_prev.copy(), self.mode.copy(), self.escaping.copy(),
-            self.esc_origin.copy(), self.esc_heading.copy(), self.esc_step.copy(),
-            self.pred_prev.copy(), self.pred_prev_seen.copy(), self.target_prev.copy(),
-            bool(self.target_valid[0]),
-        )  # fmt: skip
-        adv = Adversaries(
-            self.pred_pose.copy(), self.pred_home.copy(), self.pred_mode.copy(),
-            self.pred_prey.copy(),
-            Tracker(self.pred_ref.copy(), self.pred_theta.copy(), self.pred_primed.copy()),
-            self.target_pose.copy(), int(self.target_mode),
-            Tracker(self.target_ref.copy(), self.target_theta.copy(), self.target_primed.copy()),
-        )  # fmt: skip
-        return World(self.k, self.k * dt, self.fleet_pose.copy(), self.active.copy(), memory, adv)
 
 
 def supports(params: WorldParams, n: int) -> bool:
@@ -177,7 +157,7 @@ def fused_step(
         params.fleet,
         params.predators,
         params.target,
-        (params.control),
+        params.control,
     )
     prm, a_c = _packed(sp, fl, ctl, tp.mobile)
     before_pos = s.fleet_pose[:, :2].copy()
@@ -204,7 +184,6 @@ def fused_step(
         s.target_ref, s.target_theta = target_ref, target_theta
         s.target_primed = np.ones(1, dtype=bool)
     s.target_pose, s.target_mode = target_pose, int(target_mode)
-    s.k += 1
     sums = tick_sums(
         before_pos, s.mode, nearest, ei, ej, ed, before_pred, s.pred_prey, before_target,
         left_zone, r, eps, r_ft,

@@ -18,26 +18,16 @@ from swarmd import mavlink as mav
 from swarmd.daemon.daemon import Daemon
 from swarmd.daemon.demo import free_ports
 from swarmd.daemon.settings import LiveResult, Settings
-from swarmd.mission import Mission, mission_from_data
+from swarmd.mission import Mission
+from tests.integration.small import small_mission
 
 pytestmark = pytest.mark.integration
 
 SCALE = 5.0
 
 
-def small_mission(duration: float = 8.0) -> Mission:
-    return mission_from_data(
-        {
-            "name": "udp-daemon",
-            "duration": duration,
-            "fleet": {
-                "count": 4,
-                "altitude": 3.0,
-                "layout": {"kind": "grid", "center": [0, 0], "spacing": 4, "heading_deg": 45},
-            },
-            "target": {"position": [200, 200]},
-        }
-    )
+def udp_mission(duration: float = 8.0) -> Mission:
+    return small_mission("udp-daemon", duration)
 
 
 async def fly(
@@ -77,7 +67,7 @@ def test_a_vehicle_that_refuses_to_arm_is_reported_and_the_others_fly() -> None:
     def refuse(host: FleetHost) -> None:
         host.vehicles[2].terminate("grounded for the test")  # PX4 then denies ARM
 
-    result, host, _ = asyncio.run(fly(small_mission(), before=refuse))
+    result, host, _ = asyncio.run(fly(udp_mission(), before=refuse))
     m = result.metrics
     # Its heartbeat says it is terminated: swarmd gives up on it before or at ARM.
     assert list(m["bring_up_failures"]) == ["sysid 3"]
@@ -115,7 +105,7 @@ def test_garbage_and_strangers_on_the_link_change_nothing() -> None:
                 s.sendto(impostor.encode(old), ("127.0.0.1", port))
                 await asyncio.sleep(0.005)
 
-    result, _, _ = asyncio.run(fly(small_mission(), during=pester))
+    result, _, _ = asyncio.run(fly(udp_mission(), during=pester))
     m = result.metrics
     tel = m["telemetry"]
     assert m["ended"] == "duration"
@@ -127,7 +117,7 @@ def test_garbage_and_strangers_on_the_link_change_nothing() -> None:
 
 
 def test_a_stop_holds_every_vehicle_in_the_air() -> None:
-    result, host, _ = asyncio.run(fly(small_mission(duration=60.0), stop_after=2.0))
+    result, host, _ = asyncio.run(fly(udp_mission(duration=60.0), stop_after=2.0))
     assert result.metrics["ended"] == "test stop"
     for sim in host.vehicles:
         assert sim.state.mode is Mode.AUTO_LOITER

@@ -18,7 +18,7 @@ from sim_autopilot.px4 import LandedState
 from swarmd.daemon.daemon import Daemon
 from swarmd.daemon.demo import free_ports
 from swarmd.daemon.settings import LiveResult, Settings
-from swarmd.mission import Mission, mission_from_data
+from swarmd.mission import Mission
 from swarmd.mqtt.settings import MqttSettings
 from tests.integration.mosquitto import (
     HOST,
@@ -27,6 +27,7 @@ from tests.integration.mosquitto import (
     Watcher,
     mosquitto_fixture,  # noqa: F401 (fixture)
 )
+from tests.integration.small import small_mission
 
 pytestmark = pytest.mark.integration
 
@@ -34,18 +35,7 @@ SCALE = 5.0
 
 
 def mission(duration: float) -> Mission:
-    return mission_from_data(
-        {
-            "name": "mqtt-live",
-            "duration": duration,
-            "fleet": {
-                "count": 4,
-                "altitude": 3.0,
-                "layout": {"kind": "grid", "center": [0, 0], "spacing": 4, "heading_deg": 45},
-            },
-            "target": {"position": [200, 200]},
-        }
-    )
+    return small_mission("mqtt-live", duration)
 
 
 async def fly(

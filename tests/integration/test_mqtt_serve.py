@@ -22,7 +22,7 @@ from sim_autopilot.px4 import LandedState, Mode
 from swarmd.daemon.daemon import Daemon
 from swarmd.daemon.demo import free_ports
 from swarmd.daemon.settings import LiveResult, Settings
-from swarmd.mission import Mission, mission_from_data
+from swarmd.mission import Mission
 from swarmd.mqtt.settings import MqttSettings
 from tests.integration.mosquitto import (
     HOST,
@@ -32,29 +32,11 @@ from tests.integration.mosquitto import (
     eventually,
     mosquitto_fixture,  # noqa: F401 (fixture)
 )
+from tests.integration.small import FLEET, small_mission, small_mission_data
 
 pytestmark = pytest.mark.integration
 
 SCALE = 5.0
-FLEET = 4
-
-
-def mission_data(name: str, duration: float, count: int = FLEET, dt: float = 0.1) -> dict[str, Any]:
-    return {
-        "name": name,
-        "duration": duration,
-        "dt": dt,
-        "fleet": {
-            "count": count,
-            "altitude": 3.0,
-            "layout": {"kind": "grid", "center": [0, 0], "spacing": 4, "heading_deg": 45},
-        },
-        "target": {"position": [200, 200]},
-    }
-
-
-def mission(name: str, duration: float, count: int = FLEET) -> Mission:
-    return mission_from_data(mission_data(name, duration, count))
 
 
 class Serving:
@@ -145,7 +127,7 @@ async def serve(
 def test_an_accepted_upload_flies_after_the_mission_once_and_a_bad_one_changes_nothing(
     mosquitto: Broker,
 ) -> None:
-    second = mission_data("second", 4.0, count=3, dt=0.2)  # and at another rate
+    second = small_mission_data("second", 4.0, count=3, dt=0.2)  # and at another rate
 
     async def script(s: Serving) -> None:
         await s.upload("second-1", second)
@@ -156,7 +138,7 @@ def test_an_accepted_upload_flies_after_the_mission_once_and_a_bad_one_changes_n
         await asyncio.sleep(2.0)  # idle: the duplicate must not fly
         assert len(s.done) == 2
 
-    s = asyncio.run(serve(mosquitto, mission("first", 6.0), "serve", script))
+    s = asyncio.run(serve(mosquitto, small_mission("first", 6.0), "serve", script))
     (first_id, first), (second_id, flown) = s.done
     assert (first_id, second_id) == ("first", "second-1")
     assert first.metrics["ended"] == "duration"  # untouched by the uploads
@@ -201,7 +183,7 @@ def test_hold_stops_the_guidance_and_its_clock_and_resume_flies_on(mosquitto: Br
         await d.clock.sleep(3.0)
         d.stop("test: enough")
 
-    s = asyncio.run(serve(mosquitto, mission("long", 120.0), "hold", script))
+    s = asyncio.run(serve(mosquitto, small_mission("long", 120.0), "hold", script))
     ((_, result),) = s.done
     assert held["ticks_while_held"] == 0
     t = result.trajectory.t
@@ -222,7 +204,7 @@ def test_hold_stops_the_guidance_and_its_clock_and_resume_flies_on(mosquitto: Br
 def test_abort_keeps_the_queue_waiting_and_start_flies_it(mosquitto: Broker) -> None:
     async def script(s: Serving) -> None:
         d = s.daemon
-        await s.upload("next-1", mission_data("next", 3.0))
+        await s.upload("next-1", small_mission_data("next", 3.0))
         await s.watcher.until(lambda m: "next-1" in m.payload.decode(), "next-1 answered")
         await d.clock.sleep(1.0)
         await s.command("abort")
@@ -233,7 +215,7 @@ def test_abort_keeps_the_queue_waiting_and_start_flies_it(mosquitto: Broker) -> 
         await s.command("start")
         await s.until_done(2)
 
-    s = asyncio.run(serve(mosquitto, mission("first", 120.0), "abort", script))
+    s = asyncio.run(serve(mosquitto, small_mission("first", 120.0), "abort", script))
     (_, aborted), (next_id, flown) = s.done
     assert aborted.metrics["ended"] == "command abort"
     assert next_id == "next-1"
@@ -247,12 +229,12 @@ def test_start_during_a_mission_ends_it_and_flies_the_next_from_there(
 ) -> None:
     async def script(s: Serving) -> None:
         d = s.daemon
-        await s.upload("next-1", mission_data("next", 3.0))
+        await s.upload("next-1", small_mission_data("next", 3.0))
         await d.clock.sleep(2.0)
         await s.command("start")
         await s.until_done(2)
 
-    s = asyncio.run(serve(mosquitto, mission("first", 120.0), "start", script))
+    s = asyncio.run(serve(mosquitto, small_mission("first", 120.0), "start", script))
     (_, superseded), (_, flown) = s.done
     assert superseded.metrics["ended"] == "superseded by start"
     assert flown.metrics["ended"] == "duration"

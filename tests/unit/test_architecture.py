@@ -6,10 +6,7 @@ import ast
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[2]
-CORE_ALLOWED = {
-    "numpy", "scipy", "sklearn", "__future__", "dataclasses", "enum", "typing", "math",
-    "collections",
-}  # fmt: skip
+CORE_ALLOWED = {"numpy", "scipy", "sklearn", "__future__", "dataclasses", "enum", "typing", "math"}
 IO_MODULES = {
     "socket", "asyncio", "time", "logging", "random", "datetime", "threading", "os", "sys",
     "pathlib", "io", "json", "subprocess", "pymavlink", "aiomqtt", "matplotlib", "tqdm",
