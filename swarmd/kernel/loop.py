@@ -46,7 +46,7 @@ def _fleet(
         target_vel[0] = (target[0] - target_prev[0]) / dt
         target_vel[1] = (target[1] - target_prev[1]) / dt
     idx = np.flatnonzero(active)
-    pose = fleet_pose[idx].copy()
+    pose = fleet_pose[idx]
     pos = pose[:, :2].copy()
     ei, ej, dist, offset, labels, n_clusters = _network(pos, comm)
     if n_clusters < 2:
@@ -54,9 +54,9 @@ def _fleet(
     else:
         other, _ = laws.nearest_other_cluster(pos, labels, reunion)
     out = _tick(
-        pose, vg[idx].copy(), v_prev[idx].copy(), ref[idx].copy(), theta_d[idx].copy(),
-        primed[idx].copy(), escaping[idx].copy(), esc_origin[idx].copy(),
-        esc_heading[idx].copy(), esc_step[idx].copy(), pred_vel, pred_pos, pred_seen, target,
+        pose, vg[idx], v_prev[idx], ref[idx], theta_d[idx],
+        primed[idx], escaping[idx], esc_origin[idx],
+        esc_heading[idx], esc_step[idx], pred_vel, pred_pos, pred_seen, target,
         target_vel, ei, ej, dist, offset, n_clusters, other, dt, prm, a_c,
     )  # fmt: skip
     u1s, u2s, vgs, vs, refs, thetas, escape, origins, headings, steps, modes = out
