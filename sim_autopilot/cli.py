@@ -15,7 +15,7 @@ import signal
 import sys
 
 from sim_autopilot.fleet import FleetHost
-from swarmd.cli_types import IDS_PER_NETWORK, ids_per_network, number_in, resolve, udp_address
+from swarmd.cli.types import IDS_PER_NETWORK, ids_per_network, number_in, resolve, udp_address
 from swarmd.clock import MAX_SCALE
 from swarmd.errors import SwarmdError
 from swarmd.mavlink import signing_key

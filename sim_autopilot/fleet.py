@@ -32,7 +32,7 @@ from sim_autopilot.frames import Origin, Pose, with_geodetic
 from sim_autopilot.px4 import Mode
 from sim_autopilot.runner import SimVehicle
 from sim_autopilot.transport import Addr, UdpEndpoint
-from swarmd.cli_types import IDS_PER_NETWORK
+from swarmd.cli.types import IDS_PER_NETWORK
 from swarmd.clock import Clock
 from swarmd.core.plant import disc_disturbance
 from swarmd.core.world import World, advance

@@ -14,7 +14,7 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from swarmd.cli_types import IDS_PER_NETWORK, ids_per_network, number_in, udp_address
+from swarmd.cli.types import IDS_PER_NETWORK, ids_per_network, number_in, udp_address
 from swarmd.clock import MAX_SCALE
 from swarmd.daemon.daemon import Daemon
 from swarmd.daemon.settings import LiveResult, OnMissionDone, Settings, Status
@@ -23,8 +23,8 @@ from swarmd.errors import ConfigError
 from swarmd.mavlink import signing_key
 from swarmd.mission import Mission, load_mission
 from swarmd.mqtt.settings import add_mqtt_options, mqtt_settings
-from swarmd.sim.figures import write_figures
-from swarmd.sim.output import summary, trajectory_arrays, write_metrics, write_npz
+from swarmd.record.figures import write_figures
+from swarmd.record.output import summary, trajectory_arrays, write_metrics, write_npz
 
 SIGNING_ENV = "SWARMD_SIGNING_PASSPHRASE"
 EXIT_OK, EXIT_FAILURE, EXIT_INTERRUPTED = 0, 1, 130

@@ -67,7 +67,7 @@ from swarmd.kernel.guidance import warm_up
 from swarmd.mission import Mission, target_pose, world_params
 from swarmd.mqtt.bridge import MqttBridge
 from swarmd.mqtt.payloads import EventKind, MissionPhase
-from swarmd.sim.metrics import MetricsAccumulator
+from swarmd.record.metrics import MetricsAccumulator
 
 log = logging.getLogger(__name__)
 

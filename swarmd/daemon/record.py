@@ -13,8 +13,8 @@ from swarmd.core.geometry import BoolArray, FloatArray, IntArray
 from swarmd.daemon.contacts import Contacts
 from swarmd.daemon.link import LinkCounts
 from swarmd.daemon.roster import Counts
-from swarmd.sim.metrics import MetricsAccumulator
-from swarmd.sim.runner import Trajectory
+from swarmd.record.metrics import MetricsAccumulator
+from swarmd.record.trajectory import Trajectory
 
 UNKNOWN_MODE = -1  # predators' and the target's modes are not observable over MAVLink
 

@@ -6,7 +6,7 @@ The fleet's traffic goes to all of them; their messages go to the vehicles they 
 from __future__ import annotations
 
 from swarmd import mavlink as mav
-from swarmd.cli_types import resolve
+from swarmd.cli.types import resolve
 from swarmd.daemon import protocol
 
 Addr = tuple[str, int]

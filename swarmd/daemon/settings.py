@@ -9,12 +9,12 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
-from swarmd.cli_types import IDS_PER_NETWORK
+from swarmd.cli.types import IDS_PER_NETWORK
 from swarmd.daemon.link import Addr
 from swarmd.daemon.tlog import Tlog
 from swarmd.mission import Mission
 from swarmd.mqtt.settings import MqttSettings
-from swarmd.sim.runner import Trajectory
+from swarmd.record.trajectory import Trajectory
 
 
 @dataclass(frozen=True, slots=True)

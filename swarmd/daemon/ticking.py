@@ -31,7 +31,7 @@ from swarmd.daemon.takeover import Takeovers
 from swarmd.kernel.guidance import fleet_guidance  # the compiled twin of the core's
 from swarmd.mission import Mission
 from swarmd.mqtt.payloads import EventKind
-from swarmd.sim.metrics import MetricsAccumulator
+from swarmd.record.metrics import MetricsAccumulator
 
 LATE = 0.1  # of a period: setpoints out later than this after the deadline make a late tick
 ALT_GAIN = 0.5  # 1/s: vertical speed per metre of altitude error

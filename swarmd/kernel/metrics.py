@@ -1,4 +1,4 @@
-"""One tick's reductions for swarmd.sim.metrics.MetricsAccumulator, compiled: what the tick
+"""One tick's reductions for swarmd.record.metrics.MetricsAccumulator, compiled: what the tick
 adds to the mission's metrics, in one numba call instead of some forty numpy ones. The
 definitions are the accumulator's (its module docstring); tests/unit/test_kernel_metrics.py
 checks this against a plain numpy computation of each."""

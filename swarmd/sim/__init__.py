@@ -1,1 +1,1 @@
-"""The offline simulator: a mission flown by the pure core, with metrics, outputs and figures."""
+"""The offline simulator: the mission flown by the model core, tick after tick."""

@@ -16,12 +16,13 @@ from typing import Any, Literal
 
 import numpy as np
 
-from swarmd.core.geometry import FloatArray, IntArray
+from swarmd.core.geometry import FloatArray
 from swarmd.core.params import WorldParams
 from swarmd.core.plant import disc_disturbances
 from swarmd.core.world import StepInfo, World, step
 from swarmd.mission import Mission, fleet_poses, predator_poses, target_pose, world_params
-from swarmd.sim.metrics import MetricsAccumulator
+from swarmd.record.metrics import MetricsAccumulator
+from swarmd.record.trajectory import Recorder, Trajectory
 
 Progress = Callable[[int, int], None]  # (ticks done, ticks in all)
 Engine = Literal["compiled", "stepwise", "reference"]
@@ -40,20 +41,6 @@ def step_of(engine: Engine) -> Step:
     from swarmd.kernel.world import step as compiled  # noqa: PLC0415
 
     return compiled  # "compiled" flies it where the fused tick cannot, "stepwise" always
-
-
-@dataclass(frozen=True, slots=True, eq=False)
-class Trajectory:
-    """Per tick k (time t_k = k dt): the state at t_k and the modes decided at t_k."""
-
-    t: FloatArray  # (T,)
-    fleet_pose: FloatArray  # (T, N, 3)
-    fleet_mode: IntArray  # (T, N)
-    fleet_cluster: IntArray  # (T, N), -1 for inactive
-    predator_pose: FloatArray  # (T, P, 3)
-    predator_mode: IntArray  # (T, P)
-    target_pose: FloatArray  # (T, 3)
-    target_mode: IntArray  # (T,)
 
 
 @dataclass(frozen=True, slots=True, eq=False)
@@ -103,7 +90,7 @@ def simulate(
         from swarmd.kernel.loop import FlatWorld, fused_step, supports  # noqa: PLC0415
 
         flat = FlatWorld.of(world) if supports(params, n) else None
-    rec = _Recorder(n_steps, n, n_pred) if record else None
+    rec = Recorder(n_steps, n, n_pred) if record else None
     every = max(1, n_steps // 100)
     start = time.perf_counter()
     for k in range(n_steps):
@@ -153,47 +140,3 @@ def simulate(
         "wall_time_s": wall,
     }
     return SimResult(mission.name, seed, metrics, rec.done() if rec is not None else None)
-
-
-class _Recorder:
-    """Preallocated trajectory arrays, filled tick by tick."""
-
-    def __init__(self, n_steps: int, n: int, n_pred: int) -> None:
-        self.t = np.zeros(n_steps)
-        self.fleet_pose = np.zeros((n_steps, n, 3))
-        self.fleet_mode = np.zeros((n_steps, n), dtype=np.int64)
-        self.fleet_cluster = np.zeros((n_steps, n), dtype=np.int64)
-        self.predator_pose = np.zeros((n_steps, n_pred, 3))
-        self.predator_mode = np.zeros((n_steps, n_pred), dtype=np.int64)
-        self.target_pose = np.zeros((n_steps, 3))
-        self.target_mode = np.zeros(n_steps, dtype=np.int64)
-
-    def put(
-        self,
-        k: int,
-        t: float,
-        poses: tuple[FloatArray, FloatArray, FloatArray],
-        mode: IntArray,
-        cluster: IntArray,
-        pred_mode: IntArray,
-        target_mode: int,
-    ) -> None:
-        """Tick k: the (fleet, predator, target) poses it started from, the modes decided."""
-        self.t[k] = t
-        self.fleet_pose[k], self.predator_pose[k], self.target_pose[k] = poses
-        self.fleet_mode[k] = mode
-        self.fleet_cluster[k] = cluster
-        self.predator_mode[k] = pred_mode
-        self.target_mode[k] = target_mode
-
-    def done(self) -> Trajectory:
-        return Trajectory(
-            self.t,
-            self.fleet_pose,
-            self.fleet_mode,
-            self.fleet_cluster,
-            self.predator_pose,
-            self.predator_mode,
-            self.target_pose,
-            self.target_mode,
-        )

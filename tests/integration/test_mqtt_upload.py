@@ -13,7 +13,7 @@ from typing import Any
 
 import pytest
 
-from swarmd.cli import main
+from swarmd.cli.main import main
 from swarmd.errors import MissionError
 from swarmd.mission import Mission
 from swarmd.mqtt.bridge import MqttBridge

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from swarmd.cli import COMMANDS, main
+from swarmd.cli.main import COMMANDS, main
 from swarmd.mission import load_mission, mission_json_schema
 
 MISSIONS = Path(__file__).resolve().parents[2] / "missions"

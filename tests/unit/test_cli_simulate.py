@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from swarmd.cli import main
+from swarmd.cli.main import main
 from swarmd.core.modes import mode_names
 
 MISSIONS = Path(__file__).resolve().parents[2] / "missions"

@@ -32,7 +32,7 @@ Compose = Any  # the `compose` fixture of tests/conftest.py
 
 
 def _parser(script: str) -> argparse.ArgumentParser:
-    """The argparse parser behind a console script ('swarmd.cli:main' -> swarmd.cli's)."""
+    """The argparse parser behind a console script ('swarmd.cli.main:main' -> that module's)."""
     module, _, _ = SCRIPTS[script].partition(":")
     parser: argparse.ArgumentParser = importlib.import_module(module).build_parser()
     return parser

@@ -10,7 +10,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from swarmd.cli import main as swarmd_main
+from swarmd.cli.main import main as swarmd_main
 from swarmd.errors import MissionError
 from swarmd.mission import LinkSilence, mission_from_data, mission_json_schema, parse_mission
 from swarmd.sim.runner import simulate

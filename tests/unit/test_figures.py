@@ -14,7 +14,7 @@ from matplotlib.patches import Circle
 
 from swarmd.core.geometry import FloatArray, IntArray
 from swarmd.core.modes import FleetMode, PredatorMode, TargetMode
-from swarmd.sim.figures import (
+from swarmd.record.figures import (
     MAX_SAMPLES,
     decimation,
     min_separation_series,
@@ -23,7 +23,7 @@ from swarmd.sim.figures import (
     trajectories_figure,
     write_figures,
 )
-from swarmd.sim.runner import Trajectory
+from swarmd.record.trajectory import Trajectory
 
 T = 50
 R, EPS, R_FT = 4.0, 0.5, 12.0

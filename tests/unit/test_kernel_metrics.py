@@ -12,7 +12,7 @@ from hypothesis import strategies as st
 from swarmd.core.coherence import in_spacing_band
 from swarmd.core.geometry import norm
 from swarmd.core.modes import FleetMode
-from swarmd.sim.metrics import HOLD_FRACTION, MetricsAccumulator
+from swarmd.record.metrics import HOLD_FRACTION, MetricsAccumulator
 
 
 class Reference(MetricsAccumulator):

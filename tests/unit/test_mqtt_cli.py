@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from swarmd.cli import main
+from swarmd.cli.main import main
 from swarmd.mqtt.settings import PASSWORD_ENV
 from swarmd.mqtt.topics import topics_json_schema
 from swarmd.mqtt.upload import default_id

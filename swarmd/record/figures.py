@@ -20,7 +20,7 @@ from scipy.spatial import cKDTree
 from swarmd.core.coherence import in_spacing_band
 from swarmd.core.geometry import FloatArray, IntArray
 from swarmd.core.modes import FleetMode, PredatorMode
-from swarmd.sim.runner import Trajectory
+from swarmd.record.trajectory import Trajectory
 
 MAX_SAMPLES = 2000  # per series: enough for a page-wide plot, fast for long runs
 DPI = 120

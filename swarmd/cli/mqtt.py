@@ -9,7 +9,7 @@ import sys
 from collections.abc import Callable
 from pathlib import Path
 
-from swarmd.cli_types import number_in
+from swarmd.cli.types import number_in
 from swarmd.errors import ConfigError
 from swarmd.mission import load_mission
 from swarmd.mqtt.payloads import MISSION_ID_RULE, is_mission_id

@@ -13,7 +13,7 @@ from typing import Any
 import numpy as np
 
 from swarmd.core.modes import mode_names
-from swarmd.sim.runner import Trajectory
+from swarmd.record.trajectory import Trajectory
 
 _EPOCH = (1980, 1, 1, 0, 0, 0)  # a fixed zip timestamp: same data, same bytes
 

@@ -10,8 +10,8 @@ from tqdm import tqdm
 
 from swarmd.errors import ConfigError
 from swarmd.mission import load_mission
-from swarmd.sim.figures import write_figures
-from swarmd.sim.output import summary, trajectory_arrays, write_metrics, write_npz
+from swarmd.record.figures import write_figures
+from swarmd.record.output import summary, trajectory_arrays, write_metrics, write_npz
 from swarmd.sim.runner import ENGINES, Progress, simulate
 
 

@@ -1,0 +1,68 @@
+"""A run's trajectory: the state at each tick and the modes decided there, the same record for
+the offline simulator and the live daemon."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from swarmd.core.geometry import FloatArray, IntArray
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class Trajectory:
+    """Per tick k (time t_k = k dt): the state at t_k and the modes decided at t_k."""
+
+    t: FloatArray  # (T,)
+    fleet_pose: FloatArray  # (T, N, 3)
+    fleet_mode: IntArray  # (T, N)
+    fleet_cluster: IntArray  # (T, N), -1 for inactive
+    predator_pose: FloatArray  # (T, P, 3)
+    predator_mode: IntArray  # (T, P)
+    target_pose: FloatArray  # (T, 3)
+    target_mode: IntArray  # (T,)
+
+
+class Recorder:
+    """Preallocated trajectory arrays, filled tick by tick."""
+
+    def __init__(self, n_steps: int, n: int, n_pred: int) -> None:
+        self.t = np.zeros(n_steps)
+        self.fleet_pose = np.zeros((n_steps, n, 3))
+        self.fleet_mode = np.zeros((n_steps, n), dtype=np.int64)
+        self.fleet_cluster = np.zeros((n_steps, n), dtype=np.int64)
+        self.predator_pose = np.zeros((n_steps, n_pred, 3))
+        self.predator_mode = np.zeros((n_steps, n_pred), dtype=np.int64)
+        self.target_pose = np.zeros((n_steps, 3))
+        self.target_mode = np.zeros(n_steps, dtype=np.int64)
+
+    def put(
+        self,
+        k: int,
+        t: float,
+        poses: tuple[FloatArray, FloatArray, FloatArray],
+        mode: IntArray,
+        cluster: IntArray,
+        pred_mode: IntArray,
+        target_mode: int,
+    ) -> None:
+        """Tick k: the (fleet, predator, target) poses it started from, the modes decided."""
+        self.t[k] = t
+        self.fleet_pose[k], self.predator_pose[k], self.target_pose[k] = poses
+        self.fleet_mode[k] = mode
+        self.fleet_cluster[k] = cluster
+        self.predator_mode[k] = pred_mode
+        self.target_mode[k] = target_mode
+
+    def done(self) -> Trajectory:
+        return Trajectory(
+            self.t,
+            self.fleet_pose,
+            self.fleet_mode,
+            self.fleet_cluster,
+            self.predator_pose,
+            self.predator_mode,
+            self.target_pose,
+            self.target_mode,
+        )
