@@ -85,21 +85,21 @@ def one(n: int, seconds: float, pin: bool) -> dict[str, Any]:
 async def _measure(mission: Any, port: int, pid: int, n: int, seconds: float) -> dict[str, Any]:
     daemon = Daemon(Settings(mission, listen=("127.0.0.1", port), discovery_timeout=60.0))
     task = asyncio.create_task(daemon.run())
-    while daemon.mission_t0 is None:
+    while daemon.sortie.mission_t0 is None:
         if task.done():
             task.result()
         await asyncio.sleep(0.05)
     await asyncio.sleep(1.0)  # warm-up
-    t0 = daemon.timing
+    t0 = daemon.sortie.timing
     ticks0, late0 = len(t0.latency), t0.late
     cpu0, sim0, wall0 = time.process_time(), proc_cpu_s(pid), time.perf_counter()
     await asyncio.sleep(seconds)
     wall = time.perf_counter() - wall0
     cpu, sim_cpu = time.process_time() - cpu0, proc_cpu_s(pid) - sim0
-    lat = sorted(daemon.timing.latency[ticks0:])
-    sending = sorted(daemon.timing.sending[ticks0:])
-    late = daemon.timing.late - late0
-    behind = sorted(daemon.timing.behind[ticks0:])
+    lat = sorted(daemon.sortie.timing.latency[ticks0:])
+    sending = sorted(daemon.sortie.timing.sending[ticks0:])
+    late = daemon.sortie.timing.late - late0
+    behind = sorted(daemon.sortie.timing.behind[ticks0:])
     daemon.stop("benchmark", land=False)
     await task
 
@@ -108,7 +108,7 @@ async def _measure(mission: Any, port: int, pid: int, n: int, seconds: float) ->
 
     return {
         "n": n,
-        "flown": int(daemon.flying.sum()),
+        "flown": int(daemon.sortie.flying.sum()),
         "ticks": len(lat),
         "rate": len(lat) / wall,
         "late_pct": 100.0 * late / max(len(lat), 1),
@@ -120,9 +120,9 @@ async def _measure(mission: Any, port: int, pid: int, n: int, seconds: float) ->
         "behind_max_ms": behind[-1] * 1e3 if behind else None,
         "swarmd_cpu_pct": 100.0 * cpu / wall,
         "sim_cpu_pct": 100.0 * sim_cpu / wall,
-        "failures": sorted(set(daemon.failures.values())),
-        "ended": daemon.ended,
-        "events": daemon.events[-5:],
+        "failures": sorted(set(daemon.sortie.failures.values())),
+        "ended": daemon.sortie.ended,
+        "events": daemon.sortie.events[-5:],
     }
 
 

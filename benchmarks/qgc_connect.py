@@ -108,17 +108,17 @@ async def _via(data: dict[str, Any], port: int, n: int) -> dict[str, Any]:
                  discovery_timeout=60.0)
     )  # fmt: skip
     task = asyncio.create_task(daemon.run())
-    while daemon.mission_t0 is None:
+    while daemon.sortie.mission_t0 is None:
         if task.done():
             task.result()
         await asyncio.sleep(0.05)
     await asyncio.sleep(1.0)
-    ticks0, late0 = len(daemon.timing.latency), daemon.timing.late
+    ticks0, late0 = len(daemon.sortie.timing.latency), daemon.sortie.timing.late
     station = await asyncio.to_thread(start_station, port, free_ports(1, 18550), n)
     result = await asyncio.to_thread(station_result, station)
-    ticks = len(daemon.timing.latency) - ticks0
-    result["late_pct"] = 100.0 * (daemon.timing.late - late0) / max(ticks, 1)
-    result["left"] = sum("left the network" in e for e in daemon.events)
+    ticks = len(daemon.sortie.timing.latency) - ticks0
+    result["late_pct"] = 100.0 * (daemon.sortie.timing.late - late0) / max(ticks, 1)
+    result["left"] = sum("left the network" in e for e in daemon.sortie.events)
     daemon.stop("benchmark", land=False)
     await task
     return result

@@ -10,10 +10,10 @@ import sys
 from collections.abc import Callable
 
 from swarmd import __version__
+from swarmd.cli.demo import add_demo_command
 from swarmd.cli.mqtt import add_topics_command, add_upload_command
+from swarmd.cli.run import add_run_command
 from swarmd.cli.simulate import add_simulate_command
-from swarmd.daemon.commands import add_run_command
-from swarmd.daemon.demo import add_demo_command
 from swarmd.errors import LinkError, MissionError, SwarmdError
 from swarmd.mission import load_mission, mission_json_schema
 

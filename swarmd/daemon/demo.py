@@ -1,26 +1,16 @@
-"""``swarmd demo [MISSION]``: the whole thing on loopback in one command. Starts a simulated
-fleet (sim-autopilot, a separate process: swarmd only speaks MAVLink to it) and flies the
-mission with the daemon, showing progress; the vehicles also stream straight to a ground
-station address, where QGroundControl listens by default."""
+"""A simulated fleet on loopback, for ``swarmd demo`` (swarmd.cli.demo) and the tests: free UDP
+ports, and sim-autopilot started and stopped as a separate process (swarmd only speaks MAVLink
+to it, never imports it)."""
 
 from __future__ import annotations
 
-import argparse
 import os
 import socket
 import subprocess
 import sys
 from pathlib import Path
 
-from swarmd.daemon.commands import (
-    DEFAULT_MISSION,
-    add_live_options,
-    builtin_mission,
-    gcs_endpoints,
-    live,
-)
 from swarmd.errors import LinkError
-from swarmd.mission import load_mission
 
 HOST = "127.0.0.1"
 FIRST_PORT = 14540
@@ -47,7 +37,13 @@ def free_ports(count: int, first: int = FIRST_PORT, tries: int = 200) -> int:
 
 
 def start_fleet(
-    mission: Path, port: int, args: argparse.Namespace, log: Path
+    mission: Path,
+    port: int,
+    log: Path,
+    *,
+    ids_per_network: int,
+    time_scale: float,
+    signing_passphrase: str | None = None,
 ) -> subprocess.Popen[bytes]:
     """sim-autopilot in its own process, sending to swarmd at `port`, logging to `log`."""
     cmd = [
@@ -59,13 +55,13 @@ def start_fleet(
         "--connect",
         f"udp:{HOST}:{port}",
         "--ids-per-network",
-        str(args.ids_per_network),
+        str(ids_per_network),
         "--time-scale",
-        f"{args.time_scale:g}",
+        f"{time_scale:g}",
     ]
     env = None
-    if args.signing_passphrase is not None:
-        env = {**os.environ, "SIM_AUTOPILOT_SIGNING_PASSPHRASE": args.signing_passphrase}
+    if signing_passphrase is not None:
+        env = {**os.environ, "SIM_AUTOPILOT_SIGNING_PASSPHRASE": signing_passphrase}
     with log.open("wb") as sink:
         return subprocess.Popen(cmd, stdout=sink, stderr=subprocess.STDOUT, env=env)
 
@@ -78,46 +74,3 @@ def stop_fleet(proc: subprocess.Popen[bytes]) -> None:
         except subprocess.TimeoutExpired:
             proc.kill()
             proc.wait()
-
-
-def run_demo(args: argparse.Namespace) -> int:
-    """Handler of ``swarmd demo``."""
-    path = Path(args.mission) if args.mission else builtin_mission(DEFAULT_MISSION)
-    mission = load_mission(path)
-    args.out = args.out or "out/demo"
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    networks = -(-mission.fleet.count // args.ids_per_network)
-    port = free_ports(networks)
-    print(
-        f"demo       {mission.name}: {mission.fleet.count} simulated vehicles and swarmd on "
-        f"loopback, {args.time_scale:g}x real time; vehicles send to udp:{HOST}:{port}",
-        file=sys.stderr,
-    )
-    for host, gcs_port in gcs_endpoints(args):
-        print(
-            f"QGC        swarmd forwards the fleet to udp:{host}:{gcs_port}: open "
-            "QGroundControl (it listens on UDP 14550 by default) to watch and command it",
-            file=sys.stderr,
-        )
-    proc = start_fleet(path, port, args, out / SIM_LOG)
-    try:
-        return live(args, mission, (HOST, port))
-    finally:
-        stop_fleet(proc)
-
-
-def add_demo_command(commands: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
-    """``swarmd demo [MISSION]``."""
-    parser = commands.add_parser(
-        "demo", help="a simulated fleet and the daemon on loopback, one command, no setup"
-    )
-    parser.add_argument(
-        "mission",
-        nargs="?",
-        metavar="MISSION",
-        help="mission JSON file (default: the paper's attack scenario, built in)",
-    )
-    parser.add_argument("--out", metavar="DIR", help="outputs directory (default out/demo)")
-    add_live_options(parser, 4.0)
-    parser.set_defaults(handler=run_demo)

@@ -1,30 +1,29 @@
-"""swarmd's MAVLink links: one UDP socket per MAVLink network (network k listens on the base
-port + k, as sim_autopilot's vehicles of network k send there), one codec per network (its own
-sequence numbers and signing streams). Vehicles are answered at the address they send from.
+"""swarmd's MAVLink links: one codec per MAVLink network (its own sequence numbers and signing
+streams) over a Transport (transport.py: UDP sockets, or memory in the tests). Vehicles are
+answered at the address they send from.
 
-`async with MavlinkLink(...) as link:` opens the sockets; every parsed frame goes to
-`on_message(network, addr, msg)` and to the tlog, every frame sent too.
+`async with MavlinkLink(...) as link:` opens the transport; every parsed frame goes to
+`on_message(network, addr, msg)` (or `on_gcs` when a ground station sent it, forwarding the
+rest to the ground stations as a router does) and to the tlog, every frame sent too.
 """
 
 from __future__ import annotations
 
-import asyncio
-import functools
 import logging
-import socket
 from collections.abc import Callable
 from dataclasses import dataclass
 from types import TracebackType
+
+import numpy as np
 
 from swarmd import mavlink as mav
 from swarmd.clock import Clock
 from swarmd.daemon.router import Router
 from swarmd.daemon.tlog import Tlog
-from swarmd.errors import LinkError
+from swarmd.daemon.transport import Addr, Transport
 
 log = logging.getLogger(__name__)
 
-Addr = tuple[str, int]
 OnMessage = Callable[[int, Addr, mav.Message], None]
 
 SYSID = 255  # the ground-station id: vehicles take 1..254 of each network
@@ -42,76 +41,39 @@ class LinkCounts:
     handler_errors: int = 0  # messages that made a handler raise (a bug, logged once)
 
 
-RECEIVE_BUFFER = 4 << 20  # bytes: a whole fleet's telemetry burst of one physics tick
-
-
-def _grow_receive_buffer(sock: socket.socket) -> None:
-    """Every vehicle of a network sends on one physics tick, so hundreds of datagrams arrive
-    at once; the default socket buffer (~200 KiB, ~300 small datagrams) would drop some. The
-    kernel caps the size at net.core.rmem_max."""
-    sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, RECEIVE_BUFFER)
-    got = sock.getsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF)
-    if got < RECEIVE_BUFFER:
-        log.info("UDP receive buffer %d bytes (net.core.rmem_max caps it)", got)
-
-
-class _Protocol(asyncio.DatagramProtocol):
-    def __init__(self, link: MavlinkLink, network: int) -> None:
-        self.link = link
-        self.network = network
-
-    def datagram_received(self, data: bytes, addr: tuple[str | int, ...]) -> None:
-        self.link._received(self.network, data, (str(addr[0]), int(addr[1])))
-
-    def error_received(self, exc: Exception) -> None:
-        del exc  # ICMP unreachable from a vehicle that went away: UDP is fire and forget
-        self.link.counts.send_errors += 1
+def _ignore(network: int, addr: Addr, msg: mav.Message) -> None:
+    del network, addr, msg
 
 
 class MavlinkLink:
-    """The sockets, codecs and tlog of every MAVLink network swarmd speaks on."""
+    """The codecs and tlog of every MAVLink network swarmd speaks on, over one transport."""
 
     def __init__(
         self,
-        listen: Addr,
+        transport: Transport,
         networks: int,
-        on_message: OnMessage,
         clock: Clock,
         *,
         key: bytes | None = None,
         tlog: Tlog | None = None,
         router: Router | None = None,
-        on_gcs: OnMessage | None = None,
     ) -> None:
-        self.listen = listen
-        self.on_message = on_message
+        self.transport = transport
+        self.networks = networks
         self.router = router
-        self.on_gcs = on_gcs
         self.clock = clock
         self.tlog = tlog
         self.codecs = [mav.Codec(SYSID, COMPID, key=key, link_id=k) for k in range(networks)]
         self.counts = LinkCounts()
-        self._transports: list[asyncio.DatagramTransport] = []
-        self._socks: list[socket.socket] = []  # the transports' sockets, for batched sends
+        self.on_message: OnMessage = _ignore
+        self.on_gcs: OnMessage | None = None
+
+    def attach(self, on_message: OnMessage, on_gcs: OnMessage | None = None) -> None:
+        """Who hears what comes in: the vehicles' frames, and the ground stations'."""
+        self.on_message, self.on_gcs = on_message, on_gcs
 
     async def __aenter__(self) -> MavlinkLink:
-        loop = asyncio.get_running_loop()
-        host, port = self.listen
-        try:
-            for k in range(len(self.codecs)):
-                sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-                self._socks.append(sock)
-                sock.setblocking(False)
-                _grow_receive_buffer(sock)
-                sock.bind((host, port + k))
-                transport, _ = await loop.create_datagram_endpoint(
-                    functools.partial(_Protocol, self, k), sock=sock
-                )
-                self._transports.append(transport)
-        except OSError as exc:
-            self._close()
-            where = f"udp:{host}:{port + len(self._transports)}"
-            raise LinkError(f"--listen: cannot bind {where}: {exc.strerror}") from None
+        await self.transport.open(self.networks, self._received, self._send_error)
         return self
 
     async def __aexit__(
@@ -120,19 +82,14 @@ class MavlinkLink:
         exc: BaseException | None,
         tb: TracebackType | None,
     ) -> None:
-        self._close()
-
-    def _close(self) -> None:
-        for transport in self._transports:
-            transport.close()
-        for sock in self._socks[len(self._transports) :]:
-            sock.close()  # bound but never handed to a transport
-        self._transports = []
-        self._socks = []
+        self.transport.close()
 
     @property
     def ports(self) -> list[int]:
-        return [int(t.get_extra_info("sockname")[1]) for t in self._transports]
+        return self.transport.ports
+
+    def _send_error(self) -> None:
+        self.counts.send_errors += 1
 
     def _received(self, network: int, data: bytes, addr: Addr) -> None:
         self.counts.datagrams_in += 1
@@ -167,48 +124,61 @@ class MavlinkLink:
             router.frames_to_gcs += len(parsed.messages) * len(forward)
 
     def _sendto(self, network: int, data: bytes, addr: Addr) -> None:
-        try:
-            self._socks[network].sendto(data, addr)
-        except (BlockingIOError, InterruptedError, ConnectionRefusedError):
+        if not self.transport.sendto(network, data, addr):
             self.counts.send_errors += 1
+
+    def _log(self, frame: bytes) -> None:
+        if self.tlog is not None:
+            self.tlog.write(frame, self.clock.unix(self.clock.now()))
 
     def send_raw(self, network: int, addr: Addr, frame: bytes) -> None:
         """A frame routed as it came (already in the tlog as received)."""
-        if network < len(self._socks):
+        if network < self.networks:
             self._sendto(network, frame, addr)
 
     def send_gcs(self, network: int, frame: bytes) -> None:
         """One of swarmd's own frames to every ground station of `network`."""
-        if self.router is None or network >= len(self._socks):
+        if self.router is None or network >= self.networks:
             return
         for gcs in self.router.endpoints(network):
             self._sendto(network, frame, gcs)
         self.counts.frames_out += 1
-        if self.tlog is not None:
-            self.tlog.write(frame, self.clock.unix(self.clock.now()))
+        self._log(frame)
 
-    def send_frames(self, network: int, addrs: list[Addr], frames: list[bytes]) -> None:
-        """Frames already encoded on `network`'s codec, frame k to addrs[k]: the setpoints of
-        a tick, straight to the socket (a full send buffer drops a frame, as UDP does)."""
-        if network >= len(self._transports):
+    def send_gcs_message(self, network: int, msg: mav.Message) -> None:
+        """`msg` from swarmd itself (255/191) to every ground station of `network`."""
+        if network < self.networks:
+            self.send_gcs(network, self.codecs[network].encode(msg))
+
+    def send_setpoints(
+        self,
+        network: int,
+        addrs: list[Addr],
+        sysids: list[int],
+        boot_ms: int,
+        forward: np.ndarray,
+        turn_cw: np.ndarray,
+        down: np.ndarray,
+    ) -> None:
+        """A tick's velocity setpoints on `network`, vehicle k (system sysids[k]) at addrs[k],
+        encoded for the whole network at once (a full send buffer drops one, as UDP does)."""
+        if network >= self.networks:
             return
-        sock = self._socks[network]
+        frames = self.codecs[network].encode_velocity_setpoints(
+            sysids, boot_ms, forward, turn_cw, down
+        )
         stamp = self.clock.unix(self.clock.now())
         for frame, addr in zip(frames, addrs, strict=True):
-            try:
-                sock.sendto(frame, addr)
-            except (BlockingIOError, InterruptedError, ConnectionRefusedError):
-                self.counts.send_errors += 1
+            self._sendto(network, frame, addr)
             if self.tlog is not None:
                 self.tlog.write(frame, stamp)
         self.counts.frames_out += len(frames)
 
     def send(self, network: int, addr: Addr, msg: mav.Message) -> None:
-        """Encode `msg` on `network`'s codec and send it to `addr`."""
-        if network >= len(self._transports):
+        """Encode `msg` on `network`'s codec and send it to `addr` (buffered, never dropped)."""
+        if network >= self.networks:
             return
         frame = self.codecs[network].encode(msg)
-        self._transports[network].sendto(frame, addr)
+        self.transport.sendto(network, frame, addr, buffered=True)
         self.counts.frames_out += 1
-        if self.tlog is not None:
-            self.tlog.write(frame, self.clock.unix(self.clock.now()))
+        self._log(frame)

@@ -1,143 +1,156 @@
-"""What MQTT may ask of the daemon: mission uploads (queued with --serve, refused without) and
-the operator's commands: hold (pause: every vehicle in HOLD, the guidance and its clock
-stopped), resume, abort (return and land; the queue then waits for start), start (the next
-queued mission now). Mixed into Daemon, whose state it reads and changes."""
+"""What MQTT may ask of the daemon, as a state machine that returns what to do: mission uploads
+(queued with --serve, refused without) and the operator's commands. It touches no vehicle: it
+reads the mission flying (a `View`) and answers with actions, which the daemon carries out.
+
+The machine's own state is the service's: `auto` (fly the next queued mission when one ends;
+off after an abort, on again at start) and the queue. The mission's phase moves
+starting -> flying <-> held -> landing -> done | aborted, then idle while serving:
+- hold, starting or flying: `Pause` (every vehicle to HOLD, the guidance and its clock
+  stopped; in bring-up, once the vehicles are up); otherwise nothing to hold (`Warn`);
+- resume, held: `Resume` (every vehicle back to OFFBOARD, the mission goes on);
+- abort: `End(home=True)` (return to launch and land) and auto off: the queue waits;
+- start, serving with a mission queued: auto on, `End(land=False)` of one flying (it is
+  superseded, its vehicles held in the air), and `Wake` to fly the next.
+"""
 
 from __future__ import annotations
 
-import abc
-import asyncio
-import logging
-from collections.abc import Coroutine
-from typing import Any
+from dataclasses import dataclass
 
-import numpy as np
-
-from swarmd.core.geometry import BoolArray
-from swarmd.daemon.flight import Pilot
-from swarmd.daemon.queue import MissionQueue
-from swarmd.daemon.roster import Roster
-from swarmd.daemon.settings import Settings
-from swarmd.daemon.takeover import Takeovers
+from swarmd.daemon.queue import MissionQueue, Queued
 from swarmd.errors import MissionError
 from swarmd.mission import Mission
 from swarmd.mqtt.payloads import CommandName, MissionPhase
 
-log = logging.getLogger(__name__)
+
+@dataclass(frozen=True, slots=True)
+class Note:
+    """A line in the mission's events (and the log)."""
+
+    text: str
 
 
-class Operations(abc.ABC):
-    """The MQTT callbacks (`_on_upload`, `_on_command`) and what they do."""
+@dataclass(frozen=True, slots=True)
+class Warn:
+    """A warning in the log; nothing is done."""
 
-    s: Settings
+    text: str
+
+
+@dataclass(frozen=True, slots=True)
+class Pause:
+    """Hold: in the air, every vehicle swarmd flies to HOLD now; in bring-up, once up."""
+
+    in_air: bool
+
+
+@dataclass(frozen=True, slots=True)
+class Resume:
+    """Unpause; in the air, fly every vehicle back to OFFBOARD and the mission's clock on."""
+
+    in_air: bool
+
+
+@dataclass(frozen=True, slots=True)
+class End:
+    """End the mission flying: hold, then land (`land`), or return to launch (`home`)."""
+
+    reason: str
+    land: bool = True
+    home: bool = False
+
+
+@dataclass(frozen=True, slots=True)
+class Wake:
+    """The idle service looks at the queue again."""
+
+
+Action = Note | Warn | Pause | Resume | End | Wake
+
+
+@dataclass(frozen=True, slots=True)
+class View:
+    """What operations read of the mission flying."""
+
     mission_id: str
-    queue: MissionQueue
-    wake: asyncio.Event
     phase: MissionPhase
-    auto: bool
-    return_home: bool
     paused: bool
-    resumed: bool
-    flying: BoolArray
-    was_active: BoolArray
-    roster: Roster
-    takeovers: Takeovers
-    pilot: Pilot
 
-    @abc.abstractmethod
-    def stop(self, reason: str, land: bool = True) -> None: ...
 
-    @abc.abstractmethod
-    def _event(self, text: str) -> None: ...
+class Operations:
+    """Uploads and commands in, actions out."""
 
-    @abc.abstractmethod
-    def _phase(self, phase: MissionPhase) -> None: ...
+    def __init__(
+        self, serve: bool, networks: int, ids_per_network: int, queue: MissionQueue | None = None
+    ) -> None:
+        self.serve = serve
+        self.networks = networks
+        self.ids_per_network = ids_per_network
+        self.queue = queue if queue is not None else MissionQueue()
+        self.auto = True
 
-    @abc.abstractmethod
-    def _spawn(self, step: Coroutine[Any, Any, None]) -> None: ...
-
-    @abc.abstractmethod
-    async def _try(self, i: int, step: Any) -> None: ...
-
-    def _on_upload(self, mission_id: str, mission: Mission) -> str:
-        """Queue an upload to fly after the current mission ("flying": nothing was, it starts
-        now). Without --serve swarmd flies only the mission it was started with: refused."""
-        if not self.s.serve:
+    def upload(self, mission_id: str, mission: Mission, view: View) -> tuple[str, list[Action]]:
+        """Queue an upload to fly after the current mission: "flying" when nothing was and it
+        flies now, else "queued". Without --serve swarmd flies only the mission it was started
+        with; a fleet larger than the links can hear or a full queue: MissionError."""
+        if not self.serve:
             refused = (
                 f"upload {mission_id}: this swarmd flies only the mission it was started with "
-                f"({self.mission_id}); run it with --serve to fly uploads"
+                f"({view.mission_id}); run it with --serve to fly uploads"
             )
             raise MissionError([refused])
-        count, most = mission.fleet.count, self.s.capacity
+        count, most = mission.fleet.count, self.networks * self.ids_per_network
         if count > most:
             too_many = (
                 f"fleet.count: must be <= {most}, got {count} (this swarmd "
-                f"hears {self.s.networks} networks of {self.s.ids_per_network} system ids)"
+                f"hears {self.networks} networks of {self.ids_per_network} system ids)"
             )
             raise MissionError([too_many])
         place = self.queue.put(mission_id, mission)
-        self.wake.set()
-        now = self.phase == "idle" and self.auto and place == 1
-        self._event(f"upload {mission_id} ({mission.name}): " + (
-            "flying it now" if now else f"queued, number {place} in line"))  # fmt: skip
-        return "flying" if now else "queued"
+        now = view.phase == "idle" and self.auto and place == 1
+        how = "flying it now" if now else f"queued, number {place} in line"
+        return ("flying" if now else "queued"), [
+            Wake(),
+            Note(f"upload {mission_id} ({mission.name}): {how}"),
+        ]
 
-    def _on_command(self, name: CommandName) -> None:
-        """hold: every vehicle holds where it is, the guidance and its clock stop; resume: they
-        fly back to OFFBOARD and the mission goes on; abort: every vehicle returns to its launch
-        point and lands, and the queue waits for start; start: the next queued mission flies
-        now (one flying is ended holding, and the next takes the vehicles from there)."""
-        self._event(f"MQTT command: {name}")
+    def command(self, name: CommandName, view: View) -> list[Action]:
+        """What `hold`, `resume`, `abort` and `start` do to the mission in `view`."""
+        said: list[Action] = [Note(f"MQTT command: {name}")]
         if name == "hold":
-            self._hold()
-        elif name == "resume":
-            self._resume()
-        elif name == "abort":
+            return said + self._hold(view)
+        if name == "resume":
+            return said + self._resume(view)
+        if name == "abort":
             self.auto = False
-            if self.phase == "idle":
-                log.warning("abort: no mission flying; the queue waits for start")
-            self.return_home = True
-            self.stop("command abort")
-        else:
-            self._start()
+            idle = view.phase == "idle"
+            warn: list[Action] = [Warn("abort: no mission flying; the queue waits for start")]
+            return said + (warn if idle else []) + [End("command abort", home=True)]
+        return said + self._start(view)
 
-    def _hold(self) -> None:
-        if self.paused or self.phase not in ("starting", "flying"):
-            log.warning("hold: no mission flying (%s)", "held" if self.paused else self.phase)
-            return
-        self.paused = True
-        if self.phase == "starting":
-            self._event("hold: the vehicles hold once brought up")
-        else:
-            self._pause()
+    def next(self) -> Queued | None:
+        """The next mission to fly, if one may fly now."""
+        return self.queue.pop() if self.auto else None
 
-    def _pause(self) -> None:
-        """Every vehicle swarmd flies to HOLD where it is; each rejoins on resume."""
-        up = self.flying & ~self.roster.terminated & self.takeovers.free
-        for i in np.flatnonzero(up).tolist():
-            self._spawn(self._try(i, self.pilot.hold(i)))
-        self.was_active[:] = False
-        self._event(f"held: {int(up.sum())} vehicles hold where they are until resume")
-        self._phase("held")
+    @staticmethod
+    def _hold(view: View) -> list[Action]:
+        if view.paused or view.phase not in ("starting", "flying"):
+            return [Warn(f"hold: no mission flying ({'held' if view.paused else view.phase})")]
+        if view.phase == "starting":
+            return [Pause(in_air=False), Note("hold: the vehicles hold once brought up")]
+        return [Pause(in_air=True)]
 
-    def _resume(self) -> None:
-        if not self.paused:
-            log.warning("resume: nothing held (%s)", self.phase)
-            return
-        self.paused = False
-        if self.phase == "held":
-            self.resumed = True
-            self._event("resumed: flying every vehicle back to OFFBOARD")
-            self._phase("flying")
+    @staticmethod
+    def _resume(view: View) -> list[Action]:
+        if not view.paused:
+            return [Warn(f"resume: nothing held ({view.phase})")]
+        return [Resume(in_air=view.phase == "held")]
 
-    def _start(self) -> None:
-        if not self.s.serve:
-            log.warning("start: this swarmd flies one mission; run it with --serve to queue")
-            return
+    def _start(self, view: View) -> list[Action]:
+        if not self.serve:
+            return [Warn("start: this swarmd flies one mission; run it with --serve to queue")]
         if not self.queue:
-            log.warning("start: no mission queued")
-            return
+            return [Warn("start: no mission queued")]
         self.auto = True
-        if self.phase != "idle":
-            self.stop("superseded by start", land=False)
-        self.wake.set()
+        end: list[Action] = [] if view.phase == "idle" else [End("superseded by start", False)]
+        return [*end, Wake()]

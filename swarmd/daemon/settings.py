@@ -10,8 +10,8 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from swarmd.cli.types import IDS_PER_NETWORK
-from swarmd.daemon.link import Addr
 from swarmd.daemon.tlog import Tlog
+from swarmd.daemon.transport import Addr
 from swarmd.mission import Mission
 from swarmd.mqtt.settings import MqttSettings
 from swarmd.record.trajectory import Trajectory

@@ -48,7 +48,7 @@ async def fly(
     daemon = Daemon(Settings(mission, listen=("127.0.0.1", port), time_scale=SCALE))
     flying = asyncio.create_task(daemon.run())
     try:
-        while daemon.mission_t0 is None and not flying.done():
+        while daemon.sortie.mission_t0 is None and not flying.done():
             await asyncio.sleep(0.02)
         if during is not None and not flying.done():
             await during(port, daemon)

@@ -104,18 +104,18 @@ async def scenario() -> tuple[Station, FleetHost, Daemon, dict[str, Any]]:
 
     listening = asyncio.create_task(listen())
     try:
-        while daemon.mission_t0 is None:
+        while daemon.sortie.mission_t0 is None:
             assert not flying.done(), flying
             await asyncio.sleep(0.02)
         await daemon.clock.sleep(2.0)
         station.send(swarmd, command(2, RTL))
         await daemon.clock.sleep(4.0)
         seen["modes_after_rtl"] = [v.state.mode for v in host.vehicles]
-        seen["held_after_rtl"] = int(daemon.takeovers.state[1])
+        seen["held_after_rtl"] = int(daemon.sortie.takeovers.state[1])
         station.send(swarmd, command(2, SET_MODE, 1.0, OFFBOARD_MAIN, 0.0))
         await daemon.clock.sleep(3.0)
         seen["mode_handed_back"] = host.vehicles[1].state.mode
-        seen["held_handed_back"] = int(daemon.takeovers.state[1])
+        seen["held_handed_back"] = int(daemon.sortie.takeovers.state[1])
         daemon.stop("test", land=False)
         await asyncio.wait_for(flying, 60)
         station.pump()
@@ -171,7 +171,7 @@ def test_a_return_command_reaches_only_its_vehicle_and_is_not_undone(flown: Any)
     acks = [m for m in station.heard["COMMAND_ACK"] if m.command == RTL]
     assert {m.get_srcSystem() for m in acks} == {2}
     assert acks[0].result == 0
-    events = "\n".join(daemon.events)
+    events = "\n".join(daemon.sortie.events)
     assert "sysid 2 taken over by an operator (NAV_RETURN_TO_LAUNCH)" in events
 
 
@@ -179,6 +179,6 @@ def test_switching_back_to_offboard_hands_the_vehicle_back(flown: Any) -> None:
     _, _, daemon, seen = flown
     assert seen["mode_handed_back"] is Mode.OFFBOARD
     assert seen["held_handed_back"] == HELD_NONE
-    events = "\n".join(daemon.events)
+    events = "\n".join(daemon.sortie.events)
     assert "sysid 2 handed back to the swarm" in events
     assert events.index("sysid 2 handed back") < events.rindex("sysid 2 rejoined the network")

@@ -53,7 +53,7 @@ async def fly(
     try:
         async with Watcher(broker, f"swarmd/{swarm}/#") as watcher:
             flying = asyncio.create_task(daemon.run())
-            while daemon.mission_t0 is None and not flying.done():
+            while daemon.sortie.mission_t0 is None and not flying.done():
                 await asyncio.sleep(0.02)
             if during is not None:
                 await during(daemon)

@@ -110,7 +110,9 @@ async def serve(
     try:
         async with Watcher(broker, f"swarmd/{swarm}/#") as s.watcher:
             running = asyncio.create_task(s.daemon.run())
-            await eventually(lambda: s.daemon.mission_t0 is not None, "the first mission flies")
+            await eventually(
+                lambda: s.daemon.sortie.mission_t0 is not None, "the first mission flies"
+            )
             try:
                 await script(s)
             finally:
@@ -171,10 +173,10 @@ def test_hold_stops_the_guidance_and_its_clock_and_resume_flies_on(mosquitto: Br
         await eventually(
             lambda: all(v.state.mode is Mode.AUTO_LOITER for v in s.host.vehicles), "all in HOLD"
         )
-        ticks = d.k_last
+        ticks = d.sortie.k_last
         await d.clock.sleep(3.0)
-        held["ticks_while_held"] = d.k_last - ticks
-        held["t_held"] = d.k_last * d.mission.dt
+        held["ticks_while_held"] = d.sortie.k_last - ticks
+        held["t_held"] = d.sortie.k_last * d.sortie.mission.dt
         held["positions"] = [(v.pose.x, v.pose.y) for v in s.host.vehicles]
         await s.command("resume")
         await eventually(
@@ -211,7 +213,7 @@ def test_abort_keeps_the_queue_waiting_and_start_flies_it(mosquitto: Broker) -> 
         await s.until_done(1)
         await asyncio.sleep(2.0)
         assert len(s.done) == 1  # aborted: nothing flies until start
-        assert d.phase == "idle"
+        assert d.sortie.phase == "idle"
         await s.command("start")
         await s.until_done(2)
 

@@ -54,13 +54,13 @@ async def connect_while_flying() -> tuple[list[Vehicle], Daemon, list[str]]:
     daemon = Daemon(Settings(m, listen=("127.0.0.1", port), gcs=()))
     flying = asyncio.create_task(daemon.run())
     try:
-        while daemon.mission_t0 is None:
+        while daemon.sortie.mission_t0 is None:
             assert not flying.done(), flying
             await asyncio.sleep(0.05)
         # QGroundControl with a UDP link to swarmd's port: swarmd learns it by its heartbeat.
         async with QgcStation(("127.0.0.1", port)) as station:
             vehicles = await station.connected(FLEET, CONNECT_S)
-        events = list(daemon.events)
+        events = list(daemon.sortie.events)
         daemon.stop("test over", land=False)
         await asyncio.wait_for(flying, 60)
     finally:
@@ -90,4 +90,4 @@ def test_every_vehicle_connects_through_swarmd_while_the_mission_flies() -> None
     assert daemon.router.unroutable == 0
     # The swarm flew on: nobody dropped out of the network while 25 vehicles connected.
     assert not [e for e in events if "left the network" in e]
-    assert daemon.ended == "test over"
+    assert daemon.sortie.ended == "test over"

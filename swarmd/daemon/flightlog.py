@@ -1,4 +1,4 @@
-"""What a live run keeps: the trajectory as swarmd saw it (the same arrays as the offline
+"""A live mission's flight log: the trajectory as swarmd saw it (the same arrays as the offline
 simulator's), the metrics accumulated from it, and the loop's timing."""
 
 from __future__ import annotations
@@ -17,6 +17,7 @@ from swarmd.record.metrics import MetricsAccumulator
 from swarmd.record.trajectory import Trajectory
 
 UNKNOWN_MODE = -1  # predators' and the target's modes are not observable over MAVLink
+LATE = 0.1  # of a period: setpoints out later than this after the deadline make a late tick
 
 
 @dataclass(slots=True)
@@ -77,6 +78,15 @@ class Timing:
     behind: list[float] = field(default_factory=list)  # mission s after the deadline
     late: int = 0
     skipped: int = 0  # whole periods missed (the loop resynchronises instead of bursting)
+
+    def put(self, latency: float, sending: float, behind: float, period: float) -> None:
+        """One tick: wall seconds from the telemetry read to the last setpoint sent, of which
+        `sending` sending them, and mission seconds after the deadline they were out."""
+        self.latency.append(latency)
+        self.sending.append(sending)
+        self.behind.append(behind)
+        if behind > LATE * period:
+            self.late += 1
 
     def result(self) -> dict[str, Any]:
         lat = np.array(self.latency) * 1e3

@@ -1,4 +1,5 @@
-"""``swarmd run`` and ``swarmd demo``: fly a mission live over MAVLink and write its outputs."""
+"""``swarmd run``: fly a mission live over MAVLink (the daemon, swarmd.daemon) and write its
+outputs; the options it shares with ``swarmd demo``."""
 
 from __future__ import annotations
 
@@ -102,7 +103,7 @@ async def fly(
         for sig in (signal.SIGINT, signal.SIGTERM):
             with contextlib.suppress(NotImplementedError):
                 loop.remove_signal_handler(sig)
-    return result, daemon.exit_reason or daemon.ended
+    return result, daemon.exit_reason or daemon.sortie.ended
 
 
 def write_outputs(

@@ -1,0 +1,64 @@
+"""``swarmd demo [MISSION]``: the whole thing on loopback in one command. Starts a simulated
+fleet (sim-autopilot, a separate process: swarmd only speaks MAVLink to it) and flies the
+mission with the daemon, showing progress; the vehicles also stream straight to a ground
+station address, where QGroundControl listens by default."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from swarmd.cli.run import DEFAULT_MISSION, add_live_options, builtin_mission, gcs_endpoints, live
+from swarmd.daemon.demo import HOST, SIM_LOG, free_ports, start_fleet, stop_fleet
+from swarmd.mission import load_mission
+
+
+def run_demo(args: argparse.Namespace) -> int:
+    """Handler of ``swarmd demo``."""
+    path = Path(args.mission) if args.mission else builtin_mission(DEFAULT_MISSION)
+    mission = load_mission(path)
+    args.out = args.out or "out/demo"
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    networks = -(-mission.fleet.count // args.ids_per_network)
+    port = free_ports(networks)
+    print(
+        f"demo       {mission.name}: {mission.fleet.count} simulated vehicles and swarmd on "
+        f"loopback, {args.time_scale:g}x real time; vehicles send to udp:{HOST}:{port}",
+        file=sys.stderr,
+    )
+    for host, gcs_port in gcs_endpoints(args):
+        print(
+            f"QGC        swarmd forwards the fleet to udp:{host}:{gcs_port}: open "
+            "QGroundControl (it listens on UDP 14550 by default) to watch and command it",
+            file=sys.stderr,
+        )
+    proc = start_fleet(
+        path,
+        port,
+        out / SIM_LOG,
+        ids_per_network=args.ids_per_network,
+        time_scale=args.time_scale,
+        signing_passphrase=args.signing_passphrase,
+    )
+    try:
+        return live(args, mission, (HOST, port))
+    finally:
+        stop_fleet(proc)
+
+
+def add_demo_command(commands: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    """``swarmd demo [MISSION]``."""
+    parser = commands.add_parser(
+        "demo", help="a simulated fleet and the daemon on loopback, one command, no setup"
+    )
+    parser.add_argument(
+        "mission",
+        nargs="?",
+        metavar="MISSION",
+        help="mission JSON file (default: the paper's attack scenario, built in)",
+    )
+    parser.add_argument("--out", metavar="DIR", help="outputs directory (default out/demo)")
+    add_live_options(parser, 4.0)
+    parser.set_defaults(handler=run_demo)

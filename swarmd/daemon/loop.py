@@ -1,0 +1,163 @@
+"""The guidance loop: every mission dt, a tick (tick.py) on the newest telemetry while the
+mission flies, zero-velocity setpoints otherwise; the setpoints out to every vehicle in the
+stream first, then the bookkeeping: who left or rejoined, operators' vehicles handed back, the
+flight log and metrics, MQTT and the ground stations, and whether the mission ends."""
+
+from __future__ import annotations
+
+import gc
+import math
+import time
+from collections.abc import Callable
+
+import numpy as np
+
+from swarmd.clock import Clock
+from swarmd.core.modes import FleetMode
+from swarmd.daemon import gcs, protocol
+from swarmd.daemon.flightlog import accumulate
+from swarmd.daemon.link import MavlinkLink
+from swarmd.daemon.roster import Roster
+from swarmd.daemon.settings import Status
+from swarmd.daemon.sortie import Sortie
+from swarmd.daemon.tick import Setpoints, Snapshot, TickOut, hold_setpoints
+from swarmd.mqtt.payloads import EventKind
+
+GC_MIDDLE_EVERY = 10  # ticks between collections of the middle generation
+GC_FULL_EVERY = 600  # ticks between full collections
+
+OnChange = Callable[[int, str, int, EventKind | None], None]  # (index, text, severity, kind)
+
+
+class GuidanceLoop:
+    """Ticks the Sortie it is given (`sortie`, replaced for each mission) over the roster,
+    sending through the link."""
+
+    sortie: Sortie
+
+    def __init__(
+        self,
+        clock: Clock,
+        roster: Roster,
+        link: MavlinkLink,
+        any_gcs: Callable[[], bool],
+        on_change: OnChange,
+        on_end: Callable[[str], None],
+        progress: Callable[[Status], None] | None = None,
+        *,
+        link_timeout: float,
+        pose_timeout: float,
+    ) -> None:
+        self.clock = clock
+        self.roster = roster
+        self.link = link
+        self.any_gcs = any_gcs
+        self.progress = progress
+        self.link_timeout = link_timeout
+        self.pose_timeout = pose_timeout
+        self.on_change = on_change  # a vehicle's event, to be told
+        self.on_end = on_end  # the mission ends, and why
+
+    async def run(self) -> None:
+        """Every dt: a guidance tick once the mission runs, the setpoints in any case (dt is
+        the current mission's: a served mission may fly at another rate than the one before)."""
+        due = self.clock.now()
+        while True:
+            s = self.sortie
+            dt = s.mission.dt
+            due += dt
+            await self.clock.sleep_until(due)
+            s = self.sortie
+            behind = math.floor((self.clock.now() - due) / dt)
+            if behind > 0:  # a stall: resynchronise rather than fly a burst of ticks
+                s.timing.skipped += behind
+                due += behind * dt
+            if s.mission_t0 is not None and not s.end.is_set() and not s.paused:
+                self.tick(s, due)
+                self.collect_garbage(s.k_last)
+            else:
+                altitude = s.mission.fleet.altitude
+                self.send(s, hold_setpoints(self.roster.rel_alt, altitude))
+
+    def snapshot(self, s: Sortie, due: float) -> Snapshot:
+        """The newest telemetry and threat picture, for the tick due at `due`; operators'
+        vehicles back in OFFBOARD are handed back to the swarm first."""
+        k, elapsed, resumed = s.advance(due)
+        now = self.clock.now()
+        r = self.roster
+        offboard = r.custom_mode == protocol.OFFBOARD
+        for i in s.takeovers.update(offboard, now):
+            self.on_change(i, "handed back to the swarm", gcs.INFO, None)
+        return Snapshot(
+            t=k * s.mission.dt,
+            elapsed=elapsed,
+            pose=r.poses(),
+            rel_alt=r.rel_alt.copy(),
+            fresh=r.fresh(now, self.link_timeout, self.pose_timeout),
+            offboard=offboard,
+            terminated=r.terminated.copy(),
+            free=s.takeovers.free,
+            flying=s.flying.copy(),
+            picture=s.contacts.picture(now),
+            resumed=resumed,
+        )
+
+    def tick(self, s: Sortie, due: float) -> None:
+        wall0 = time.perf_counter()
+        snap = self.snapshot(s, due)
+        assert s.carry is not None  # made by the daemon before the clock starts
+        out, s.carry = s.tick(snap, s.carry)
+        wall1 = time.perf_counter()
+        self.send(s, out.setpoints)
+        wall2 = time.perf_counter()
+        behind = self.clock.now() - due  # mission seconds after the deadline, setpoints out
+        s.timing.put(wall2 - wall0, wall2 - wall1, behind, s.mission.dt)
+        for c in out.changes:  # the bookkeeping waits until the setpoints are out
+            self.on_change(c.index, c.text, c.severity, c.kind)
+        self.record(s, snap, out)
+        if out.end is not None:
+            self.on_end(out.end)
+
+    def send(self, s: Sortie, sp: Setpoints) -> None:
+        """One setpoint to every vehicle in the stream, batched per network."""
+        r = self.roster
+        if sp.forward.size != s.streaming.size:
+            return  # the roster is being reassigned: the next mission's fleet is not set yet
+        boot_ms = int(self.clock.now() * 1000) & 0xFFFFFFFF
+        to = np.flatnonzero(s.streaming & ~r.terminated)
+        networks = s.network_of[to]
+        for network in np.unique(networks).tolist():
+            rows = to[networks == network]
+            self.link.send_setpoints(
+                network, [r.addr[i] for i in rows.tolist()], s.sysid_of[rows].tolist(),
+                boot_ms, sp.forward[rows], sp.turn_cw[rows], sp.down[rows],
+            )  # fmt: skip
+
+    def record(self, s: Sortie, snap: Snapshot, out: TickOut) -> None:
+        """The tick into the flight log and the metrics, out to MQTT and the ground stations."""
+        t, pose, mode, info, picture = snap.t, snap.pose, out.mode, out.info, snap.picture
+        acc, recorder = s.acc, s.recorder
+        assert acc is not None  # both made by the daemon before the clock starts
+        assert recorder is not None
+        accumulate(acc, t, pose, mode, info, picture.pred_pos, picture.pred_seen, picture.target)
+        pred_pose = np.column_stack((picture.pred_pos, picture.pred_heading))
+        target = np.array([picture.target[0], picture.target[1], 0.0])
+        recorder.put(t, pose, mode, info.cluster, pred_pose, target)
+        if s.publisher is not None:
+            s.publisher.tick(t, pose, snap.rel_alt, mode, info.cluster, info.n_clusters, out.active)
+        if s.reporter is not None and self.any_gcs():
+            boot_ms = int(self.clock.now() * 1000) & 0xFFFFFFFF
+            frames, swarm = s.reporter.tick(t, boot_ms, mode, info.cluster, info.n_clusters)
+            for network, frame in frames:
+                self.link.send_gcs(network, frame)
+            for msg in swarm:
+                for network in range(self.link.networks):
+                    self.link.send_gcs_message(network, msg)
+        if self.progress is not None:
+            names = {FleetMode(c).name.lower(): int((mode == c).sum()) for c in FleetMode}
+            self.progress(Status(t, names, info.n_clusters, acc.survivors, mode.size))
+
+    @staticmethod
+    def collect_garbage(k: int) -> None:
+        """The youngest generation every tick, older ones now and then: all in the slack."""
+        gc.collect(2 if k % GC_FULL_EVERY == 0 else 1 if k % GC_MIDDLE_EVERY == 0 else 0)

@@ -1,0 +1,210 @@
+"""One guidance tick of the live daemon, with no I/O: a snapshot of the fleet and the threats
+in, the setpoints of every vehicle and what changed out. Which vehicles fly in the network
+(fresh telemetry, brought up, in OFFBOARD, no operator's, not terminated); the compiled fleet
+guidance on them (swarmd.kernel's, the core's laws) with each rejoining vehicle's memory
+restarted at its pose; (u1, u2) as body-frame setpoints, zero velocity outside the network,
+the altitude held by the vertical speed; who left or rejoined; whether the mission ends.
+
+The daemon reads the snapshot, sends the setpoints and tells the world (daemon.py); tests
+call a Tick directly."""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from swarmd.core.fleet import FleetInfo, FleetMemory, FleetObservation, restart
+from swarmd.core.geometry import BoolArray, FloatArray, IntArray, norm
+from swarmd.core.modes import FleetMode
+from swarmd.core.params import ControlParams, FleetParams, SpacingParams, WorldParams
+from swarmd.daemon import gcs
+from swarmd.daemon.contacts import Picture
+from swarmd.kernel.guidance import fleet_guidance, warm_up  # the one door to the guidance
+from swarmd.mqtt.payloads import EventKind
+
+ALT_GAIN = 0.5  # 1/s: vertical speed per metre of altitude error
+ALT_SPEED = 1.0  # m/s: the most the altitude hold asks for
+
+Guidance = Callable[
+    [FleetObservation, FleetMemory, float, SpacingParams, FleetParams, ControlParams, bool],
+    tuple[FloatArray, FloatArray, FleetMemory, FleetInfo],
+]
+
+
+def prepare() -> None:
+    """Load the compiled guidance (compile it, the first time on a machine), so that no tick
+    waits for it."""
+    warm_up()
+
+
+@dataclass(frozen=True, slots=True)
+class Snapshot:
+    """What one tick reads: the fleet and the threats at the tick's instant."""
+
+    t: float  # mission time of the tick
+    elapsed: float  # mission seconds since the last tick: the guidance's dt
+    pose: FloatArray  # (N, 3) world x, y, heading
+    rel_alt: FloatArray  # (N,) m above home
+    fresh: BoolArray  # heartbeat and pose recent enough
+    offboard: BoolArray
+    terminated: BoolArray
+    free: BoolArray  # no operator holds it
+    flying: BoolArray  # brought up at least once
+    picture: Picture
+    resumed: bool = False  # the first tick after a hold
+
+
+@dataclass(frozen=True, slots=True)
+class Carry:
+    """What one tick hands the next: the guidance's memory and who was in the network."""
+
+    memory: FleetMemory
+    was_active: BoolArray  # in the network at the last tick
+    ever_active: BoolArray
+
+    @staticmethod
+    def initial(pose: FloatArray, n_predators: int) -> Carry:
+        n = pose.shape[0]
+        none = np.zeros(n, dtype=bool)
+        return Carry(FleetMemory.initial(pose, n_predators), none, none.copy())
+
+    def out_of_network(self) -> Carry:
+        """Everyone counted out (a hold): each rejoins, memory restarted, when flown again."""
+        return dataclasses.replace(self, was_active=np.zeros_like(self.was_active))
+
+
+@dataclass(frozen=True, slots=True)
+class Change:
+    """A vehicle leaving or rejoining the network, as the world is told it."""
+
+    index: int
+    text: str
+    kind: EventKind
+    severity: int = gcs.INFO
+
+
+@dataclass(frozen=True, slots=True)
+class Setpoints:
+    """Per vehicle: forward speed, clockwise yaw rate (MAVLink's) and down speed."""
+
+    forward: FloatArray
+    turn_cw: FloatArray
+    down: FloatArray
+
+
+@dataclass(frozen=True, slots=True)
+class TickOut:
+    active: BoolArray  # flown in the network this tick
+    setpoints: Setpoints
+    mode: IntArray  # (N,) FleetMode after the tick
+    info: FleetInfo
+    changes: tuple[Change, ...]
+    end: str | None  # why the mission ends with this tick, if it does
+
+
+def setpoints(
+    active: BoolArray, u1: FloatArray, u2: FloatArray, rel_alt: FloatArray, altitude: float
+) -> Setpoints:
+    """The guidance's command in the network, zero velocity outside it; the altitude held by
+    the vertical speed. MAVLink's yaw rate is clockwise: -u2."""
+    err = altitude - rel_alt
+    down = -np.clip(ALT_GAIN * err, -ALT_SPEED, ALT_SPEED)
+    return Setpoints(np.where(active, u1, 0.0), np.where(active, -u2, 0.0), down)
+
+
+def hold_setpoints(rel_alt: FloatArray, altitude: float) -> Setpoints:
+    """Zero velocity for everyone (no tick flies), the altitude held."""
+    zero = np.zeros(rel_alt.size)
+    return setpoints(np.zeros(rel_alt.size, dtype=bool), zero, zero, rel_alt, altitude)
+
+
+def forget_threats(memory: FleetMemory) -> FleetMemory:
+    """No finite difference across a hold, eqs. (22)-(23): the threats moved meanwhile. (The
+    core has no law for this yet: written here, the one place the daemon names these fields.)"""
+    return dataclasses.replace(
+        memory, pred_prev_seen=np.zeros_like(memory.pred_prev_seen), target_prev_valid=False
+    )
+
+
+class Tick:
+    """The tick of one mission: its parameters fixed, `tick(snapshot, carry)` each dt."""
+
+    def __init__(
+        self,
+        params: WorldParams,
+        altitude: float,
+        duration: float,
+        dt: float,
+        guidance: Guidance = fleet_guidance,
+    ) -> None:
+        self.params = params
+        self.altitude = altitude
+        self.duration = duration
+        self.dt = dt
+        self.guidance = guidance
+
+    def __call__(self, s: Snapshot, carry: Carry) -> tuple[TickOut, Carry]:
+        p = self.params
+        active = s.fresh & s.flying & s.offboard & s.free & ~s.terminated
+        memory = forget_threats(carry.memory) if s.resumed else carry.memory
+        back = active & ~carry.was_active & carry.ever_active
+        if back.any():
+            memory = restart(memory, back, s.pose)
+        picture = s.picture
+        pred_pos = np.nan_to_num(picture.pred_pos)  # the core ignores what is not seen
+        obs = FleetObservation(s.pose, active, pred_pos, picture.pred_seen, picture.target)
+        u1, u2, memory, info = self.guidance(
+            obs, memory, s.elapsed, p.spacing, p.fleet, p.control, p.target.mobile
+        )
+        out = TickOut(
+            active,
+            setpoints(active, u1, u2, s.rel_alt, self.altitude),
+            memory.mode,
+            info,
+            changes(s, carry.was_active, active, carry.ever_active),
+            self._end(s, active, memory.mode, info),
+        )
+        return out, Carry(memory, active, carry.ever_active | active)
+
+    def _end(self, s: Snapshot, active: BoolArray, mode: IntArray, info: FleetInfo) -> str | None:
+        if s.t + self.dt >= self.duration - 1e-9:
+            return "duration"
+        if not active.any() and not (s.flying & ~s.terminated).any():
+            return "fleet lost"
+        if self._gathered(s, active, mode, info):
+            return "gathered on the target"
+        return None
+
+    def _gathered(self, s: Snapshot, active: BoolArray, mode: IntArray, info: FleetInfo) -> bool:
+        """The survivors are on the target: every vehicle that can fly in the network is in
+        it (none away on a lost link or a recovery), their centroid within r of the target,
+        one cluster, no one evading. Operators' vehicles do not count."""
+        could = s.flying & ~s.terminated & s.free
+        if not active.any() or (could & ~active).any() or info.n_clusters != 1:
+            return False
+        if (mode[active] == FleetMode.EVADING).any():
+            return False
+        centroid = s.pose[active, :2].mean(axis=0)
+        return float(norm(centroid - s.picture.target)) <= self.params.spacing.r
+
+
+def changes(
+    s: Snapshot, was_active: BoolArray, active: BoolArray, ever_active: BoolArray
+) -> tuple[Change, ...]:
+    """Who left the network this tick (and why) and who rejoined it."""
+    out: list[Change] = []
+    for i in np.flatnonzero(was_active & ~active).tolist():
+        if s.terminated[i]:
+            why = "flight terminated"
+        elif not s.free[i]:
+            why = "operator"
+        else:
+            why = "link or OFFBOARD lost"
+        kind: EventKind = "inactivated" if s.terminated[i] else "left_network"
+        out.append(Change(i, f"left the network ({why})", kind, gcs.WARNING))
+    joined = np.flatnonzero(active & ~was_active & ever_active).tolist()
+    out.extend(Change(i, "rejoined the network", "rejoined_network") for i in joined)
+    return tuple(out)

@@ -1,0 +1,172 @@
+"""Where swarmd's MAVLink datagrams go: the one seam between the link (codecs, routing, tlog,
+link.py) and the wire. `UdpTransport` is one UDP socket per MAVLink network (network k on the
+base port + k); `MemoryTransport` keeps every datagram in memory and hands it to a peer (a
+simulated fleet in the tests), so the whole daemon runs without a socket.
+
+A transport moves bytes only: it never parses, encodes or routes."""
+
+from __future__ import annotations
+
+import asyncio
+import functools
+import logging
+import socket
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Protocol
+
+from swarmd.errors import LinkError
+
+log = logging.getLogger(__name__)
+
+Addr = tuple[str, int]
+Receive = Callable[[int, bytes, Addr], None]  # (network, datagram, sender)
+"""What a transport calls with every datagram it receives."""
+OnSendError = Callable[[], None]
+
+RECEIVE_BUFFER = 4 << 20  # bytes: a whole fleet's telemetry burst of one physics tick
+
+
+class Transport(Protocol):
+    """Datagrams in and out, per MAVLink network."""
+
+    async def open(self, networks: int, receive: Receive, on_error: OnSendError) -> None:
+        """Start receiving on `networks` networks; LinkError if that cannot be."""
+
+    def close(self) -> None: ...
+
+    @property
+    def ports(self) -> list[int]:
+        """The local port of each network, for the log."""
+
+    def sendto(self, network: int, data: bytes, addr: Addr, *, buffered: bool = False) -> bool:
+        """Send one datagram; False if it was dropped (a full send buffer drops it, as UDP
+        does, unless `buffered`: then it waits in the loop's buffer)."""
+
+
+def _grow_receive_buffer(sock: socket.socket) -> None:
+    """Every vehicle of a network sends on one physics tick, so hundreds of datagrams arrive
+    at once; the default socket buffer (~200 KiB, ~300 small datagrams) would drop some. The
+    kernel caps the size at net.core.rmem_max."""
+    sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, RECEIVE_BUFFER)
+    got = sock.getsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF)
+    if got < RECEIVE_BUFFER:
+        log.info("UDP receive buffer %d bytes (net.core.rmem_max caps it)", got)
+
+
+class _Protocol(asyncio.DatagramProtocol):
+    def __init__(self, receive: Receive, on_error: OnSendError, network: int) -> None:
+        self.receive = receive
+        self.on_error = on_error
+        self.network = network
+
+    def datagram_received(self, data: bytes, addr: tuple[str | int, ...]) -> None:
+        self.receive(self.network, data, (str(addr[0]), int(addr[1])))
+
+    def error_received(self, exc: Exception) -> None:
+        del exc  # ICMP unreachable from a vehicle that went away: UDP is fire and forget
+        self.on_error()
+
+
+class UdpTransport:
+    """One UDP socket per network, bound at `listen` port + k."""
+
+    def __init__(self, listen: Addr) -> None:
+        self.listen = listen
+        self._transports: list[asyncio.DatagramTransport] = []
+        self._socks: list[socket.socket] = []  # the transports' sockets, for direct sends
+
+    async def open(self, networks: int, receive: Receive, on_error: OnSendError) -> None:
+        loop = asyncio.get_running_loop()
+        host, port = self.listen
+        try:
+            for k in range(networks):
+                sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+                self._socks.append(sock)
+                sock.setblocking(False)
+                _grow_receive_buffer(sock)
+                sock.bind((host, port + k))
+                transport, _ = await loop.create_datagram_endpoint(
+                    functools.partial(_Protocol, receive, on_error, k), sock=sock
+                )
+                self._transports.append(transport)
+        except OSError as exc:
+            self.close()
+            where = f"udp:{host}:{port + len(self._transports)}"
+            raise LinkError(f"--listen: cannot bind {where}: {exc.strerror}") from None
+
+    def close(self) -> None:
+        for transport in self._transports:
+            transport.close()
+        for sock in self._socks[len(self._transports) :]:
+            sock.close()  # bound but never handed to a transport
+        self._transports = []
+        self._socks = []
+
+    @property
+    def ports(self) -> list[int]:
+        return [int(t.get_extra_info("sockname")[1]) for t in self._transports]
+
+    def sendto(self, network: int, data: bytes, addr: Addr, *, buffered: bool = False) -> bool:
+        if network >= len(self._transports):
+            return False
+        if buffered:
+            self._transports[network].sendto(data, addr)
+            return True
+        try:  # straight to the socket: a tick's setpoints are hundreds of datagrams
+            self._socks[network].sendto(data, addr)
+        except (BlockingIOError, InterruptedError, ConnectionRefusedError):
+            return False
+        return True
+
+
+@dataclass(frozen=True, slots=True)
+class Datagram:
+    """One datagram swarmd sent: on which network, to whom, the bytes."""
+
+    network: int
+    addr: Addr
+    data: bytes
+
+
+Peer = Callable[[Datagram], None]
+
+
+class MemoryTransport:
+    """Datagrams in memory: every one sent is kept in `sent` and handed to `peer` (if any);
+    `inject` delivers one to swarmd as if it came from `addr`."""
+
+    def __init__(self, peer: Peer | None = None, first_port: int = 14540) -> None:
+        self.peer = peer
+        self.first_port = first_port
+        self.sent: list[Datagram] = []
+        self._receive: Receive | None = None
+        self._networks = 0
+
+    async def open(self, networks: int, receive: Receive, on_error: OnSendError) -> None:
+        del on_error  # nothing is ever unreachable in memory
+        self._networks = networks
+        self._receive = receive
+
+    def close(self) -> None:
+        self._receive = None
+
+    @property
+    def ports(self) -> list[int]:
+        return [self.first_port + k for k in range(self._networks)]
+
+    def sendto(self, network: int, data: bytes, addr: Addr, *, buffered: bool = False) -> bool:
+        del buffered
+        if self._receive is None or network >= self._networks:
+            return False
+        datagram = Datagram(network, addr, data)
+        self.sent.append(datagram)
+        if self.peer is not None:
+            self.peer(datagram)
+        return True
+
+    def inject(self, network: int, addr: Addr, data: bytes) -> None:
+        """A datagram arriving at swarmd's port of `network` from `addr` (dropped when the
+        transport is not open, as a closed socket drops it)."""
+        if self._receive is not None:
+            self._receive(network, data, addr)
