@@ -163,3 +163,16 @@ class Compose:
 def compose() -> Compose:
     """docker-compose.yml and the Dockerfile of the repository."""
     return Compose.load(ROOT)
+
+
+# The daemon's seams, one fake each (tests/fakes.py): the in-memory MAVLink transport with a
+# scripted PX4 fleet behind it, and the MQTT bridge recording what it would publish.
+
+
+@pytest.fixture
+def daemon_harness() -> type[Any]:
+    """`daemon_harness(mission, **settings)`: a Daemon on a ScriptedFleet and a RecordingBridge,
+    no socket, no broker (tests/fakes.py)."""
+    from tests.fakes import Harness  # noqa: PLC0415 (the daemon's fakes, for its tests only)
+
+    return Harness
