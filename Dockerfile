@@ -41,10 +41,10 @@ COPY --from=build /opt/venv /opt/venv
 COPY missions /app/missions
 WORKDIR /app
 USER swarmd
-# Matplotlib's font cache, and the compiled kernels (swarmd.kernel), built once here rather
+# Matplotlib's font cache, and the compiled laws (swarmd.core), built once here rather
 # than at every container's first figure or first tick.
 RUN python -c "import matplotlib.font_manager" \
-    && python -c "from swarmd.kernel.guidance import warm_up; warm_up()" \
+    && python -c "from swarmd import cache; from swarmd.core.fleet import warm_up; cache.enable(); warm_up()" \
     && swarmd simulate /app/missions/fig12-close.json --out /tmp/warm --no-figures --quiet \
         > /dev/null \
     && rm -rf /tmp/warm

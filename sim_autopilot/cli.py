@@ -15,6 +15,7 @@ import signal
 import sys
 
 from sim_autopilot.fleet import FleetHost
+from swarmd import cache
 from swarmd.cli.types import IDS_PER_NETWORK, ids_per_network, number_in, resolve, udp_address
 from swarmd.clock import MAX_SCALE
 from swarmd.errors import SwarmdError
@@ -106,6 +107,7 @@ def main(argv: list[str] | None = None) -> int:
         args = parser.parse_args(argv)
     except SystemExit as exc:
         return exc.code if isinstance(exc.code, int) else EXIT_USAGE
+    cache.enable()  # the world's compiled laws from the disk cache
     try:
         mission = load_mission(args.mission)
     except SwarmdError as error:

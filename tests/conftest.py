@@ -15,9 +15,13 @@ from typing import Any
 import pytest
 from hypothesis import settings
 
+from swarmd import cache
+
 settings.register_profile("ci", derandomize=True, print_blob=True)
 if os.environ.get("CI") == "true":
     settings.load_profile("ci")
+
+cache.enable()  # the compiled laws, as every swarmd program sets them up: compiled once
 
 
 # docker-compose.yml as Compose reads it, shared by tests/unit/test_compose.py and

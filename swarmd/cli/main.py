@@ -9,7 +9,7 @@ import json
 import sys
 from collections.abc import Callable
 
-from swarmd import __version__
+from swarmd import __version__, cache
 from swarmd.cli.demo import add_demo_command
 from swarmd.cli.mqtt import add_topics_command, add_upload_command
 from swarmd.cli.run import add_run_command
@@ -107,6 +107,7 @@ def main(argv: list[str] | None = None) -> int:
     except SystemExit as exc:  # --help, --version, or a usage error argparse already printed
         return exc.code if isinstance(exc.code, int) else EXIT_USAGE
     handler: Handler = args.handler
+    cache.enable()  # the compiled laws from the disk cache, compiled once per machine
     try:
         return handler(args)
     except SwarmdError as error:

@@ -3,16 +3,19 @@
 from __future__ import annotations
 
 import argparse
+import os
+import subprocess
 import sys
 from pathlib import Path
 
 from tqdm import tqdm
 
+from swarmd.core.jit import COMPILED
 from swarmd.errors import ConfigError
 from swarmd.mission import load_mission
 from swarmd.record.figures import write_figures
 from swarmd.record.output import summary, trajectory_arrays, write_metrics, write_npz
-from swarmd.sim.runner import ENGINES, Progress, simulate
+from swarmd.sim.runner import Progress, simulate
 
 
 def _seed(text: str) -> int:
@@ -48,6 +51,8 @@ def _callback(bar: tqdm[None]) -> Progress:
 
 def run_simulate(args: argparse.Namespace) -> int:
     """Handler of ``swarmd simulate``."""
+    if args.uncompiled and COMPILED:
+        return _uncompiled(args)
     mission = load_mission(args.mission)
     out = Path(args.out)
     try:
@@ -55,7 +60,7 @@ def run_simulate(args: argparse.Namespace) -> int:
     except OSError as exc:
         raise ConfigError(f"--out: cannot create directory {str(out)!r}: {exc.strerror}") from None
     with _progress_bar(mission.name, not args.quiet) as bar:
-        result = simulate(mission, args.seed, progress=_callback(bar), engine=args.engine)
+        result = simulate(mission, args.seed, progress=_callback(bar))
     traj = result.trajectory
     assert traj is not None
     written = [out / "metrics.json", out / "trajectory.npz"]
@@ -68,6 +73,15 @@ def run_simulate(args: argparse.Namespace) -> int:
     print(summary(result.metrics, spacing.r, spacing.eps, target.r_ft))
     print(f"outputs    {', '.join(str(p) for p in written)}")
     return 0
+
+
+def _uncompiled(args: argparse.Namespace) -> int:
+    """The same command in a child process whose laws run as plain Python: numba reads
+    NUMBA_DISABLE_JIT once, when it is first imported, so this process cannot switch."""
+    argv = [sys.executable, "-m", "swarmd.cli", "simulate", args.mission, "--out", args.out]
+    argv += [] if args.seed is None else ["--seed", str(args.seed)]
+    argv += ["--no-figures"] * args.no_figures + ["--quiet"] * args.quiet
+    return subprocess.call(argv, env={**os.environ, "NUMBA_DISABLE_JIT": "1"})
 
 
 def add_simulate_command(commands: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
@@ -83,11 +97,10 @@ def add_simulate_command(commands: argparse._SubParsersAction[argparse.ArgumentP
         "--seed", type=_seed, default=None, help="override the mission's seed (integer >= 0)"
     )
     parser.add_argument(
-        "--engine",
-        choices=ENGINES,
-        default="compiled",
-        help="the world step flown: compiled (numba, the default), stepwise (compiled, a call "
-        "per law group: the same numbers, slower) or reference (the numpy core)",
+        "--uncompiled",
+        action="store_true",
+        help="run the laws as plain Python (NUMBA_DISABLE_JIT=1), to step through them with a "
+        "debugger: the same laws and results, a hundred times slower",
     )
     parser.add_argument("--no-figures", action="store_true", help="skip the two PNG figures")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")

@@ -5,35 +5,64 @@ from __future__ import annotations
 import numpy as np
 
 from swarmd.core.geometry import BoolArray, FloatArray
-from swarmd.core.neighbours import NeighbourGraph, scatter_sum
+from swarmd.core.jit import njit
+from swarmd.core.neighbours import NeighbourGraph
 
 
-def social_edges(graph: NeighbourGraph, social_range: float) -> BoolArray:
-    """Edges of the social neighbourhood N_i of eq. (16), a sub-graph of the radius graph."""
-    return graph.dist <= social_range
-
-
+@njit
 def spacing_potential(
-    graph: NeighbourGraph, r: float, social: BoolArray, cohesion: float = 1.0
+    graph: NeighbourGraph, r: float, social_range: float, cohesion: float
 ) -> FloatArray:
     """delta_i of eq. (16), one (n, 2) row per UAV.
 
     delta_i = 1/(|N_i| - 1) sum_{l in N_i \\ i} (1 - r/||x_l - x_i||)(x_l - x_i): a unit spring
-    toward distance r with each social neighbour (|N_i| counts i itself, so the divisor is the
-    number of neighbours). The term equals (d - r) u(x_l - x_i), bounded as d -> 0. A UAV
-    without social neighbours gets zero. The social range should be close to r + eps
-    (NOTES.md): a wider one also ties each UAV to its lattice diagonals (r sqrt 2) with springs
-    of rest length r, and the lattice settles compressed below r - eps.
+    toward distance r with each social neighbour (the edges no longer than `social_range`;
+    |N_i| counts i itself, so the divisor is the number of neighbours). The term equals
+    (d - r) u(x_l - x_i), bounded as d -> 0. A UAV without social neighbours gets zero. The
+    attractive half (d > r) is weighted by `cohesion` (1 in the paper). The social range should
+    be close to r + eps (NOTES.md): a wider one also ties each UAV to its lattice diagonals
+    (r sqrt 2) with springs of rest length r, and the lattice settles compressed below r - eps.
     """
-    sub = graph.restrict(social)
-    safe = np.maximum(sub.dist, 1e-9)
-    gain = np.where(sub.dist > 1e-9, 1.0 - r / safe, 0.0)
-    gain = np.where(gain > 0.0, cohesion * gain, gain)
-    total = scatter_sum(sub, gain[:, None] * sub.offset)
-    count = sub.degree()
-    return total / np.maximum(count, 1)[:, None]
+    n = graph.n
+    total = np.zeros((n, 2))
+    count = np.zeros(n)
+    for e in range(graph.i.shape[0]):
+        d = graph.dist[e]
+        if d > social_range:
+            continue
+        gain = 1.0 - r / max(d, 1e-9) if d > 1e-9 else 0.0
+        if gain > 0.0:
+            gain *= cohesion
+        i, j = graph.i[e], graph.j[e]
+        total[i, 0] += gain * graph.offset[e, 0]
+        total[i, 1] += gain * graph.offset[e, 1]
+        total[j, 0] -= gain * graph.offset[e, 0]
+        total[j, 1] -= gain * graph.offset[e, 1]
+        count[i] += 1.0
+        count[j] += 1.0
+    for k in range(n):
+        c = max(count[k], 1.0)
+        total[k, 0] /= c
+        total[k, 1] /= c
+    return total
+
+
+@njit
+def in_band(nearest: float, r: float, eps: float) -> bool:
+    """Eq. (15) judged on the nearest neighbour: r - eps <= d <= r + eps."""
+    return r - eps <= nearest <= r + eps
+
+
+@njit
+def _in_band_all(nearest: FloatArray, r: float, eps: float) -> BoolArray:
+    out = np.empty(nearest.shape[0], np.bool_)
+    for k in range(nearest.shape[0]):
+        out[k] = in_band(nearest[k], r, eps)
+    return out
 
 
 def in_spacing_band(nearest: FloatArray, r: float, eps: float) -> BoolArray:
-    """Eq. (15) judged on the nearest neighbour: r - eps <= d <= r + eps."""
-    return (nearest >= r - eps) & (nearest <= r + eps)
+    """`in_band` for nearest-neighbour distances of any shape."""
+    d = np.asarray(nearest, dtype=np.float64)
+    out: BoolArray = _in_band_all(d.reshape(-1), r, eps).reshape(d.shape)
+    return out

@@ -5,9 +5,11 @@ from __future__ import annotations
 import numpy as np
 
 from swarmd.core.geometry import FloatArray
+from swarmd.core.jit import njit
 from swarmd.core.neighbours import NeighbourGraph
 
 
+@njit
 def metropolis_weights(graph: NeighbourGraph) -> tuple[FloatArray, FloatArray]:
     """Metropolis combination weights over the graph: (per-edge a_lk, per-node a_kk).
 
@@ -16,30 +18,39 @@ def metropolis_weights(graph: NeighbourGraph) -> tuple[FloatArray, FloatArray]:
     the cluster's average. The graph must hold only intra-cluster edges, which makes each
     cluster run its own diffusion.
     """
-    deg = graph.degree()
-    edge: FloatArray = 1.0 / (
-        1.0 + np.maximum(np.take(deg, graph.i), np.take(deg, graph.j)).astype(np.float64)
-    )
-    self_w: FloatArray = 1.0 - (
-        np.bincount(graph.i, weights=edge, minlength=graph.n)
-        + np.bincount(graph.j, weights=edge, minlength=graph.n)
-    ).astype(np.float64)
+    m = graph.i.shape[0]
+    deg = np.zeros(graph.n)
+    for e in range(m):
+        deg[graph.i[e]] += 1.0
+        deg[graph.j[e]] += 1.0
+    edge = np.empty(m)
+    self_w = np.ones(graph.n)
+    for e in range(m):
+        i, j = graph.i[e], graph.j[e]
+        edge[e] = 1.0 / (1.0 + max(deg[i], deg[j]))
+        self_w[i] -= edge[e]
+        self_w[j] -= edge[e]
     return edge, self_w
 
 
+@njit
 def combine(
     graph: NeighbourGraph, edge_w: FloatArray, self_w: FloatArray, psi: FloatArray
 ) -> FloatArray:
     """w_k = sum_{l in N_k} a_lk psi_l, the combine step of eq. (4) with symmetric weights."""
-    out = self_w[:, None] * psi
-    for axis in range(psi.shape[1]):
-        col = np.ascontiguousarray(psi[:, axis])
-        out[:, axis] += np.bincount(
-            graph.i, weights=edge_w * np.take(col, graph.j), minlength=graph.n
-        ) + np.bincount(graph.j, weights=edge_w * np.take(col, graph.i), minlength=graph.n)
+    out = np.zeros(psi.shape)
+    for e in range(graph.i.shape[0]):
+        i, j, a = graph.i[e], graph.j[e], edge_w[e]
+        for c in range(psi.shape[1]):
+            out[i, c] += a * psi[j, c]
+            out[j, c] += a * psi[i, c]
+    for k in range(graph.n):
+        for c in range(psi.shape[1]):
+            out[k, c] += self_w[k] * psi[k, c]
     return out
 
 
+@njit
 def atc_group_velocity(
     graph: NeighbourGraph, vg_prev: FloatArray, v: FloatArray, mu: float
 ) -> FloatArray:

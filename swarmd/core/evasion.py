@@ -21,37 +21,78 @@ from __future__ import annotations
 
 import numpy as np
 
-from swarmd.core.geometry import FloatArray, norm, wrap_angle
+from swarmd.core.geometry import FloatArray, sign1, wrap
+from swarmd.core.jit import njit
 
 
+@njit
+def approach_one(vx: float, vy: float, ox: float, oy: float) -> float:
+    """th_p: the predator's heading from its velocity estimate (eq. 22), else toward the UAV
+    (offset UAV - predator)."""
+    if np.sqrt(vx * vx + vy * vy) > 1e-9:
+        return float(np.arctan2(vy, vx))
+    return float(np.arctan2(oy, ox))
+
+
+@njit
+def escape_one(ox: float, oy: float, vx: float, vy: float, evasion_angle: float) -> float:
+    """th_d = th_p +/- th_c (eq. 21) for one UAV, the sign from the reconstructed Table 2."""
+    phi = np.arctan2(oy, ox)
+    th_p = approach_one(vx, vy, ox, oy)
+    side = sign1(np.sign(np.sin(phi - th_p)))
+    return float(wrap(th_p + side * evasion_angle))
+
+
+@njit
 def approach_angle(pred_vel: FloatArray, uav_minus_pred: FloatArray) -> FloatArray:
-    """th_p: the predator's heading from its velocity estimate (eq. 22), else toward the UAV."""
-    moving = norm(pred_vel) > 1e-9
-    from_vel = np.arctan2(pred_vel[:, 1], pred_vel[:, 0])
-    toward = np.arctan2(uav_minus_pred[:, 1], uav_minus_pred[:, 0])
-    return np.where(moving, from_vel, toward)
+    """`approach_one` per row."""
+    out = np.empty(pred_vel.shape[0])
+    for k in range(out.shape[0]):
+        out[k] = approach_one(
+            pred_vel[k, 0], pred_vel[k, 1], uav_minus_pred[k, 0], uav_minus_pred[k, 1]
+        )
+    return out
 
 
+@njit
 def escape_heading(
     uav_minus_pred: FloatArray, pred_vel: FloatArray, evasion_angle: float
 ) -> FloatArray:
-    """th_d = th_p +/- th_c (eq. 21), the sign from the reconstructed Table 2 above."""
-    th_p = approach_angle(pred_vel, uav_minus_pred)
-    phi = np.arctan2(uav_minus_pred[:, 1], uav_minus_pred[:, 0])
-    side = np.sign(np.sin(phi - th_p))
-    side[side == 0] = 1.0
-    return wrap_angle(th_p + side * evasion_angle)
+    """`escape_one` per row."""
+    out = np.empty(pred_vel.shape[0])
+    for k in range(out.shape[0]):
+        out[k] = escape_one(
+            uav_minus_pred[k, 0], uav_minus_pred[k, 1], pred_vel[k, 0], pred_vel[k, 1],
+            evasion_angle,
+        )  # fmt: skip
+    return out
 
 
-def escape_reference(
-    origin: FloatArray, heading: FloatArray, n: FloatArray, dt: float, speed: float
-) -> tuple[FloatArray, FloatArray]:
-    """The line of eq. (19) at iteration n and its velocity.
+@njit
+def escape_point(
+    ox: float, oy: float, heading: float, n: float, dt: float, speed: float
+) -> tuple[float, float, float, float]:
+    """The line of eq. (19) at iteration n and its velocity: (x, y, vx, vy).
 
     x_d = x_0 + lambda(n) [cos th_d, sin th_d], lambda(n) = dt + (n - 1) dt = n dt in the
     paper, i.e. a reference moving at 1 m/s; here lambda(n) = speed n dt, so the escape is flown
     at the mission's evasion speed.
     """
-    direction = np.stack((np.cos(heading), np.sin(heading)), axis=1)
-    ref = origin + (speed * dt * n)[:, None] * direction
-    return ref, speed * direction
+    cx, cy = np.cos(heading), np.sin(heading)
+    lam_n = speed * dt * n
+    return ox + lam_n * cx, oy + lam_n * cy, speed * cx, speed * cy
+
+
+@njit
+def escape_reference(
+    origin: FloatArray, heading: FloatArray, n: FloatArray, dt: float, speed: float
+) -> tuple[FloatArray, FloatArray]:
+    """`escape_point` per row: (references, their velocities)."""
+    m = heading.shape[0]
+    ref = np.empty((m, 2))
+    vel = np.empty((m, 2))
+    for k in range(m):
+        ref[k, 0], ref[k, 1], vel[k, 0], vel[k, 1] = escape_point(
+            origin[k, 0], origin[k, 1], heading[k], n[k], dt, speed
+        )
+    return ref, vel

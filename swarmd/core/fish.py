@@ -2,55 +2,71 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
-from swarmd.core.geometry import BoolArray, FloatArray, IntArray, cross2, perp, unit
+from swarmd.core.geometry import BoolArray, FloatArray, IntArray, sign1, unit2
+from swarmd.core.jit import njit
 
 ZONE_I = 1  # d > 2 r_p (or no predator sensed): forage toward the target
 ZONE_II_III = 2  # r_p < d <= 2 r_p: sidestep the predator's line
 ZONE_IV = 4  # d <= r_p: flee
 
 
-@dataclass(frozen=True, slots=True, eq=False)
-class NearestThreat:
+class NearestThreat(NamedTuple):
     """Per UAV: nearest sensed predator (index, -1 if none), its offset X - w^p and distance."""
 
-    index: IntArray
+    index: IntArray  # type: ignore[assignment]  # shadows tuple.index, as the paper names it
     offset: FloatArray  # (n, 2) X_i - w^p_l
     dist: FloatArray  # inf where none is sensed
 
 
+@njit
 def nearest_threat(
     pos: FloatArray, pred_pos: FloatArray, pred_seen: BoolArray, sensing_range: float
 ) -> NearestThreat:
     """Step 5 of Algorithm 1: the nearest predator, among those the UAV can sense."""
     n = pos.shape[0]
-    if pred_pos.shape[0] == 0 or not pred_seen.any():
-        return NearestThreat(np.full(n, -1), np.zeros((n, 2)), np.full(n, np.inf))
-    dx = pos[:, 0, None] - pred_pos[None, :, 0]  # (n, P)
-    dy = pos[:, 1, None] - pred_pos[None, :, 1]
-    d2 = np.where(pred_seen[None, :], dx * dx + dy * dy, np.inf)
-    idx = np.argmin(d2, axis=1)
-    rows = np.arange(n)
-    d = np.sqrt(d2[rows, idx])
-    sensed = d <= sensing_range
-    offset = np.stack((dx[rows, idx], dy[rows, idx]), axis=1)
-    return NearestThreat(
-        np.where(sensed, idx, -1),
-        np.where(sensed[:, None], offset, 0.0),
-        np.where(sensed, d, np.inf),
-    )
+    idx = np.full(n, -1, np.int64)
+    off = np.zeros((n, 2))
+    dist = np.full(n, np.inf)
+    for k in range(n):
+        best, best_d2, bx, by = -1, np.inf, 0.0, 0.0
+        for p in range(pred_pos.shape[0]):
+            if not pred_seen[p]:
+                continue
+            dx = pos[k, 0] - pred_pos[p, 0]
+            dy = pos[k, 1] - pred_pos[p, 1]
+            d2 = dx * dx + dy * dy
+            if best < 0 or d2 < best_d2:
+                best, best_d2, bx, by = p, d2, dx, dy
+        if best >= 0:
+            d = np.sqrt(best_d2)
+            if d <= sensing_range:
+                idx[k], dist[k] = best, d
+                off[k, 0], off[k, 1] = bx, by
+    return NearestThreat(idx, off, dist)
 
 
+@njit
+def zone_of(d: float, r_p: float) -> int:
+    """Zone of Fig. 6 at distance d from the nearest sensed predator."""
+    if d <= r_p:
+        return ZONE_IV
+    return ZONE_II_III if d <= 2.0 * r_p else ZONE_I
+
+
+@njit
 def zones(threat: NearestThreat, r_p: float) -> IntArray:
     """Zone of Fig. 6 for each UAV."""
-    return np.where(
-        threat.dist <= r_p, ZONE_IV, np.where(threat.dist <= 2.0 * r_p, ZONE_II_III, ZONE_I)
-    )
+    out = np.empty(threat.dist.shape[0], np.int64)
+    for k in range(out.shape[0]):
+        out[k] = zone_of(threat.dist[k], r_p)
+    return out
 
 
+@njit
 def fish_velocity(
     pos: FloatArray,
     target: FloatArray,
@@ -68,15 +84,20 @@ def fish_velocity(
     predator that has not moved. Zone IV, eq. (10): u(X - w^p)(r_p - d), straight away, harder
     the closer.
     """
-    zone = zones(threat, r_p)
-    va = unit(target[None, :] - pos)
-    side = zone == ZONE_II_III
-    if side.any():
-        step = pred_vel[threat.index[side]]
-        c1 = np.sign(cross2(step, threat.offset[side]))
-        c1[c1 == 0] = 1.0
-        va[side] = c1[:, None] * unit(perp(threat.offset[side]))
-    flee = zone == ZONE_IV
-    if flee.any():
-        va[flee] = unit(threat.offset[flee]) * (r_p - threat.dist[flee])[:, None]
+    n = pos.shape[0]
+    va = np.zeros((n, 2))
+    for k in range(n):
+        z = zone_of(threat.dist[k], r_p)
+        ox, oy = threat.offset[k, 0], threat.offset[k, 1]
+        if z == ZONE_II_III:
+            p = threat.index[k]
+            c1 = sign1(np.sign(pred_vel[p, 0] * oy - pred_vel[p, 1] * ox))
+            ux, uy = unit2(-oy, ox)
+            va[k, 0], va[k, 1] = c1 * ux, c1 * uy
+        elif z == ZONE_IV:
+            ux, uy = unit2(ox, oy)
+            gain = r_p - threat.dist[k]
+            va[k, 0], va[k, 1] = ux * gain, uy * gain
+        else:
+            va[k, 0], va[k, 1] = unit2(target[0] - pos[k, 0], target[1] - pos[k, 1])
     return va

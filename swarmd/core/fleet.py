@@ -5,30 +5,39 @@ the fleet observes (its own poses, the predators it can see, the target) and its
 Modes (Fig. 2), in priority order for an active UAV: EVADING when a sensed predator is within
 2 r_p (zones II-IV); PURSUING when the target is within pursuit_radius; REUNITING while the
 active network is split into more than one cluster; FORAGING otherwise.
+
+The tick is two compiled calls: `network` (the radius graph of the active UAVs and its clusters)
+and `guidance_tick` (every law of the tick, on the active UAVs gathered, scattered back to the
+fleet). `fleet_guidance` composes them for the live daemon and the tick-by-tick world step;
+DBSCAN with min_samples > 1 relabels the network in between (scikit-learn).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from typing import Any, NamedTuple
 
 import numpy as np
 
-from swarmd.core.clustering import dbscan_labels
+from swarmd.core.clustering import components, dbscan_labels
 from swarmd.core.coherence import spacing_potential
 from swarmd.core.diffusion import atc_group_velocity
 from swarmd.core.estimates import finite_difference
-from swarmd.core.evasion import escape_heading, escape_reference
+from swarmd.core.evasion import escape_one, escape_point
 from swarmd.core.fish import ZONE_I, ZONE_IV, fish_velocity, nearest_threat, zones
-from swarmd.core.geometry import BoolArray, FloatArray, IntArray, norm, saturate
+from swarmd.core.geometry import BoolArray, FloatArray, IntArray, saturate2
+from swarmd.core.jit import njit
 from swarmd.core.modes import FleetMode
-from swarmd.core.neighbours import radius_graph
-from swarmd.core.params import ControlParams, FleetParams, SpacingParams
+from swarmd.core.neighbours import NeighbourGraph, nearest_distance, radius_graph
+from swarmd.core.params import WorldParams, record_of
 from swarmd.core.reunion import reunion_velocity
-from swarmd.core.tracking import Tracker, follow, track
+from swarmd.core.tracking import Tracker, leash_one, track_one
+
+FORAGING, EVADING = int(FleetMode.FORAGING), int(FleetMode.EVADING)
+REUNITING, PURSUING = int(FleetMode.REUNITING), int(FleetMode.PURSUING)
+INACTIVE = int(FleetMode.INACTIVE)
 
 
-@dataclass(frozen=True, slots=True, eq=False)
-class FleetObservation:
+class FleetObservation(NamedTuple):
     """What the fleet knows at a tick: its own poses, the predators it can see, the target."""
 
     pose: FloatArray  # (N, 3)
@@ -38,8 +47,7 @@ class FleetObservation:
     target: FloatArray  # (2,) known to all (Section II)
 
 
-@dataclass(frozen=True, slots=True, eq=False)
-class FleetMemory:
+class FleetMemory(NamedTuple):
     """What the fleet's guidance carries from tick to tick."""
 
     tracker: Tracker
@@ -62,10 +70,10 @@ class FleetMemory:
             tracker=Tracker.at(pose),
             vg=np.zeros((n, 2)),
             v_prev=np.zeros((n, 2)),
-            mode=np.full(n, FleetMode.FORAGING, dtype=np.int64),
+            mode=np.full(n, FORAGING, dtype=np.int64),
             escaping=np.zeros(n, dtype=bool),
-            esc_origin=pose[:, :2].copy(),
-            esc_heading=pose[:, 2].copy(),
+            esc_origin=np.ascontiguousarray(pose[:, :2], dtype=np.float64),
+            esc_heading=np.ascontiguousarray(pose[:, 2], dtype=np.float64),
             esc_step=np.zeros(n),
             pred_prev=np.zeros((n_predators, 2)),
             pred_prev_seen=np.zeros(n_predators, dtype=bool),
@@ -74,34 +82,7 @@ class FleetMemory:
         )
 
 
-def restart(mem: FleetMemory, rows: BoolArray, pose: FloatArray) -> FleetMemory:
-    """The memory with `rows` started afresh at `pose`, as FleetMemory.initial would: for a
-    UAV that rejoins the network after being away (its old reference, group velocity and
-    escape line describe a past it did not fly)."""
-    fresh = FleetMemory.initial(pose, mem.pred_prev.shape[0])
-    m = rows[:, None]
-    return FleetMemory(
-        tracker=Tracker(
-            np.where(m, fresh.tracker.ref, mem.tracker.ref),
-            np.where(rows, fresh.tracker.theta_d, mem.tracker.theta_d),
-            np.where(rows, fresh.tracker.primed, mem.tracker.primed),
-        ),
-        vg=np.where(m, fresh.vg, mem.vg),
-        v_prev=np.where(m, fresh.v_prev, mem.v_prev),
-        mode=np.where(rows, fresh.mode, mem.mode),
-        escaping=np.where(rows, fresh.escaping, mem.escaping),
-        esc_origin=np.where(m, fresh.esc_origin, mem.esc_origin),
-        esc_heading=np.where(rows, fresh.esc_heading, mem.esc_heading),
-        esc_step=np.where(rows, fresh.esc_step, mem.esc_step),
-        pred_prev=mem.pred_prev,
-        pred_prev_seen=mem.pred_prev_seen,
-        target_prev=mem.target_prev,
-        target_prev_valid=mem.target_prev_valid,
-    )
-
-
-@dataclass(frozen=True, slots=True, eq=False)
-class FleetInfo:
+class FleetInfo(NamedTuple):
     """Diagnostics of a tick, per UAV (N,), for metrics and telemetry."""
 
     cluster: IntArray  # canonical cluster label, -1 for inactive UAVs
@@ -114,154 +95,272 @@ class FleetInfo:
     target_vel: FloatArray  # (2,) the target velocity estimate, eq. (23)
 
 
-def fleet_guidance(
-    obs: FleetObservation,
-    mem: FleetMemory,
-    dt: float,
-    spacing: SpacingParams,
-    fleet: FleetParams,
-    ctl: ControlParams,
-    target_mobile: bool,
+class Network(NamedTuple):
+    """The tick's network of the active UAVs: who they are, their links, their clusters."""
+
+    idx: IntArray  # (n,) fleet index of each active UAV
+    graph: NeighbourGraph  # over the active UAVs, intra-cluster links only
+    labels: IntArray  # (n,) canonical cluster of each
+    n_clusters: int
+
+
+def restart(mem: FleetMemory, rows: BoolArray, pose: FloatArray) -> FleetMemory:
+    """The memory with `rows` started afresh at `pose`, as FleetMemory.initial would: for a
+    UAV that rejoins the network after being away (its old reference, group velocity and
+    escape line describe a past it did not fly)."""
+    fresh = FleetMemory.initial(pose, mem.pred_prev.shape[0])
+    m = rows[:, None]
+    return mem._replace(
+        tracker=Tracker(
+            np.where(m, fresh.tracker.ref, mem.tracker.ref),
+            np.where(rows, fresh.tracker.theta_d, mem.tracker.theta_d),
+            np.where(rows, fresh.tracker.primed, mem.tracker.primed),
+        ),
+        vg=np.where(m, fresh.vg, mem.vg),
+        v_prev=np.where(m, fresh.v_prev, mem.v_prev),
+        mode=np.where(rows, fresh.mode, mem.mode),
+        escaping=np.where(rows, fresh.escaping, mem.escaping),
+        esc_origin=np.where(m, fresh.esc_origin, mem.esc_origin),
+        esc_heading=np.where(rows, fresh.esc_heading, mem.esc_heading),
+        esc_step=np.where(rows, fresh.esc_step, mem.esc_step),
+    )
+
+
+def forget_threats(mem: FleetMemory) -> FleetMemory:
+    """The memory without its last sighting of the threats: the next tick estimates no velocity
+    from them (eqs. 22-23), as after a pause during which they moved unseen."""
+    return mem._replace(pred_prev_seen=np.zeros_like(mem.pred_prev_seen), target_prev_valid=False)
+
+
+@njit
+def network(pose: FloatArray, active: BoolArray, comm_range: float) -> Network:
+    """The tick's one neighbour search over the active UAVs, then their clusters as the
+    connected components of the communication graph (DBSCAN with min_samples = 1)."""
+    idx = np.flatnonzero(active)
+    graph = radius_graph(np.ascontiguousarray(pose[idx, :2]), comm_range)
+    labels, count = components(graph)
+    return Network(idx, graph, labels, count)
+
+
+def fleet_network(obs: FleetObservation, comm_range: float, min_samples: int) -> Network:
+    """`network`, relabelled by scikit-learn's DBSCAN when min_samples > 1 (Section IV), whose
+    noise and border points make some links cross clusters: those are dropped, so that each
+    cluster runs its own diffusion."""
+    net = network(obs.pose, obs.active, comm_range)
+    if min_samples <= 1:
+        return net
+    labels = dbscan_labels(net.graph, min_samples)
+    g = net.graph
+    graph = g.restrict(labels[g.i] == labels[g.j])
+    return Network(net.idx, graph, labels, int(labels.max()) + 1 if labels.size else 0)
+
+
+@njit
+def _combined_velocity(
+    va: FloatArray, vb: FloatArray, vg: FloatArray, delta: FloatArray, pursuing: BoolArray,
+    target_vel: FloatArray, f: Any, mobile: bool,
+) -> FloatArray:  # fmt: skip
+    """Eq. (18): v = lam (alpha v^a + beta v^b) + (1 - lam) v^g + gamma delta while v^a or v^b
+    acts (else v^g carries the UAV), plus the target's velocity for a UAV pursuing a mobile
+    target, saturated at v_max."""
+    n = va.shape[0]
+    v = np.empty((n, 2))
+    for k in range(n):
+        acting = (
+            np.sqrt(va[k, 0] ** 2 + va[k, 1] ** 2) > 0.0
+            or np.sqrt(vb[k, 0] ** 2 + vb[k, 1] ** 2) > 0.0
+        )
+        on = f.lam if acting else 0.0
+        for c in range(2):
+            v[k, c] = on * (f.alpha * va[k, c] + f.beta * vb[k, c]) + (1.0 - on) * vg[k, c]
+            v[k, c] += f.gamma * delta[k, c]
+            if mobile and pursuing[k]:
+                v[k, c] += target_vel[c]
+        v[k, 0], v[k, 1] = saturate2(v[k, 0], v[k, 1], f.v_max)
+    return v
+
+
+@njit
+def guidance_tick(
+    obs: FleetObservation, mem: FleetMemory, net: Network, dt: float, prm: Any
 ) -> tuple[FloatArray, FloatArray, FleetMemory, FleetInfo]:
-    """One guidance and control tick: (u1, u2) per UAV, the new memory and diagnostics."""
-    n = obs.pose.shape[0]
-    idx = np.flatnonzero(obs.active)
-    everyone = idx.size == n  # the common case: no gather/scatter copies needed
-
-    def sel(full: np.ndarray) -> np.ndarray:
-        return full if everyone else full[idx]
-
-    pose = sel(obs.pose)
-    pos = pose[:, :2]
+    """One guidance and control tick on `net`: (u1, u2) per UAV, the new memory, diagnostics.
+    `prm` is the world's parameter record (swarmd.core.params.record_of). Inactive UAVs keep
+    their memory and get (0, 0)."""
+    s, f, ctl, mobile = prm.spacing, prm.fleet, prm.control, prm.target.mobile
+    n_all = obs.pose.shape[0]
+    idx, graph, labels, n_clusters = net.idx, net.graph, net.labels, net.n_clusters
+    n = idx.shape[0]
+    pose = obs.pose[idx]
+    pos = np.ascontiguousarray(pose[:, :2])
+    tr = mem.tracker
 
     # Section V-B: predator and target velocity estimates, eqs. (22)-(23).
     pred_vel = finite_difference(
         obs.pred_pos, mem.pred_prev, obs.pred_seen & mem.pred_prev_seen, dt
     )
-    target_vel = (obs.target - mem.target_prev) / dt if mem.target_prev_valid else np.zeros(2)
-
-    # The tick's one neighbour search, then clusters (Section IV).
-    graph = radius_graph(pos, spacing.comm_range)
-    labels = dbscan_labels(graph, spacing.min_samples)
-    n_clusters = int(labels.max()) + 1 if labels.size else 0
-    if spacing.min_samples > 1:
-        graph = graph.restrict(labels[graph.i] == labels[graph.j])
+    target_vel = np.zeros(2)
+    if mem.target_prev_valid:
+        target_vel[0] = (obs.target[0] - mem.target_prev[0]) / dt
+        target_vel[1] = (obs.target[1] - mem.target_prev[1]) / dt
 
     # Coherent motion (eq. 16) and diffusion of v^g (eq. 17), per cluster by construction.
-    delta = spacing_potential(
-        graph, spacing.r, graph.dist <= spacing.social_range, spacing.cohesion
-    )
-    vg = atc_group_velocity(graph, sel(mem.vg), sel(mem.v_prev), fleet.mu)
+    delta = spacing_potential(graph, s.r, s.social_range, s.cohesion)
+    vg = atc_group_velocity(graph, mem.vg[idx], mem.v_prev[idx], f.mu)
 
-    # Algorithm 1 by zone, then pursuit of the target.
-    threat = nearest_threat(pos, obs.pred_pos, obs.pred_seen, fleet.sensing_range)
-    zone = zones(threat, fleet.r_p)
-    va = fish_velocity(pos, obs.target, threat, pred_vel, fleet.r_p)
-    to_target = norm(obs.target[None, :] - pos)
-    pursuing = (zone == ZONE_I) & (to_target < fleet.pursuit_radius)
-    if not target_mobile:
-        taper = np.minimum(1.0, to_target / max(fleet.arrival_radius, 1e-9))
-        va = np.where(pursuing[:, None], va * taper[:, None], va)
+    # Algorithm 1 by zone, then pursuit of the target (a stationary one approached tapering).
+    threat = nearest_threat(pos, obs.pred_pos, obs.pred_seen, f.sensing_range)
+    zone = zones(threat, f.r_p)
+    va = fish_velocity(pos, obs.target, threat, pred_vel, f.r_p)
+    pursuing = np.zeros(n, np.bool_)
+    for k in range(n):
+        dx, dy = obs.target[0] - pos[k, 0], obs.target[1] - pos[k, 1]
+        to_target = np.sqrt(dx * dx + dy * dy)
+        pursuing[k] = zone[k] == ZONE_I and to_target < f.pursuit_radius
+        if pursuing[k] and not mobile:
+            taper = min(1.0, to_target / max(f.arrival_radius, 1e-9))
+            va[k, 0] *= taper
+            va[k, 1] *= taper
+    if n_clusters > 1:
+        vb = reunion_velocity(pos, graph, labels, n_clusters, s.reunion_range)
+    else:
+        vb = np.zeros((n, 2))
+    v = _combined_velocity(va, vb, vg, delta, pursuing, target_vel, f, mobile)
 
-    vb = (
-        reunion_velocity(pos, graph, labels, n_clusters, spacing.reunion_range)
-        if n_clusters > 1
-        else np.zeros_like(pos)
-    )
+    # Section V-A: the straight-line escape replaces eq. (18) inside r_p; then Theorem 1 for all.
+    escaping = mem.escaping[idx]
+    escape = np.zeros(n, np.bool_)
+    esc_origin = mem.esc_origin[idx]
+    esc_heading = mem.esc_heading[idx]
+    esc_step = np.zeros(n)
+    u1, u2 = np.empty(n), np.empty(n)
+    new_ref, new_theta = np.empty((n, 2)), np.empty(n)
+    for k in range(n):
+        x, y, theta = pose[k, 0], pose[k, 1], pose[k, 2]
+        escape[k] = f.line_escape and zone[k] == ZONE_IV
+        if escape[k]:
+            esc_step[k] = mem.esc_step[idx[k]] + 1.0
+            if not escaping[k]:  # eq. (19)'s x(t0) and eq. (21)'s heading, once per escape
+                esc_origin[k, 0], esc_origin[k, 1] = x, y
+                p = threat.index[k]
+                esc_heading[k] = escape_one(
+                    threat.offset[k, 0], threat.offset[k, 1], pred_vel[p, 0], pred_vel[p, 1],
+                    f.evasion_angle,
+                )  # fmt: skip
+                esc_step[k] = 1.0
+            rx, ry, v[k, 0], v[k, 1] = escape_point(
+                esc_origin[k, 0], esc_origin[k, 1], esc_heading[k], esc_step[k], dt,
+                f.evasion_speed,
+            )  # fmt: skip
+            new_ref[k, 0], new_ref[k, 1] = rx, ry
+        else:
+            rx, ry = tr.ref[idx[k], 0], tr.ref[idx[k], 1]
+            if escaping[k]:  # back from an escape: the reference restarts on the vehicle
+                rx, ry = x, y
+            rx, ry = leash_one(rx, ry, x, y, ctl.leash)
+            new_ref[k, 0], new_ref[k, 1] = rx + dt * v[k, 0], ry + dt * v[k, 1]
+        u1[k], u2[k], new_theta[k] = track_one(
+            x, y, theta, rx, ry, v[k, 0], v[k, 1], tr.theta_d[idx[k]], tr.primed[idx[k]], dt,
+            ctl, f.speed_max, f.yaw_rate_max,
+        )  # fmt: skip
 
-    # Eq. (18): the combined velocity, saturated at v_max.
-    on = ((norm(va) > 0.0) | (norm(vb) > 0.0)).astype(np.float64)[:, None] * fleet.lam
-    v = on * (fleet.alpha * va + fleet.beta * vb) + (1.0 - on) * vg + fleet.gamma * delta
-    if target_mobile:
-        v = v + pursuing[:, None] * target_vel[None, :]
-    v = saturate(v, fleet.v_max)
-
-    # Section V-A: the straight-line escape replaces eq. (18) inside r_p.
-    escape = (zone == ZONE_IV) if fleet.evasion_planner == "line" else np.zeros(idx.size, bool)
-    was = sel(mem.escaping)
-    start = escape & ~was
-    esc_origin = sel(mem.esc_origin).copy()
-    esc_heading = sel(mem.esc_heading).copy()
-    esc_step = np.where(escape, sel(mem.esc_step) + 1.0, 0.0)
-    if start.any():
-        esc_origin[start] = pos[start]
-        esc_heading[start] = escape_heading(
-            threat.offset[start], pred_vel[threat.index[start]], fleet.evasion_angle
+    # Modes of Fig. 2, then everything scattered back into fleet-sized arrays.
+    U1, U2 = np.zeros(n_all), np.zeros(n_all)
+    mode = np.full(n_all, INACTIVE, np.int64)
+    cluster = np.full(n_all, -1, np.int64)
+    nearest = np.full(n_all, np.inf)
+    near = nearest_distance(graph)
+    ref, theta_d, primed = tr.ref.copy(), tr.theta_d.copy(), tr.primed.copy()
+    vg_all, v_all = mem.vg.copy(), mem.v_prev.copy()
+    escaping_all, origin_all = mem.escaping.copy(), mem.esc_origin.copy()
+    heading_all, step_all = mem.esc_heading.copy(), mem.esc_step.copy()
+    for k in range(n):
+        a = idx[k]
+        if zone[k] != ZONE_I:
+            mode[a] = EVADING
+        elif pursuing[k]:
+            mode[a] = PURSUING
+        else:
+            mode[a] = REUNITING if n_clusters > 1 else FORAGING
+        U1[a], U2[a] = u1[k], u2[k]
+        cluster[a], nearest[a] = labels[k], near[k]
+        ref[a, 0], ref[a, 1], theta_d[a], primed[a] = (
+            new_ref[k, 0],
+            new_ref[k, 1],
+            new_theta[k],
+            True,
         )
-        esc_step[start] = 1.0
-
-    # Tracking controller (Theorems 1-2) for the social UAVs, Theorem 1 alone on escape lines.
-    tracker = mem.tracker
-    ref0 = sel(tracker.ref).copy()
-    rejoin = was & ~escape  # back from an escape: the reference restarts on the vehicle
-    ref0[rejoin] = pos[rejoin]
-    sub = Tracker(ref0, sel(tracker.theta_d), sel(tracker.primed))
-    u1, u2, new_sub = follow(pose, sub, v, dt, ctl, fleet.speed_max, fleet.yaw_rate_max)
-    new_ref = new_sub.ref
-    new_theta_d = new_sub.theta_d
-    if escape.any():
-        e_ref, e_vel = escape_reference(
-            esc_origin[escape], esc_heading[escape], esc_step[escape], dt, fleet.evasion_speed
-        )
-        e_u1, e_u2, e_theta_d = track(
-            pose[escape],
-            e_ref,
-            e_vel,
-            sub.theta_d[escape],
-            sub.primed[escape],
-            dt,
-            ctl,
-            fleet.speed_max,
-            fleet.yaw_rate_max,
-        )
-        u1[escape], u2[escape] = e_u1, e_u2
-        new_theta_d[escape] = e_theta_d
-        new_ref[escape] = e_ref
-        v[escape] = e_vel
-
-    # Modes of Fig. 2.
-    mode_active = np.where(
-        zone != ZONE_I,
-        FleetMode.EVADING,
-        np.where(
-            pursuing,
-            FleetMode.PURSUING,
-            FleetMode.REUNITING if n_clusters > 1 else FleetMode.FORAGING,
-        ),
-    )
-
-    # Scatter back into fleet-sized arrays; inactive UAVs keep their memory and get (0, 0).
-    def put(full: np.ndarray, part: np.ndarray) -> np.ndarray:
-        if everyone:
-            return part
-        out = full.copy()
-        out[idx] = part
-        return out
-
-    U1 = put(np.zeros(n), u1)
-    U2 = put(np.zeros(n), u2)
-    mode = put(np.full(n, FleetMode.INACTIVE, dtype=np.int64), mode_active.astype(np.int64))
-    cluster = put(np.full(n, -1, dtype=np.int64), labels)
-    nearest = put(np.full(n, np.inf), graph.nearest_distance())
+        vg_all[a, 0], vg_all[a, 1], v_all[a, 0], v_all[a, 1] = vg[k, 0], vg[k, 1], v[k, 0], v[k, 1]
+        escaping_all[a], heading_all[a], step_all[a] = escape[k], esc_heading[k], esc_step[k]
+        origin_all[a, 0], origin_all[a, 1] = esc_origin[k, 0], esc_origin[k, 1]
     new_mem = FleetMemory(
-        tracker=Tracker(
-            put(tracker.ref, new_ref),
-            put(tracker.theta_d, new_theta_d),
-            put(tracker.primed, np.ones(idx.size, bool)),
-        ),
-        vg=put(mem.vg, vg),
-        v_prev=put(mem.v_prev, v),
-        mode=mode,
-        escaping=put(mem.escaping, escape),
-        esc_origin=put(mem.esc_origin, esc_origin),
-        esc_heading=put(mem.esc_heading, esc_heading),
-        esc_step=put(mem.esc_step, esc_step),
-        pred_prev=obs.pred_pos.copy(),
-        pred_prev_seen=obs.pred_seen.copy(),
-        target_prev=obs.target.copy(),
-        target_prev_valid=True,
-    )
+        Tracker(ref, theta_d, primed), vg_all, v_all, mode, escaping_all, origin_all,
+        heading_all, step_all, obs.pred_pos.copy(), obs.pred_seen.copy(), obs.target.copy(),
+        True,
+    )  # fmt: skip
     info = FleetInfo(
         cluster, n_clusters, nearest, idx[graph.i], idx[graph.j], graph.dist, pred_vel, target_vel
     )
     return U1, U2, new_mem, info
+
+
+def fleet_guidance(
+    obs: FleetObservation, mem: FleetMemory, dt: float, params: WorldParams
+) -> tuple[FloatArray, FloatArray, FleetMemory, FleetInfo]:
+    """One guidance and control tick: (u1, u2) per UAV, the new memory and diagnostics."""
+    obs = FleetObservation(
+        np.ascontiguousarray(obs.pose, dtype=np.float64),
+        np.ascontiguousarray(obs.active, dtype=bool),
+        np.ascontiguousarray(obs.pred_pos, dtype=np.float64),
+        np.ascontiguousarray(obs.pred_seen, dtype=bool),
+        np.ascontiguousarray(obs.target, dtype=np.float64),
+    )
+    net = fleet_network(obs, params.spacing.comm_range, params.spacing.min_samples)
+    return guidance_tick(obs, mem, net, dt, record_of(params)[0])
+
+
+def warm_up() -> None:
+    """Compile (or load from the disk cache) every law a live tick may call, on a tiny split
+    fleet with a predator near, so that no real tick pays for it (a first compile takes tens
+    of seconds)."""
+    from swarmd.core.params import (  # noqa: PLC0415  # only the warm-up needs a stand-in
+        ControlParams,
+        FleetParams,
+        PredatorParams,
+        SpacingParams,
+        TargetParams,
+    )
+
+    pose = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.5], [50.0, 0.0, 1.0]])
+    obs = FleetObservation(
+        pose, np.ones(3, dtype=bool), np.array([[0.5, 0.5]]), np.ones(1, dtype=bool), np.zeros(2)
+    )
+    params = WorldParams(
+        spacing=SpacingParams(r=1.0, eps=0.1, social_range=1.1, comm_range=2.0),
+        fleet=FleetParams(
+            alpha=1.0,
+            beta=1.0,
+            gamma=1.0,
+            lam=0.5,
+            mu=0.5,
+            v_max=1.0,
+            speed_max=1.0,
+            yaw_rate_max=1.0,
+            r_p=1.0,
+            r_down=0.1,
+            sensing_range=10.0,
+            evasion_angle=0.5,
+            evasion_speed=1.0,
+            line_escape=True,
+            pursuit_radius=1.0,
+            arrival_radius=1.0,
+        ),
+        predators=PredatorParams(
+            R_ps=1.0, r_pp=1.0, r_ft=1.0, guard=0.0, gamma3=1.0, gamma4=1.0, gamma5=1.0
+        ),
+        target=TargetParams(mobile=False, r_tp=1.0, gain=1.0, v_max=1.0, yaw_rate_max=1.0),
+        control=ControlParams(
+            k1=1.0, A_c=-np.eye(2), eta=0.1, boundary_layer=0.5, cos_min=0.1, leash=1.0
+        ),
+    )
+    fleet_guidance(obs, FleetMemory.initial(pose, 1), 0.1, params)

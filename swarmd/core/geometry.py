@@ -1,35 +1,105 @@
-"""Small vector helpers shared by the laws: u(v) and v-perp of Section II-A, angle wrapping."""
+"""Vector helpers of Section II-A shared by the laws: u(v), v-perp, saturation, angle wrapping.
+
+The scalar forms (`wrap`, `unit2`, `saturate2`, `sign1`) are what the compiled laws call; the
+array forms run the same scalar code over rows, for the edges and the tests.
+"""
 
 from __future__ import annotations
 
 import numpy as np
 from numpy.typing import NDArray
 
+from swarmd.core.jit import njit
+
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
 BoolArray = NDArray[np.bool_]
 
-TINY = 1e-9
+TINY = 1e-9  # below this a vector has no direction: u(v) = 0
+TWO_PI = 2.0 * np.pi
+
+
+@njit
+def wrap(a: float) -> float:
+    """An angle wrapped to (-pi, pi]."""
+    out = np.pi - np.mod(np.pi - a, TWO_PI)
+    # mod() can round a tiny negative up to 2 pi, giving exactly -pi: fold it onto +pi.
+    return np.pi if out <= -np.pi else out
+
+
+@njit
+def unit2(x: float, y: float) -> tuple[float, float]:
+    """u(v) = v / ||v|| (Section II-A); the zero vector maps to zero rather than NaN."""
+    d = np.sqrt(x * x + y * y)
+    if d > TINY:
+        s = 1.0 / d
+        return x * s, y * s
+    return 0.0, 0.0
+
+
+@njit
+def saturate2(x: float, y: float, v_max: float) -> tuple[float, float]:
+    """v scaled down so that ||v|| <= v_max (the v_max of Section V)."""
+    d = np.sqrt(x * x + y * y)
+    s = min(1.0, v_max / d) if d > TINY else 1.0
+    return x * s, y * s
+
+
+@njit
+def sign1(x: float) -> float:
+    """sign(x), with 0 counted as +1: a fixed, deterministic side where the paper's sign is 0."""
+    return -1.0 if x < 0.0 else 1.0
+
+
+@njit
+def _wrap_all(a: FloatArray) -> FloatArray:
+    out = np.empty_like(a)
+    for k in range(a.shape[0]):
+        out[k] = wrap(a[k])
+    return out
+
+
+@njit
+def _unit_rows(v: FloatArray) -> FloatArray:
+    out = np.empty_like(v)
+    for k in range(v.shape[0]):
+        out[k, 0], out[k, 1] = unit2(v[k, 0], v[k, 1])
+    return out
+
+
+@njit
+def _saturate_rows(v: FloatArray, v_max: FloatArray) -> FloatArray:
+    out = np.empty_like(v)
+    for k in range(v.shape[0]):
+        out[k, 0], out[k, 1] = saturate2(v[k, 0], v[k, 1], v_max[k])
+    return out
 
 
 def wrap_angle(a: FloatArray | float) -> FloatArray:
-    """Wrap angles to (-pi, pi]."""
-    out: FloatArray = np.pi - np.mod(np.pi - np.asarray(a, dtype=np.float64), 2.0 * np.pi)
-    # mod() can round a tiny negative up to 2 pi, giving exactly -pi: fold it onto +pi.
-    return np.where(out <= -np.pi, np.pi, out)
+    """Angles (any shape) wrapped to (-pi, pi]."""
+    arr = np.asarray(a, dtype=np.float64)
+    out: FloatArray = _wrap_all(arr.reshape(-1)).reshape(arr.shape)
+    return out
+
+
+def unit(v: FloatArray) -> FloatArray:
+    """u(v) of each row of an (n, 2) array."""
+    out: FloatArray = _unit_rows(np.ascontiguousarray(v, dtype=np.float64))
+    return out
+
+
+def saturate(v: FloatArray, v_max: FloatArray | float) -> FloatArray:
+    """Each row of an (n, 2) array scaled down to at most v_max (a scalar or one per row)."""
+    v = np.ascontiguousarray(v, dtype=np.float64)
+    limit = np.broadcast_to(np.asarray(v_max, dtype=np.float64), v.shape[:1])
+    out: FloatArray = _saturate_rows(v, np.ascontiguousarray(limit))
+    return out
 
 
 def norm(v: FloatArray) -> FloatArray:
     """Euclidean norm over the last axis."""
     out: FloatArray = np.sqrt(np.einsum("...i,...i->...", v, v))
     return out
-
-
-def unit(v: FloatArray) -> FloatArray:
-    """u(v) = v / ||v|| (Section II-A); the zero vector maps to zero rather than NaN."""
-    n = norm(v)
-    scale = np.divide(1.0, n, out=np.zeros_like(n), where=n > TINY)
-    return v * scale[..., None]
 
 
 def perp(v: FloatArray) -> FloatArray:
@@ -43,13 +113,6 @@ def perp(v: FloatArray) -> FloatArray:
 def cross2(a: FloatArray, b: FloatArray) -> FloatArray:
     """z-component of a x b: positive when b lies counter-clockwise (left) of a."""
     return a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
-
-
-def saturate(v: FloatArray, v_max: FloatArray | float) -> FloatArray:
-    """Scale each row of v down so that ||v|| <= v_max (the v_max of Section V)."""
-    n = norm(v)
-    scale = np.minimum(1.0, np.divide(v_max, n, out=np.ones_like(n), where=n > TINY))
-    return v * scale[..., None]
 
 
 def heading_vector(theta: FloatArray) -> FloatArray:

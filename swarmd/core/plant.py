@@ -4,7 +4,41 @@ from __future__ import annotations
 
 import numpy as np
 
-from swarmd.core.geometry import FloatArray, wrap_angle
+from swarmd.core.geometry import FloatArray, wrap
+from swarmd.core.jit import njit
+
+NO_DISTURBANCE = np.zeros((0, 2))
+
+
+@njit
+def move(
+    pose: FloatArray, k: int, u1: float, u2: float, dt: float, disturbance: FloatArray, row: int
+) -> None:
+    """Advance pose row k in place by one Euler step, eqs. (6)-(7), with disturbance row `row`
+    (none when `disturbance` is empty or `row` is negative).
+
+    x_{k+1} = x_k + dt [cos th_k, sin th_k] u1 (+ dt Delta, eq. 38), th_{k+1} = th_k + dt u2.
+    Without a disturbance the displacement is along the heading: zero lateral velocity, the
+    Pfaffian constraint D(q) q' = 0.
+    """
+    theta = pose[k, 2]
+    x = pose[k, 0] + dt * u1 * np.cos(theta)
+    y = pose[k, 1] + dt * u1 * np.sin(theta)
+    if disturbance.shape[0] > 0 and row >= 0:
+        x += dt * disturbance[row, 0]
+        y += dt * disturbance[row, 1]
+    pose[k, 0], pose[k, 1] = x, y
+    pose[k, 2] = wrap(theta + dt * u2)
+
+
+@njit
+def _step_all(
+    pose: FloatArray, u1: FloatArray, u2: FloatArray, dt: float, disturbance: FloatArray
+) -> FloatArray:
+    out = pose.copy()
+    for k in range(pose.shape[0]):
+        move(out, k, u1[k], u2[k], dt, disturbance, k)
+    return out
 
 
 def unicycle_step(
@@ -14,19 +48,15 @@ def unicycle_step(
     dt: float,
     disturbance: FloatArray | None = None,
 ) -> FloatArray:
-    """Advance (n, 3) poses [x, y, th] by one Euler step, eqs. (6)-(7).
-
-    x_{k+1} = x_k + dt [cos th_k, sin th_k] u1 (+ dt Delta, eq. 38), th_{k+1} = th_k + dt u2.
-    Without a disturbance the displacement is along the heading: zero lateral velocity, the
-    Pfaffian constraint D(q) q' = 0.
-    """
-    theta = pose[:, 2]
-    out = np.empty_like(pose)
-    out[:, 0] = pose[:, 0] + dt * u1 * np.cos(theta)
-    out[:, 1] = pose[:, 1] + dt * u1 * np.sin(theta)
-    if disturbance is not None:
-        out[:, :2] += dt * disturbance
-    out[:, 2] = wrap_angle(theta + dt * u2)
+    """(n, 3) poses [x, y, th] advanced by `move`, each by its own (u1, u2) and disturbance row."""
+    n = pose.shape[0]
+    out: FloatArray = _step_all(
+        np.ascontiguousarray(pose, dtype=np.float64),
+        np.ascontiguousarray(np.broadcast_to(u1, (n,)), dtype=np.float64),
+        np.ascontiguousarray(np.broadcast_to(u2, (n,)), dtype=np.float64),
+        dt,
+        NO_DISTURBANCE if disturbance is None else np.ascontiguousarray(disturbance, np.float64),
+    )
     return out
 
 

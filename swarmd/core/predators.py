@@ -6,97 +6,145 @@ the zone already repels within r_ft + guard, and there the inward radial part of
 velocity is removed, so a predator whose prey is across the zone skirts its edge. The avoidance
 terms act in idle mode too: the paper's Fig. 10 starts both predators inside the circle, and
 eq. (26) is what gets them out.
+
+`p` is the predators' record (swarmd.core.params.PredatorParams); their speed limits, one per
+predator, come as the array `v_max`.
 """
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
-from swarmd.core.geometry import BoolArray, FloatArray, IntArray, norm, saturate, unit
+from swarmd.core.geometry import BoolArray, FloatArray, IntArray, saturate2, unit2
+from swarmd.core.jit import njit
 from swarmd.core.modes import PredatorMode
-from swarmd.core.params import PredatorParams
+
+IDLE, HUNTING, RETURNING = (
+    int(PredatorMode.IDLE),
+    int(PredatorMode.HUNTING),
+    int(PredatorMode.RETURNING),
+)
 
 
+@njit
 def prey_distances(pred_pos: FloatArray, prey_pos: FloatArray) -> FloatArray:
-    """(P, n) predator-prey distances, computed once per tick for eqs. (27) and step 3."""
-    dx = pred_pos[:, 0, None] - prey_pos[None, :, 0]
-    dy = pred_pos[:, 1, None] - prey_pos[None, :, 1]
-    out: FloatArray = np.sqrt(dx * dx + dy * dy)
+    """(P, n) predator-prey distances, computed once per tick for eq. (27) and step 3."""
+    out = np.empty((pred_pos.shape[0], prey_pos.shape[0]))
+    for p in range(pred_pos.shape[0]):
+        for q in range(prey_pos.shape[0]):
+            dx = pred_pos[p, 0] - prey_pos[q, 0]
+            dy = pred_pos[p, 1] - prey_pos[q, 1]
+            out[p, q] = np.sqrt(dx * dx + dy * dy)
     return out
 
 
-def assign_prey(
-    pred_pos: FloatArray,
-    hunting: BoolArray,
-    prey_pos: FloatArray,
-    dist: FloatArray | None = None,
-) -> IntArray:
-    """Eq. (27) under Assumption 1: each hunting predator takes its nearest prey, never one that
-    another predator has; conflicts go to the closer predator (greedy on distance). `dist` may
-    pass in prey_distances() already computed this tick."""
-    n_pred = pred_pos.shape[0]
-    prey = np.full(n_pred, -1, dtype=np.int64)
-    if prey_pos.shape[0] == 0 or not hunting.any():
+@njit
+def assign_prey(dist: FloatArray, hunting: BoolArray) -> IntArray:
+    """Eq. (27) under Assumption 1, from the (P, n) distances: each hunting predator takes its
+    nearest prey, never one that another predator has; conflicts go to the closer predator
+    (greedy on distance, the first minimum on a tie)."""
+    n_pred, n_prey = dist.shape
+    prey = np.full(n_pred, -1, np.int64)
+    if n_prey == 0:
         return prey
-    dist = prey_distances(pred_pos, prey_pos) if dist is None else dist.copy()
-    dist[~hunting] = np.inf
-    for _ in range(min(int(hunting.sum()), prey_pos.shape[0])):
-        flat = int(np.argmin(dist))
-        p, q = divmod(flat, prey_pos.shape[0])
-        if not np.isfinite(dist[p, q]):
+    d = dist.copy()
+    rounds = 0
+    for p in range(n_pred):
+        if hunting[p]:
+            rounds += 1
+        else:
+            d[p, :] = np.inf
+    for _ in range(min(rounds, n_prey)):
+        bp, bq, bd = 0, 0, d[0, 0]
+        for p in range(n_pred):
+            for q in range(n_prey):
+                if d[p, q] < bd:
+                    bp, bq, bd = p, q, d[p, q]
+        if not np.isfinite(bd):
             break
-        prey[p] = q
-        dist[p, :] = np.inf
-        dist[:, q] = np.inf
+        prey[bp] = bq
+        d[bp, :] = np.inf
+        d[:, bq] = np.inf
     return prey
 
 
+@njit
 def predator_modes(
     pred_pos: FloatArray,
     prev_mode: IntArray,
     home: FloatArray,
-    prey_pos: FloatArray,
+    dist: FloatArray,
     R_ps: float,
     territory: float,
-    dist: FloatArray | None = None,
 ) -> IntArray:
-    """Steps 3 and 8: hunting while any active prey is within R_ps, idle otherwise.
+    """Steps 3 and 8: hunting while any active prey is within R_ps (`dist`, (P, n)), idle
+    otherwise.
 
     Chase abandonment (Remark 4, one of the paper's open problems): a predator that finds itself
     farther than `territory` from its home (its starting point) gives the chase up and returns,
     ignoring prey, until it is back within a quarter of that distance. With an infinite
     territory, the paper's behaviour, no chase is ever abandoned.
     """
-    from_home = norm(pred_pos - home)
-    returning = (from_home > territory) | (
-        (prev_mode == PredatorMode.RETURNING) & (from_home > 0.25 * territory)
-    )
-    if prey_pos.shape[0] == 0:
-        hunting = np.zeros(pred_pos.shape[0], dtype=bool)
-    else:
-        d = prey_distances(pred_pos, prey_pos) if dist is None else dist
-        hunting = d.min(axis=1) <= R_ps
-    mode = np.where(hunting, PredatorMode.HUNTING, PredatorMode.IDLE)
-    return np.where(returning, PredatorMode.RETURNING, mode).astype(np.int64)
+    n_pred = pred_pos.shape[0]
+    mode = np.empty(n_pred, np.int64)
+    for p in range(n_pred):
+        hx, hy = pred_pos[p, 0] - home[p, 0], pred_pos[p, 1] - home[p, 1]
+        from_home = np.sqrt(hx * hx + hy * hy)
+        returning = from_home > territory or (
+            prev_mode[p] == RETURNING and from_home > 0.25 * territory
+        )
+        hunting = dist.shape[1] > 0 and dist[p].min() <= R_ps
+        mode[p] = RETURNING if returning else (HUNTING if hunting else IDLE)
+    return mode
 
 
+@njit
+def separation_one(pred_pos: FloatArray, p: int, r_pp: float) -> tuple[float, float]:
+    """delta^p of eq. (25) for predator p: (r_pp - d) u(w_p - w_j) over predators j closer
+    than r_pp."""
+    sx, sy = 0.0, 0.0
+    for q in range(pred_pos.shape[0]):
+        ox, oy = pred_pos[p, 0] - pred_pos[q, 0], pred_pos[p, 1] - pred_pos[q, 1]
+        d = np.sqrt(ox * ox + oy * oy)
+        if d < r_pp and d > 0.0:
+            ux, uy = unit2(ox, oy)
+            sx += (r_pp - d) * ux
+            sy += (r_pp - d) * uy
+    return sx, sy
+
+
+@njit
+def zone_one(x: float, y: float, target: FloatArray, radius: float) -> tuple[float, float]:
+    """delta^T of eq. (26): (radius - d) u(w^p - T) inside `radius` of the target."""
+    ox, oy = x - target[0], y - target[1]
+    d = np.sqrt(ox * ox + oy * oy)
+    if d < radius:
+        ux, uy = unit2(ox, oy)
+        return (radius - d) * ux, (radius - d) * uy
+    return 0.0, 0.0
+
+
+@njit
 def separation(pred_pos: FloatArray, r_pp: float) -> FloatArray:
-    """delta^p of eq. (25): (r_pp - d) u(w_l - w_j) summed over predators j closer than r_pp."""
-    off = pred_pos[:, None, :] - pred_pos[None, :, :]
-    d = norm(off)
-    close = (d < r_pp) & (d > 0.0)
-    mag = np.where(close, r_pp - d, 0.0)
-    out: FloatArray = np.einsum("pq,pqi->pi", mag, unit(off))
+    """`separation_one` for every predator."""
+    out = np.empty((pred_pos.shape[0], 2))
+    for p in range(pred_pos.shape[0]):
+        out[p, 0], out[p, 1] = separation_one(pred_pos, p, r_pp)
     return out
 
 
+@njit
 def zone_repulsion(pred_pos: FloatArray, target: FloatArray, radius: float) -> FloatArray:
-    """delta^T of eq. (26): (radius - d) u(w^p - T) inside `radius` of the target."""
-    off = pred_pos - target[None, :]
-    d = norm(off)
-    return np.where((d < radius)[:, None], (radius - d)[:, None] * unit(off), 0.0)
+    """`zone_one` for every predator."""
+    out = np.empty((pred_pos.shape[0], 2))
+    for p in range(pred_pos.shape[0]):
+        out[p, 0], out[p, 1] = zone_one(pred_pos[p, 0], pred_pos[p, 1], target, radius)
+    return out
 
 
+@njit
 def predator_velocity(
     pred_pos: FloatArray,
     mode: IntArray,
@@ -104,28 +152,35 @@ def predator_velocity(
     prey_pos: FloatArray,
     target: FloatArray,
     home: FloatArray,
-    p: PredatorParams,
+    p: Any,
+    v_max: FloatArray,
 ) -> FloatArray:
     """Eq. (29): v^p = v_max (gamma3 v^p_h + gamma4 delta^p + gamma5 delta^T), saturated at
     v_max per predator. The gammas are dimensionless weights and each predator's own top speed
     scales them, so "predator speed" means what it says (the paper gives no speed). A returning
-    predator's v^p_h points home instead of at a prey."""
-    hunt = np.zeros_like(pred_pos)
-    chasing = (mode == PredatorMode.HUNTING) & (prey >= 0)
-    if chasing.any():
-        hunt[chasing] = unit(prey_pos[prey[chasing]] - pred_pos[chasing])  # eq. (28)
-    back = mode == PredatorMode.RETURNING
-    if back.any():
-        hunt[back] = unit(home[back] - pred_pos[back])
+    predator's v^p_h points home instead of at a prey; within the guard band any motion toward
+    the target is removed (the predator skirts the zone)."""
+    n_pred = pred_pos.shape[0]
     guard_radius = p.r_ft + p.guard
-    v = p.v_max[:, None] * (
-        p.gamma3 * hunt
-        + p.gamma4 * separation(pred_pos, p.r_pp)
-        + p.gamma5 * zone_repulsion(pred_pos, target, guard_radius)
-    )
-    # Within the guard band, remove any motion toward the target: skirt the zone.
-    out = unit(pred_pos - target[None, :])
-    inward = np.minimum(np.einsum("pi,pi->p", v, out), 0.0)
-    near = norm(pred_pos - target[None, :]) < guard_radius
-    v = v - np.where(near, inward, 0.0)[:, None] * out
-    return saturate(v, p.v_max)
+    out = np.empty((n_pred, 2))
+    for j in range(n_pred):
+        px, py = pred_pos[j, 0], pred_pos[j, 1]
+        hx, hy = 0.0, 0.0
+        if mode[j] == HUNTING and prey[j] >= 0:
+            q = prey[j]
+            hx, hy = unit2(prey_pos[q, 0] - px, prey_pos[q, 1] - py)  # eq. (28)
+        elif mode[j] == RETURNING:
+            hx, hy = unit2(home[j, 0] - px, home[j, 1] - py)
+        sx, sy = separation_one(pred_pos, j, p.r_pp)
+        zx, zy = zone_one(px, py, target, guard_radius)
+        vm = v_max[j]
+        vx = vm * (p.gamma3 * hx + p.gamma4 * sx + p.gamma5 * zx)
+        vy = vm * (p.gamma3 * hy + p.gamma4 * sy + p.gamma5 * zy)
+        ox, oy = px - target[0], py - target[1]
+        outx, outy = unit2(ox, oy)
+        inward = min(vx * outx + vy * outy, 0.0)
+        if np.sqrt(ox * ox + oy * oy) < guard_radius:
+            vx -= inward * outx
+            vy -= inward * outy
+        out[j, 0], out[j, 1] = saturate2(vx, vy, vm)
+    return out

@@ -16,20 +16,21 @@ Readings of the paper (NOTES.md), each a deliberate choice:
 - u1 = ||v|| cos th~ (eq. 33) with v = G^-1 w, clipped to [0, speed_max]; u2 (eq. 35) clipped
   to the yaw-rate limit. A reference moving away faster than the vehicle can follow is dragged
   to within `leash` of it, so the error stays bounded when speed is saturated.
+
+`ctl` is the control record (swarmd.core.params: k1, A_c, eta, boundary_layer, cos_min, leash).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from typing import Any, NamedTuple
 
 import numpy as np
 
-from swarmd.core.geometry import BoolArray, FloatArray, norm, wrap_angle
-from swarmd.core.params import ControlParams
+from swarmd.core.geometry import BoolArray, FloatArray, wrap
+from swarmd.core.jit import njit
 
 
-@dataclass(frozen=True, slots=True, eq=False)
-class Tracker:
+class Tracker(NamedTuple):
     """Per-agent controller memory: the reference point X_d and the last desired heading."""
 
     ref: FloatArray  # (n, 2)
@@ -40,17 +41,54 @@ class Tracker:
     def at(pose: FloatArray) -> Tracker:
         """A tracker whose reference sits on the vehicle, heading as it is."""
         n = pose.shape[0]
-        return Tracker(pose[:, :2].copy(), pose[:, 2].copy(), np.zeros(n, dtype=bool))
+        return Tracker(
+            np.ascontiguousarray(pose[:, :2], dtype=np.float64),
+            np.ascontiguousarray(pose[:, 2], dtype=np.float64),
+            np.zeros(n, dtype=bool),
+        )
 
 
+@njit
+def leash_one(rx: float, ry: float, x: float, y: float, length: float) -> tuple[float, float]:
+    """The reference (rx, ry) pulled to within `length` of the vehicle at (x, y)."""
+    ex, ey = rx - x, ry - y
+    d = np.sqrt(ex * ex + ey * ey)
+    s = min(1.0, length / d) if d > length else 1.0
+    return x + ex * s, y + ey * s
+
+
+@njit
 def leash(ref: FloatArray, pos: FloatArray, length: float) -> FloatArray:
-    """Pull each reference to within `length` of its vehicle."""
-    err = ref - pos
-    d = norm(err)
-    scale = np.minimum(1.0, np.divide(length, d, out=np.ones_like(d), where=d > length))
-    return pos + err * scale[:, None]
+    """`leash_one` per row."""
+    out = np.empty((ref.shape[0], 2))
+    for k in range(ref.shape[0]):
+        out[k, 0], out[k, 1] = leash_one(ref[k, 0], ref[k, 1], pos[k, 0], pos[k, 1], length)
+    return out
 
 
+@njit
+def track_one(
+    x: float, y: float, theta: float, rx: float, ry: float, vx: float, vy: float,
+    theta_prev: float, primed: bool, dt: float, ctl: Any, speed_max: float, yaw_max: float,
+) -> tuple[float, float, float]:  # fmt: skip
+    """(u1, u2, th_d) for one vehicle at (x, y, theta) tracking (rx, ry) moving at (vx, vy)."""
+    a = ctl.A_c
+    ex, ey = x - rx, y - ry  # X~ = X - X_d
+    phi = ctl.boundary_layer
+    wx = vx + (ex * a[0, 0] + ey * a[0, 1]) - ctl.eta * min(max(ex / phi, -1.0), 1.0)
+    wy = vy + (ex * a[1, 0] + ey * a[1, 1]) - ctl.eta * min(max(ey / phi, -1.0), 1.0)
+    speed = np.sqrt(wx * wx + wy * wy)
+    theta_d = np.arctan2(wy, wx) if speed > 1e-6 else theta
+    theta_dot = wrap(theta_d - theta_prev) / dt if primed else 0.0
+    theta_dot = min(max(theta_dot, -yaw_max), yaw_max)
+    err = wrap(theta - theta_d)  # th~
+    u2 = min(max(-ctl.k1 * err + theta_dot, -yaw_max), yaw_max)
+    cos_t = np.cos(err)
+    u1 = min(max(speed / max(cos_t, ctl.cos_min) * cos_t, 0.0), speed_max)  # ||G^-1 w|| cos th~
+    return u1, u2, theta_d
+
+
+@njit
 def track(
     pose: FloatArray,
     ref: FloatArray,
@@ -58,49 +96,41 @@ def track(
     theta_d_prev: FloatArray,
     primed: BoolArray,
     dt: float,
-    ctl: ControlParams,
-    speed_max: FloatArray | float,
+    ctl: Any,
+    speed_max: FloatArray,
     yaw_rate_max: float,
 ) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """(u1, u2, th_d) for (n, 3) poses tracking reference points `ref` moving at `v_d`."""
-    pos = pose[:, :2]
-    theta = pose[:, 2]
-    err = pos - ref  # X~ = X - X_d
-    # A_c X~ written out: a (n, 2) @ (2, 2) product may go through BLAS, whose kernels (and so
-    # the last bits of the result) depend on the processor; this keeps runs bit-identical.
-    a = ctl.A_c
-    feedback = err[:, :1] * a[:, 0] + err[:, 1:] * a[:, 1]
-    w = v_d + feedback - ctl.eta * np.clip(err / ctl.boundary_layer, -1.0, 1.0)
-    speed = norm(w)
-    theta_d = np.where(speed > 1e-6, np.arctan2(w[:, 1], w[:, 0]), theta)
-    theta_dot = np.where(primed, wrap_angle(theta_d - theta_d_prev) / dt, 0.0)
-    theta_dot = np.clip(theta_dot, -yaw_rate_max, yaw_rate_max)
-    err_theta = wrap_angle(theta - theta_d)  # th~
-    u2 = np.clip(-ctl.k1 * err_theta + theta_dot, -yaw_rate_max, yaw_rate_max)
-    cos_t = np.cos(err_theta)
-    v_norm = speed / np.maximum(cos_t, ctl.cos_min)  # ||G(th~)^-1 w||, guarded
-    u1 = np.clip(v_norm * cos_t, 0.0, speed_max)
+    """`track_one` per row: (u1, u2, th_d) for (n, 3) poses; speed_max is one per row."""
+    n = pose.shape[0]
+    u1, u2, theta_d = np.empty(n), np.empty(n), np.empty(n)
+    for k in range(n):
+        u1[k], u2[k], theta_d[k] = track_one(
+            pose[k, 0], pose[k, 1], pose[k, 2], ref[k, 0], ref[k, 1], v_d[k, 0], v_d[k, 1],
+            theta_d_prev[k], primed[k], dt, ctl, speed_max[k], yaw_rate_max,
+        )  # fmt: skip
     return u1, u2, theta_d
 
 
-def advance_reference(ref: FloatArray, v_d: FloatArray, dt: float) -> FloatArray:
-    """X_d,k+1 = X_d,k + dt v_d (eqs. 11, 24, 31, 32)."""
-    return ref + dt * v_d
-
-
+@njit
 def follow(
     pose: FloatArray,
     tracker: Tracker,
     v_d: FloatArray,
     dt: float,
-    ctl: ControlParams,
-    speed_max: FloatArray | float,
+    ctl: Any,
+    speed_max: FloatArray,
     yaw_rate_max: float,
 ) -> tuple[FloatArray, FloatArray, Tracker]:
-    """Track a reference integrated from the desired velocity v_d: one controller tick."""
-    ref = leash(tracker.ref, pose[:, :2], ctl.leash)
-    u1, u2, theta_d = track(
-        pose, ref, v_d, tracker.theta_d, tracker.primed, dt, ctl, speed_max, yaw_rate_max
-    )
+    """One controller tick on a reference integrated from the desired velocity v_d: leash the
+    reference, track it, then X_d,k+1 = X_d,k + dt v_d (eqs. 11, 24, 31, 32)."""
     n = pose.shape[0]
-    return u1, u2, Tracker(advance_reference(ref, v_d, dt), theta_d, np.ones(n, dtype=bool))
+    u1, u2, theta_d = np.empty(n), np.empty(n), np.empty(n)
+    ref = np.empty((n, 2))
+    for k in range(n):
+        rx, ry = leash_one(tracker.ref[k, 0], tracker.ref[k, 1], pose[k, 0], pose[k, 1], ctl.leash)
+        u1[k], u2[k], theta_d[k] = track_one(
+            pose[k, 0], pose[k, 1], pose[k, 2], rx, ry, v_d[k, 0], v_d[k, 1],
+            tracker.theta_d[k], tracker.primed[k], dt, ctl, speed_max[k], yaw_rate_max,
+        )  # fmt: skip
+        ref[k, 0], ref[k, 1] = rx + dt * v_d[k, 0], ry + dt * v_d[k, 1]
+    return u1, u2, Tracker(ref, theta_d, np.ones(n, np.bool_))

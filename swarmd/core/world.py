@@ -1,19 +1,29 @@
 """The world: fleet, predators and target advanced together. The single definition of one tick,
-reused by the offline simulator (`step`) and by the simulated vehicles, where the fleet's
-(u1, u2) arrive over MAVLink instead of from `fleet_guidance` (`advance`)."""
+flown by the offline simulator (`step`, or `world_step` inside its compiled loop) and by the
+simulated vehicles, where the fleet's (u1, u2) arrive over MAVLink instead of from the fleet's
+guidance (`advance`)."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from typing import Any, NamedTuple
 
 import numpy as np
 
-from swarmd.core.fleet import FleetInfo, FleetMemory, FleetObservation, fleet_guidance
+from swarmd.core.fleet import (
+    FleetInfo,
+    FleetMemory,
+    FleetObservation,
+    fleet_network,
+    guidance_tick,
+    network,
+)
 from swarmd.core.geometry import BoolArray, FloatArray, IntArray
+from swarmd.core.jit import njit
 from swarmd.core.modes import PredatorMode, TargetMode
-from swarmd.core.params import WorldParams
-from swarmd.core.plant import unicycle_step
+from swarmd.core.params import WorldParams, record_of
+from swarmd.core.plant import NO_DISTURBANCE, move
 from swarmd.core.predators import (
+    HUNTING,
     assign_prey,
     predator_modes,
     predator_velocity,
@@ -23,8 +33,7 @@ from swarmd.core.target import target_velocity
 from swarmd.core.tracking import Tracker, follow
 
 
-@dataclass(frozen=True, slots=True, eq=False)
-class Adversaries:
+class Adversaries(NamedTuple):
     """Predators (P agents) and the target, with their controllers' memory."""
 
     pred_pose: FloatArray  # (P, 3)
@@ -37,8 +46,7 @@ class Adversaries:
     target_tracker: Tracker  # of one agent
 
 
-@dataclass(frozen=True, slots=True, eq=False)
-class World:
+class World(NamedTuple):
     """Everything at tick k, time t = k dt."""
 
     k: int
@@ -50,42 +58,144 @@ class World:
 
     @staticmethod
     def initial(fleet_pose: FloatArray, pred_pose: FloatArray, target_pose: FloatArray) -> World:
-        n_pred = pred_pose.shape[0]
+        pred = np.ascontiguousarray(pred_pose, dtype=np.float64).reshape(-1, 3)
+        target = np.ascontiguousarray(target_pose, dtype=np.float64).copy()
+        n_pred = pred.shape[0]
         adv = Adversaries(
-            pred_pose=pred_pose.astype(np.float64).copy(),
-            pred_home=pred_pose[:, :2].astype(np.float64).copy(),
+            pred_pose=pred.copy(),
+            pred_home=np.ascontiguousarray(pred[:, :2]),
             pred_mode=np.full(n_pred, PredatorMode.IDLE, dtype=np.int64),
             pred_prey=np.full(n_pred, -1, dtype=np.int64),
-            pred_tracker=Tracker.at(pred_pose),
-            target_pose=target_pose.astype(np.float64).copy(),
+            pred_tracker=Tracker.at(pred),
+            target_pose=target,
             target_mode=int(TargetMode.IDLE),
-            target_tracker=Tracker.at(target_pose[None, :]),
+            target_tracker=Tracker.at(target[None, :]),
         )
-        pose = fleet_pose.astype(np.float64).copy()
+        pose = np.ascontiguousarray(fleet_pose, dtype=np.float64).copy()
         return World(
             0, 0.0, pose, np.ones(pose.shape[0], dtype=bool), FleetMemory.initial(pose, n_pred), adv
         )
 
 
-@dataclass(frozen=True, slots=True, eq=False)
-class StepInfo:
+class StepInfo(NamedTuple):
     """What happened during a tick."""
 
     fleet: FleetInfo
     caught: IntArray  # (N,) index of the predator that inactivated the UAV this tick, else -1
 
 
+@njit
 def observe(world: World) -> FleetObservation:
     """The fleet's view of the world: every predator is visible to sensors in range (the range
     is applied per UAV by the guidance); the target's position is known to all."""
     adv = world.adversaries
     return FleetObservation(
-        pose=world.fleet_pose,
-        active=world.fleet_active,
-        pred_pos=adv.pred_pose[:, :2],
-        pred_seen=np.ones(adv.pred_pose.shape[0], dtype=bool),
-        target=adv.target_pose[:2],
+        world.fleet_pose,
+        world.fleet_active,
+        np.ascontiguousarray(adv.pred_pose[:, :2]),
+        np.ones(adv.pred_pose.shape[0], np.bool_),
+        adv.target_pose[:2].copy(),
     )
+
+
+@njit
+def advance_world(
+    world: World, u1: FloatArray, u2: FloatArray, prm: Any, pred_v_max: FloatArray,
+    dt: float, disturbance: FloatArray, fleet_memory: FleetMemory,
+) -> tuple[World, IntArray]:  # fmt: skip
+    """Advance the physical world one tick under the fleet's commands (u1, u2).
+
+    Predators (Algorithm 3) and the target (Algorithm 4) run their own guidance and the same
+    tracking controller; all agents move by the unicycle plant with `disturbance`, a
+    (N + P + 1, 2) draw of Delta (eq. 38; empty for none): fleet rows first, then predators,
+    then the target. A UAV that ends the tick within r_down of a predator is inactivated for
+    good. Returns the new world (carrying `fleet_memory`) and, per UAV, the predator that
+    caught it this tick (-1 if none). `prm` is the world's parameter record."""
+    adv = world.adversaries
+    pp, tp, ctl = prm.predators, prm.target, prm.control
+    n = world.fleet_pose.shape[0]
+    n_pred = adv.pred_pose.shape[0]
+    active = world.fleet_active
+    prey_idx = np.flatnonzero(active)
+    prey_pos = np.ascontiguousarray(world.fleet_pose[prey_idx, :2])
+    target = adv.target_pose[:2].copy()
+
+    # Algorithm 3: modes, prey (eq. 27), velocity (eqs. 25-29), tracked by the same controller.
+    pred_pos = np.ascontiguousarray(adv.pred_pose[:, :2])
+    dist = prey_distances(pred_pos, prey_pos)
+    pred_mode = predator_modes(pred_pos, adv.pred_mode, adv.pred_home, dist, pp.R_ps, pp.territory)
+    local = assign_prey(dist, pred_mode == HUNTING)
+    v_pred = predator_velocity(pred_pos, pred_mode, local, prey_pos, target, adv.pred_home, pp,
+                               pred_v_max)  # fmt: skip
+    p_u1, p_u2, pred_tracker = follow(
+        adv.pred_pose, adv.pred_tracker, v_pred, dt, ctl, pred_v_max, pp.yaw_rate_max
+    )
+    new_pred = adv.pred_pose.copy()
+    pred_prey = np.full(n_pred, -1, np.int64)
+    for p in range(n_pred):
+        move(new_pred, p, p_u1[p], p_u2[p], dt, disturbance, n + p)
+        if local[p] >= 0:
+            pred_prey[p] = prey_idx[local[p]]
+
+    # Algorithm 4 (eq. 30): flee the nearest UAV within r_tp.
+    new_target = adv.target_pose.reshape(1, 3).copy()
+    target_tracker = adv.target_tracker
+    v_target, target_mode = target_velocity(target, prey_pos, tp)
+    if tp.mobile:  # a stationary target has nothing to track
+        t_u1, t_u2, target_tracker = follow(
+            new_target, adv.target_tracker, v_target.reshape(1, 2), dt, ctl,
+            np.full(1, tp.v_max), tp.yaw_rate_max,
+        )  # fmt: skip
+        move(new_target, 0, t_u1[0], t_u2[0], dt, disturbance, n + n_pred)
+
+    # Eqs. (6)-(7) for the fleet; inactive UAVs do not move. Then inactivation within r_down.
+    new_fleet = world.fleet_pose.copy()
+    for k in range(n):
+        if active[k]:
+            move(new_fleet, k, u1[k], u2[k], dt, disturbance, k)
+        else:
+            move(new_fleet, k, 0.0, 0.0, dt, disturbance, -1)
+    caught = np.full(n, -1, np.int64)
+    fleet_active = active.copy()
+    for k in range(n):
+        if not active[k] or n_pred == 0:
+            continue
+        best, bd = 0, np.inf
+        for p in range(n_pred):
+            dx = new_fleet[k, 0] - new_pred[p, 0]
+            dy = new_fleet[k, 1] - new_pred[p, 1]
+            d = np.sqrt(dx * dx + dy * dy)
+            if d < bd:
+                best, bd = p, d
+        if bd <= prm.fleet.r_down:
+            caught[k] = best
+            fleet_active[k] = False
+
+    new_adv = Adversaries(
+        new_pred, adv.pred_home, pred_mode, pred_prey, pred_tracker, new_target[0], target_mode,
+        target_tracker,
+    )  # fmt: skip
+    k1 = world.k + 1
+    return World(k1, k1 * dt, new_fleet, fleet_active, fleet_memory, new_adv), caught
+
+
+@njit
+def world_step(
+    world: World, prm: Any, pred_v_max: FloatArray, dt: float, disturbance: FloatArray
+) -> tuple[World, StepInfo]:
+    """One tick of the whole model, fleet guidance and control then `advance_world`, for
+    clusters as connected components (DBSCAN min_samples = 1)."""
+    obs = observe(world)
+    net = network(obs.pose, obs.active, prm.spacing.comm_range)
+    u1, u2, memory, info = guidance_tick(obs, world.fleet_memory, net, dt, prm)
+    new_world, caught = advance_world(world, u1, u2, prm, pred_v_max, dt, disturbance, memory)
+    return new_world, StepInfo(info, caught)
+
+
+def _disturbance(disturbance: FloatArray | None) -> FloatArray:
+    if disturbance is None:
+        return NO_DISTURBANCE
+    return np.ascontiguousarray(disturbance, dtype=np.float64)
 
 
 def advance(
@@ -97,111 +207,38 @@ def advance(
     disturbance: FloatArray | None = None,
     fleet_memory: FleetMemory | None = None,
 ) -> tuple[World, IntArray]:
-    """Advance the physical world one tick under the fleet's commands (u1, u2).
-
-    Predators (Algorithm 3) and the target (Algorithm 4) run their own guidance and the same
-    tracking controller; all agents move by the unicycle plant with `disturbance`, a
-    (N + P + 1, 2) draw of Delta (eq. 38): fleet rows first, then predators, then the target.
-    A UAV that ends the tick within r_down of a predator is inactivated for good. Returns the
-    new world and, per UAV, the predator that caught it this tick (-1 if none).
-    """
-    adv = world.adversaries
-    n = world.fleet_pose.shape[0]
-    n_pred = adv.pred_pose.shape[0]
-    active = world.fleet_active
-    prey_idx = np.flatnonzero(active)
-    prey_pos = world.fleet_pose[prey_idx, :2]
-    target = adv.target_pose[:2]
-    pp = params.predators
-
-    # Algorithm 3.
-    pred_pos = adv.pred_pose[:, :2]
-    dist = prey_distances(pred_pos, prey_pos)
-    pred_mode = predator_modes(
-        pred_pos, adv.pred_mode, adv.pred_home, prey_pos, pp.R_ps, pp.territory, dist
+    """`advance_world` for callers that hold parameter objects (the simulated vehicles); the
+    new world carries `fleet_memory` itself (the old world's when None), not a copy."""
+    memory = world.fleet_memory if fleet_memory is None else fleet_memory
+    new_world, caught = advance_world(
+        world,
+        np.ascontiguousarray(u1, dtype=np.float64),
+        np.ascontiguousarray(u2, dtype=np.float64),
+        record_of(params)[0],
+        np.ascontiguousarray(params.predators.v_max, dtype=np.float64),
+        dt,
+        _disturbance(disturbance),
+        memory,
     )
-    local_prey = assign_prey(pred_pos, pred_mode == PredatorMode.HUNTING, prey_pos, dist)
-    v_pred = predator_velocity(pred_pos, pred_mode, local_prey, prey_pos, target, adv.pred_home, pp)
-    p_u1, p_u2, pred_tracker = follow(
-        adv.pred_pose, adv.pred_tracker, v_pred, dt, params.control, pp.v_max, pp.yaw_rate_max
-    )
-    pred_prey = np.full(n_pred, -1, dtype=np.int64)
-    hunted = local_prey >= 0
-    pred_prey[hunted] = prey_idx[local_prey[hunted]]
-
-    # Algorithm 4.
-    tp = params.target
-    v_target, target_mode = target_velocity(target, prey_pos, tp)
-    target_tracker = adv.target_tracker
-    if tp.mobile:  # a stationary target has nothing to track
-        t_u1, t_u2, target_tracker = follow(
-            adv.target_pose[None, :],
-            adv.target_tracker,
-            v_target[None, :],
-            dt,
-            params.control,
-            tp.v_max,
-            tp.yaw_rate_max,
-        )
-
-    # Eqs. (6)-(7) for everyone; inactive UAVs do not move.
-    u1 = np.where(active, u1, 0.0)
-    u2 = np.where(active, u2, 0.0)
-    d_fleet = d_pred = d_target = None
-    if disturbance is not None:
-        d_fleet = np.where(active[:, None], disturbance[:n], 0.0)
-        d_pred = disturbance[n : n + n_pred]
-        d_target = disturbance[n + n_pred :]
-    fleet_pose = unicycle_step(world.fleet_pose, u1, u2, dt, d_fleet)
-    pred_pose = unicycle_step(adv.pred_pose, p_u1, p_u2, dt, d_pred)
-    target_pose = adv.target_pose
-    if tp.mobile:
-        target_pose = unicycle_step(target_pose[None, :], t_u1, t_u2, dt, d_target)[0]
-
-    # Inactivation within r_down (Algorithm 1, step 4).
-    caught = np.full(n, -1, dtype=np.int64)
-    if n_pred:
-        reach = prey_distances(fleet_pose[:, :2], pred_pose[:, :2])  # (N, P)
-        hit = active & (reach.min(axis=1) <= params.fleet.r_down)
-        caught[hit] = np.argmin(reach[hit], axis=1)
-    fleet_active = active & (caught < 0)
-
-    new_adv = Adversaries(
-        pred_pose,
-        adv.pred_home,
-        pred_mode,
-        pred_prey,
-        pred_tracker,
-        target_pose,
-        target_mode,
-        target_tracker,
-    )
-    new_world = World(
-        world.k + 1,
-        (world.k + 1) * dt,
-        fleet_pose,
-        fleet_active,
-        world.fleet_memory if fleet_memory is None else fleet_memory,
-        new_adv,
-    )
-    return new_world, caught
+    return new_world._replace(fleet_memory=memory), caught
 
 
 def step(
     world: World, params: WorldParams, dt: float, disturbance: FloatArray | None = None
 ) -> tuple[World, StepInfo]:
-    """One tick of the whole model: fleet guidance and control, then `advance`."""
-    u1, u2, memory, info = fleet_guidance(
-        observe(world),
-        world.fleet_memory,
-        dt,
-        params.spacing,
-        params.fleet,
-        params.control,
-        params.target.mobile,
-    )
-    new_world, caught = advance(world, u1, u2, params, dt, disturbance, memory)
+    """One tick of the whole model: `world_step`, or with DBSCAN's min_samples > 1 the same
+    laws with the clusters relabelled by scikit-learn in between."""
+    prm = record_of(params)[0]
+    v_max = np.ascontiguousarray(params.predators.v_max, dtype=np.float64)
+    dist = _disturbance(disturbance)
+    if params.spacing.min_samples <= 1:
+        out: tuple[World, StepInfo] = world_step(world, prm, v_max, dt, dist)
+        return out
+    obs = observe(world)
+    net = fleet_network(obs, params.spacing.comm_range, params.spacing.min_samples)
+    u1, u2, memory, info = guidance_tick(obs, world.fleet_memory, net, dt, prm)
+    new_world, caught = advance_world(world, u1, u2, prm, v_max, dt, dist, memory)
     return new_world, StepInfo(info, caught)
 
 
-__all__ = ["Adversaries", "StepInfo", "World", "advance", "observe", "step"]
+__all__ = ["Adversaries", "StepInfo", "World", "advance", "observe", "step", "world_step"]

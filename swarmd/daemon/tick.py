@@ -1,12 +1,13 @@
 """One guidance tick of the live daemon, with no I/O: a snapshot of the fleet and the threats
 in, the setpoints of every vehicle and what changed out. Which vehicles fly in the network
-(fresh telemetry, brought up, in OFFBOARD, no operator's, not terminated); the compiled fleet
-guidance on them (swarmd.kernel's, the core's laws) with each rejoining vehicle's memory
-restarted at its pose; (u1, u2) as body-frame setpoints, zero velocity outside the network,
-the altitude held by the vertical speed; who left or rejoined; whether the mission ends.
+(fresh telemetry, brought up, in OFFBOARD, no operator's, not terminated); the fleet guidance
+on them (the core's compiled laws, those the offline simulator flies) with each rejoining
+vehicle's memory restarted at its pose; (u1, u2) as body-frame setpoints, zero velocity
+outside the network, the altitude held by the vertical speed; who left or rejoined; whether
+the mission ends.
 
-The daemon reads the snapshot, sends the setpoints and tells the world (daemon.py); tests
-call a Tick directly."""
+The daemon reads the snapshot, sends the setpoints and tells the world (loop.py, journal.py);
+tests call a Tick directly."""
 
 from __future__ import annotations
 
@@ -16,20 +17,27 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from swarmd.core.fleet import FleetInfo, FleetMemory, FleetObservation, restart
+from swarmd.core.fleet import (  # the one door to the guidance
+    FleetInfo,
+    FleetMemory,
+    FleetObservation,
+    fleet_guidance,
+    forget_threats,
+    restart,
+    warm_up,
+)
 from swarmd.core.geometry import BoolArray, FloatArray, IntArray, norm
 from swarmd.core.modes import FleetMode
-from swarmd.core.params import ControlParams, FleetParams, SpacingParams, WorldParams
+from swarmd.core.params import WorldParams
 from swarmd.daemon import gcs
 from swarmd.daemon.contacts import Picture
-from swarmd.kernel.guidance import fleet_guidance, warm_up  # the one door to the guidance
 from swarmd.mqtt.payloads import EventKind
 
 ALT_GAIN = 0.5  # 1/s: vertical speed per metre of altitude error
 ALT_SPEED = 1.0  # m/s: the most the altitude hold asks for
 
 Guidance = Callable[
-    [FleetObservation, FleetMemory, float, SpacingParams, FleetParams, ControlParams, bool],
+    [FleetObservation, FleetMemory, float, WorldParams],
     tuple[FloatArray, FloatArray, FleetMemory, FleetInfo],
 ]
 
@@ -121,14 +129,6 @@ def hold_setpoints(rel_alt: FloatArray, altitude: float) -> Setpoints:
     return setpoints(np.zeros(rel_alt.size, dtype=bool), zero, zero, rel_alt, altitude)
 
 
-def forget_threats(memory: FleetMemory) -> FleetMemory:
-    """No finite difference across a hold, eqs. (22)-(23): the threats moved meanwhile. (The
-    core has no law for this yet: written here, the one place the daemon names these fields.)"""
-    return dataclasses.replace(
-        memory, pred_prev_seen=np.zeros_like(memory.pred_prev_seen), target_prev_valid=False
-    )
-
-
 class Tick:
     """The tick of one mission: its parameters fixed, `tick(snapshot, carry)` each dt."""
 
@@ -156,9 +156,7 @@ class Tick:
         picture = s.picture
         pred_pos = np.nan_to_num(picture.pred_pos)  # the core ignores what is not seen
         obs = FleetObservation(s.pose, active, pred_pos, picture.pred_seen, picture.target)
-        u1, u2, memory, info = self.guidance(
-            obs, memory, s.elapsed, p.spacing, p.fleet, p.control, p.target.mobile
-        )
+        u1, u2, memory, info = self.guidance(obs, memory, s.elapsed, p)
         out = TickOut(
             active,
             setpoints(active, u1, u2, s.rel_alt, self.altitude),

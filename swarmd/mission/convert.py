@@ -53,7 +53,7 @@ def fleet_params(m: Mission) -> FleetParams:
         sensing_range=g.resolved_sensing_range,
         evasion_angle=math.radians(g.evasion_angle_deg),
         evasion_speed=m.resolved_evasion_speed,
-        evasion_planner=g.evasion_planner,
+        line_escape=g.evasion_planner == "line",
         pursuit_radius=m.resolved_pursuit_radius,
         arrival_radius=g.arrival_radius,
     )

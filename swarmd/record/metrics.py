@@ -20,7 +20,7 @@ from typing import Any
 import numpy as np
 
 from swarmd.core.geometry import BoolArray, FloatArray, IntArray
-from swarmd.kernel.metrics import TickSums, tick_sums
+from swarmd.record.sums import SUMS, tick_sums
 
 HOLD_FRACTION = 0.9
 
@@ -67,33 +67,35 @@ class MetricsAccumulator:
         target: FloatArray,
     ) -> None:
         """Fold in one tick: the state at time t and what the guidance decided at t (the
-        tick's sums in one compiled call, swarmd.kernel.metrics)."""
+        tick's sums in one compiled call, swarmd.record.sums)."""
         ei, ej, ed = edges
-        sums = tick_sums(
-            np.ascontiguousarray(fleet_pos, dtype=np.float64), mode, nearest, ei, ej, ed,
-            np.ascontiguousarray(pred_pos, dtype=np.float64), pred_prey,
+        sums = np.zeros(1, dtype=SUMS)
+        tick_sums(
+            sums, 0, np.ascontiguousarray(fleet_pos, dtype=np.float64), mode, nearest, ei, ej,
+            ed, np.ascontiguousarray(pred_pos, dtype=np.float64), pred_prey,
             np.ascontiguousarray(target, dtype=np.float64), self.pred_left_zone,
             self.r, self.eps, self.r_ft,
         )  # fmt: skip
-        self.add(t, sums, n_clusters)
+        self.add(t, sums[0], n_clusters)
 
-    def add(self, t: float, sums: TickSums, n_clusters: int) -> None:
-        """Fold in one tick's sums (swarmd.kernel.metrics.tick_sums) and cluster count."""
-        (survivors, foraging, compliant, closest, to_target, pair, shared, centroid, evading,
-         calm, calm_band) = sums  # fmt: skip
+    def add(self, t: float, sums: Any, n_clusters: int) -> None:
+        """Fold in one tick's sums (a record of swarmd.record.sums.SUMS) and cluster count."""
         self.steps += 1
-        self.survivors = survivors
-        self.foraging_ticks += foraging
-        self.compliant_ticks += compliant
-        self.min_separation = min(self.min_separation, closest)
+        self.survivors = int(sums["survivors"])
+        self.foraging_ticks += int(sums["foraging"])
+        self.compliant_ticks += int(sums["compliant"])
+        self.min_separation = min(self.min_separation, float(sums["closest"]))
         self.max_clusters = max(self.max_clusters, n_clusters)
         self.final_clusters = n_clusters
-        self.predator_min_target_distance = min(self.predator_min_target_distance, to_target)
-        self.predator_min_separation = min(self.predator_min_separation, pair)
-        self.shared_prey_ticks += int(shared)
-        if self.time_to_target_s is None and centroid <= self.r:
+        self.predator_min_target_distance = min(
+            self.predator_min_target_distance, float(sums["to_target"])
+        )
+        self.predator_min_separation = min(self.predator_min_separation, float(sums["pair"]))
+        self.shared_prey_ticks += int(sums["shared"])
+        if self.time_to_target_s is None and sums["centroid"] <= self.r:
             self.time_to_target_s = t
-        if evading:
+        calm, calm_band = int(sums["calm"]), int(sums["calm_band"])
+        if sums["evading"]:
             self.last_attack_end = t + self.dt
             self.spacing_held_at = None
         elif self.spacing_held_at is None and calm and calm_band / calm >= HOLD_FRACTION:

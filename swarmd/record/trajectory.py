@@ -55,6 +55,13 @@ class Recorder:
         self.predator_mode[k] = pred_mode
         self.target_mode[k] = target_mode
 
+    def arrays(self) -> tuple[np.ndarray, ...]:
+        """The arrays in Trajectory's order, to be filled in place."""
+        return (
+            self.t, self.fleet_pose, self.fleet_mode, self.fleet_cluster, self.predator_pose,
+            self.predator_mode, self.target_pose, self.target_mode,
+        )  # fmt: skip
+
     def done(self) -> Trajectory:
         return Trajectory(
             self.t,

@@ -1,46 +1,34 @@
 """Fly a mission offline with the core's world step. The loop is the edge: it owns the random
 generator (seeded from the mission), the wall clock and the recording.
 
-Engines: "compiled" (the default) flies swarmd.kernel's numba twin of the core's world step, the
-whole tick in one call (kernel.loop) where it can, else tick by tick as "stepwise" does (the
-same numbers, bit for bit); "reference" flies the core's numpy definition. Compiled and
-reference agree tick by tick to rounding, but a long mission amplifies rounding, so their
-trajectories part."""
+Ticks are flown in blocks of DRAW_TICKS by one compiled call (swarmd.sim.loop.fly) where the
+clusters are the communication graph's components (DBSCAN min_samples = 1), else tick by tick
+with `swarmd.core.world.step` (scikit-learn relabels the clusters between the compiled laws);
+`stepwise=True` flies tick by tick always. Both fly the same laws: the same numbers, bit for
+bit. Under NUMBA_DISABLE_JIT=1 the same code runs uncompiled (`metrics.json`'s "engine")."""
 
 from __future__ import annotations
 
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any, Literal
+from typing import Any
 
 import numpy as np
 
 from swarmd.core.geometry import FloatArray
-from swarmd.core.params import WorldParams
+from swarmd.core.jit import COMPILED
+from swarmd.core.params import WorldParams, record_of
 from swarmd.core.plant import disc_disturbances
-from swarmd.core.world import StepInfo, World, step
+from swarmd.core.world import World, step
 from swarmd.mission import Mission, fleet_poses, predator_poses, target_pose, world_params
 from swarmd.record.metrics import MetricsAccumulator
+from swarmd.record.sums import SUMS
 from swarmd.record.trajectory import Recorder, Trajectory
+from swarmd.sim.loop import Recording, fly
 
 Progress = Callable[[int, int], None]  # (ticks done, ticks in all)
-Engine = Literal["compiled", "stepwise", "reference"]
-DRAW_TICKS = 128  # disturbance drawn for this many ticks at once
-ENGINES: tuple[Engine, ...] = ("compiled", "stepwise", "reference")
-
-
-Step = Callable[[World, WorldParams, float, FloatArray | None], tuple[World, StepInfo]]
-
-
-def step_of(engine: Engine) -> Step:
-    """The world step an engine flies."""
-    if engine == "reference":
-        return step  # the core's
-    # numba takes about half a second to import: only for the runs that use it.
-    from swarmd.kernel.world import step as compiled  # noqa: PLC0415
-
-    return compiled  # "compiled" flies it where the fused tick cannot, "stepwise" always
+DRAW_TICKS = 128  # ticks flown (and disturbance drawn) per block
 
 
 @dataclass(frozen=True, slots=True, eq=False)
@@ -62,7 +50,7 @@ def simulate(
     *,
     record: bool = True,
     progress: Progress | None = None,
-    engine: Engine = "compiled",
+    stepwise: bool = False,
 ) -> SimResult:
     """Run the mission; the same mission and seed give bit-identical trajectory and metrics
     (except wall_time_s)."""
@@ -83,60 +71,64 @@ def simulate(
         fleet_size=n,
         n_predators=n_pred,
     )
-    tick = step_of(engine)
-    flat = None
-    if engine == "compiled":
-        # numba takes about half a second to import: only for the runs that use it.
-        from swarmd.kernel.loop import FlatWorld, fused_step, supports  # noqa: PLC0415
-
-        flat = FlatWorld.of(world) if supports(params, n) else None
-    rec = Recorder(n_steps, n, n_pred) if record else None
+    rec = Recorder(n_steps if record else 0, n, n_pred)
+    blocks = not stepwise and params.spacing.min_samples <= 1
+    prm = record_of(params)[0]
+    v_max = np.ascontiguousarray(params.predators.v_max, dtype=np.float64)
+    sums = np.zeros(DRAW_TICKS, dtype=SUMS)
+    clusters = np.zeros(DRAW_TICKS, dtype=np.int64)
     every = max(1, n_steps // 100)
     start = time.perf_counter()
-    for k in range(n_steps):
-        before = world
-        if k % DRAW_TICKS == 0:  # the same numbers as a draw per tick, fewer calls
-            draws = disc_disturbances(rng, min(DRAW_TICKS, n_steps - k), n + n_pred + 1, bound)
-        t = k * dt
-        if flat is not None:  # the whole tick in one compiled call
-            poses = (flat.fleet_pose, flat.pred_pose, flat.target_pose)  # replaced, not changed
-            out = fused_step(flat, params, dt, draws[k % DRAW_TICKS], acc.pred_left_zone,
-                             acc.r, acc.eps, acc.r_ft)  # fmt: skip
-            acc.add(t, out.sums, out.n_clusters)
-            if rec is not None:
-                rec.put(k, t, poses, flat.mode, out.cluster, flat.pred_mode, flat.target_mode)
-            if progress is not None and (k % every == 0 or k == n_steps - 1):
-                progress(k + 1, n_steps)
-            continue
-        world, info = tick(world, params, dt, draws[k % DRAW_TICKS])
-        mode = world.fleet_memory.mode
-        adv = world.adversaries
-        acc.update(
-            t,
-            before.fleet_pose[:, :2],
-            mode,
-            info.fleet.nearest,
-            (info.fleet.edge_i, info.fleet.edge_j, info.fleet.edge_dist),
-            info.fleet.n_clusters,
-            before.adversaries.pred_pose[:, :2],
-            adv.pred_prey,
-            before.adversaries.target_pose[:2],
-        )
-        if rec is not None:
-            poses = (
-                before.fleet_pose,
-                before.adversaries.pred_pose,
-                before.adversaries.target_pose,
-            )
-            rec.put(k, t, poses, mode, info.fleet.cluster, adv.pred_mode, adv.target_mode)
-        if progress is not None and (k % every == 0 or k == n_steps - 1):
-            progress(k + 1, n_steps)
+    for k0 in range(0, n_steps, DRAW_TICKS):
+        m = min(DRAW_TICKS, n_steps - k0)
+        draws = disc_disturbances(rng, m, n + n_pred + 1, bound)
+        if blocks:
+            world = fly(
+                world, prm, v_max, dt, draws, k0, acc.pred_left_zone, acc.r, acc.eps, acc.r_ft,
+                sums, clusters, Recording(*rec.arrays()),
+            )  # fmt: skip
+            for i in range(m):
+                acc.add((k0 + i) * dt, sums[i], int(clusters[i]))
+        else:
+            for i in range(m):
+                world = _tick(world, params, dt, draws[i], k0 + i, acc, rec if record else None)
+        if progress is not None:
+            for k in range(k0, k0 + m):
+                if k % every == 0 or k == n_steps - 1:
+                    progress(k + 1, n_steps)
     wall = time.perf_counter() - start
     metrics = {
         "mission": mission.name,
         "seed": seed,
-        "engine": engine,
+        "engine": "compiled" if COMPILED else "uncompiled",
         **acc.result(),
         "wall_time_s": wall,
     }
-    return SimResult(mission.name, seed, metrics, rec.done() if rec is not None else None)
+    return SimResult(mission.name, seed, metrics, rec.done() if record else None)
+
+
+def _tick(
+    world: World,
+    params: WorldParams,
+    dt: float,
+    draw: FloatArray,
+    k: int,
+    acc: MetricsAccumulator,
+    rec: Recorder | None,
+) -> World:
+    """Tick k flown by `step`, folded into the metrics and the recording."""
+    before = world
+    world, info = step(world, params, dt, draw)
+    mode = world.fleet_memory.mode
+    adv, old = world.adversaries, before.adversaries
+    t = k * dt
+    fleet = info.fleet
+    edges = (fleet.edge_i, fleet.edge_j, fleet.edge_dist)
+    acc.update(
+        t, before.fleet_pose[:, :2], mode, fleet.nearest, edges, fleet.n_clusters,
+        old.pred_pose[:, :2], adv.pred_prey, old.target_pose[:2],
+    )  # fmt: skip
+    if rec is not None:
+        poses = (before.fleet_pose, old.pred_pose, old.target_pose)
+        rec.put(k, t, poses, mode, fleet.cluster, adv.pred_mode, adv.target_mode)
+    return world

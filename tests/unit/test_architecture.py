@@ -6,7 +6,10 @@ import ast
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[2]
-CORE_ALLOWED = {"numpy", "scipy", "sklearn", "__future__", "dataclasses", "enum", "typing", "math"}
+CORE_ALLOWED = {
+    "numpy", "numba", "scipy", "sklearn", "__future__", "dataclasses", "enum", "typing", "math",
+    "functools", "collections",
+}  # fmt: skip
 IO_MODULES = {
     "socket", "asyncio", "time", "logging", "random", "datetime", "threading", "os", "sys",
     "pathlib", "io", "json", "subprocess", "pymavlink", "aiomqtt", "matplotlib", "tqdm",
@@ -44,19 +47,32 @@ def test_core_imports_only_numerics_and_itself() -> None:
             assert top not in IO_MODULES, (name, dep)
 
 
-def test_the_kernel_twins_the_core_and_knows_no_edge() -> None:
-    """swarmd.kernel compiles laws of the core: it may use the core, numba and numpy (and the
-    file system, for numba's cache folder), never MAVLink, MQTT, missions or the simulator."""
-    allowed = {
-        "numba", "numpy", "__future__", "typing", "dataclasses", "hashlib", "os", "pathlib",
-        "tempfile",
-    }  # fmt: skip
-    for name, imported in modules("swarmd/kernel").items():
-        for dep in imported:
-            inside = dep.startswith(("swarmd.core", "swarmd.kernel"))
-            assert inside or dep.split(".")[0] in allowed, (name, dep)
-    for name, imported in modules("swarmd/core").items():
-        assert not any(d.startswith("swarmd.kernel") for d in imported), name
+def test_numba_is_reached_only_through_the_cores_one_switch() -> None:
+    """Every compiled law goes through swarmd.core.jit.njit (one switch, one cache), so no law
+    can be compiled by a second, differently configured decorator."""
+    for package in ("swarmd", "sim_autopilot"):
+        for name, imported in modules(package).items():
+            if name != "swarmd.core.jit":
+                assert not any(d.split(".")[0] == "numba" for d in imported), name
+
+
+def test_the_rooms_import_one_way() -> None:
+    """core <- record <- sim, and core <- daemon: the record (metrics, trajectory, outputs,
+    figures) is shared by the simulator and the daemon and imports neither; the daemon never
+    imports the offline simulator; nothing imports the command lines but the command lines,
+    except their shared argparse types; the kernel twin is gone for good."""
+    everything = {**modules("swarmd"), **modules("sim_autopilot")}
+    assert not list((ROOT / "swarmd" / "kernel").glob("*.py"))
+    for name, imported in everything.items():
+        room = name.split(".")[1] if name.startswith("swarmd.") and "." in name else name
+        tops = {".".join(d.split(".")[:2]) for d in imported if d.startswith("swarmd.")}
+        if room == "record":
+            assert tops <= {"swarmd.core", "swarmd.record"}, (name, tops)
+        if room in ("daemon", "mqtt", "mission", "core", "record"):
+            assert "swarmd.sim" not in tops, (name, tops)
+        if room != "cli" and not name.startswith("swarmd.cli"):
+            cli = {d for d in imported if d.startswith("swarmd.cli")}
+            assert cli <= {"swarmd.cli.types"}, (name, cli)
 
 
 def test_swarmd_never_imports_sim_autopilot() -> None:

@@ -107,3 +107,28 @@ def test_unwritable_output_directory_is_reported(
     argv = ["simulate", str(short_mission(tmp_path)), "--out", str(blocker / "sub")]
     assert main(argv) == 2
     assert "--out: cannot create directory" in capsys.readouterr().err
+
+
+def test_uncompiled_flies_the_same_laws_as_plain_python(tmp_path: Path) -> None:
+    """--uncompiled (the debugging switch: every law as the Python it is written in) flies the
+    same mission to the same trajectory as the compiled laws, to rounding."""
+    mission = short_mission(tmp_path, duration=4.0)
+    runs = {}
+    for flag in ([], ["--uncompiled"]):
+        out = tmp_path / ("plain" if flag else "compiled")
+        assert (
+            main(["simulate", str(mission), "--out", str(out), "--quiet", "--no-figures", *flag])
+            == 0
+        )
+        runs[bool(flag)] = (
+            json.loads((out / "metrics.json").read_text()),
+            np.load(out / "trajectory.npz"),
+        )
+    (fast, fast_traj), (slow, slow_traj) = runs[False], runs[True]
+    assert fast["engine"] == "compiled"
+    assert slow["engine"] == "uncompiled"
+    for key in ("survivors", "max_clusters", "final_clusters", "foraging_uav_ticks", "steps"):
+        assert slow[key] == fast[key], key
+    assert slow["min_separation"] == pytest.approx(fast["min_separation"], rel=1e-9)
+    np.testing.assert_allclose(slow_traj["fleet_pose"], fast_traj["fleet_pose"], rtol=0, atol=1e-9)
+    np.testing.assert_array_equal(slow_traj["fleet_mode"], fast_traj["fleet_mode"])

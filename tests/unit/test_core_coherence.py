@@ -9,7 +9,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from swarmd.core.coherence import in_spacing_band, social_edges, spacing_potential
+from swarmd.core.coherence import in_spacing_band, spacing_potential
 from swarmd.core.neighbours import radius_graph
 
 
@@ -17,7 +17,7 @@ def delta(
     pos: np.ndarray, r: float, social: float, comm: float | None = None, cohesion: float = 1.0
 ) -> np.ndarray:
     g = radius_graph(pos, social if comm is None else comm)
-    return spacing_potential(g, r, social_edges(g, social), cohesion)
+    return spacing_potential(g, r, social, cohesion)
 
 
 @pytest.mark.parametrize("angle", [0.0, 0.7, 2.0, -2.5])

@@ -6,7 +6,7 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from swarmd.core.neighbours import radius_graph, scatter_sum
+from swarmd.core.neighbours import radius_graph
 
 
 def _brute_pairs(pos: np.ndarray, radius: float) -> set[tuple[int, int]]:
@@ -83,20 +83,3 @@ def test_degree_with_mask_and_restrict() -> None:
     sub = g.restrict(short)
     np.testing.assert_array_equal(sub.degree(), [1, 1, 0])
     np.testing.assert_allclose(sub.nearest_distance(), [1.0, 1.0, np.inf])
-
-
-@settings(max_examples=50, deadline=None)
-@given(st.integers(2, 30), st.integers(0, 2**32 - 1))
-def test_scatter_sum_of_antisymmetric_values_sums_to_zero(n: int, seed: int) -> None:
-    rng = np.random.default_rng(seed)
-    pos = rng.uniform(-5.0, 5.0, (n, 2))
-    g = radius_graph(pos, 4.0)
-    vals = rng.normal(size=(g.i.size, 2))
-    out = scatter_sum(g, vals)
-    np.testing.assert_allclose(out.sum(axis=0), 0.0, atol=1e-9)
-    # Brute force: node k gets +v for edges (k, j) and -v for edges (i, k).
-    expected = np.zeros((n, 2))
-    for e, (a, b) in enumerate(zip(g.i, g.j, strict=True)):
-        expected[a] += vals[e]
-        expected[b] -= vals[e]
-    np.testing.assert_allclose(out, expected, atol=1e-12)

@@ -10,11 +10,12 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from swarmd.core.modes import PredatorMode
-from swarmd.core.params import PredatorParams
+from swarmd.core.params import PredatorParams, one
 from swarmd.core.predators import (
     assign_prey,
     predator_modes,
     predator_velocity,
+    prey_distances,
     separation,
     zone_repulsion,
 )
@@ -36,6 +37,38 @@ def params(p: int, **kw: float) -> PredatorParams:
     return PredatorParams(v_max=np.linspace(2.0, 2.4, p), yaw_rate_max=2.0, **base)
 
 
+def assign(pred: np.ndarray, hunting: np.ndarray, prey_pos: np.ndarray) -> np.ndarray:
+    """Eq. (27) from the positions: `assign_prey` on this tick's distances."""
+    return assign_prey(prey_distances(pred, prey_pos), np.asarray(hunting, dtype=bool))
+
+
+def modes_of(
+    pred: np.ndarray,
+    prev: np.ndarray,
+    home: np.ndarray,
+    prey_pos: np.ndarray,
+    R_ps: float,
+    territory: float,
+) -> np.ndarray:
+    """`predator_modes` on this tick's distances."""
+    prev = np.asarray(prev, dtype=np.int64)
+    return predator_modes(pred, prev, home, prey_distances(pred, prey_pos), R_ps, territory)
+
+
+def velocity(
+    pred: np.ndarray,
+    mode: np.ndarray,
+    prey: np.ndarray,
+    prey_pos: np.ndarray,
+    target: np.ndarray,
+    home: np.ndarray,
+    p: PredatorParams,
+) -> np.ndarray:
+    """Eq. (29) with the predators' record and their speed limits."""
+    mode, prey = np.asarray(mode, dtype=np.int64), np.asarray(prey, dtype=np.int64)
+    return predator_velocity(pred, mode, prey, prey_pos, target, home, one(p), p.v_max)
+
+
 scenes = st.tuples(st.integers(1, 5), st.integers(0, 30), st.integers(0, 2**32 - 1))
 
 
@@ -47,7 +80,7 @@ def test_assignment_laws(scene: tuple[int, int, int]) -> None:
     pred = rng.uniform(0.0, 50.0, (n_pred, 2))
     prey_pos = rng.uniform(0.0, 50.0, (n_prey, 2))
     hunting = rng.random(n_pred) < 0.8
-    prey = assign_prey(pred, hunting, prey_pos)
+    prey = assign(pred, hunting, prey_pos)
     assert prey.shape == (n_pred,)
     taken = prey[prey >= 0]
     assert taken.size == np.unique(taken).size  # Assumption 1: never two on one prey
@@ -75,12 +108,10 @@ def test_assignment_resolves_a_conflict_by_distance() -> None:
     pred = np.array([[0.0, 0.0], [3.0, 0.0]])
     prey_pos = np.array([[4.0, 0.0], [-10.0, 0.0]])
     # Both predators' nearest prey is 0; predator 1 is closer to it, predator 0 takes prey 1.
-    np.testing.assert_array_equal(assign_prey(pred, np.array([True, True]), prey_pos), [1, 0])
-    np.testing.assert_array_equal(assign_prey(pred, np.array([True, False]), prey_pos), [0, -1])
-    np.testing.assert_array_equal(assign_prey(pred, np.array([True, True]), prey_pos[:1]), [-1, 0])
-    np.testing.assert_array_equal(
-        assign_prey(pred, np.array([True, True]), np.zeros((0, 2))), [-1, -1]
-    )
+    np.testing.assert_array_equal(assign(pred, np.array([True, True]), prey_pos), [1, 0])
+    np.testing.assert_array_equal(assign(pred, np.array([True, False]), prey_pos), [0, -1])
+    np.testing.assert_array_equal(assign(pred, np.array([True, True]), prey_pos[:1]), [-1, 0])
+    np.testing.assert_array_equal(assign(pred, np.array([True, True]), np.zeros((0, 2))), [-1, -1])
 
 
 @settings(max_examples=150, deadline=None)
@@ -98,8 +129,8 @@ def test_velocity_never_points_into_the_no_go_zone_near_it(n_pred: int, seed: in
     mode = rng.choice(
         [PredatorMode.IDLE, PredatorMode.HUNTING, PredatorMode.RETURNING], n_pred
     ).astype(np.int64)
-    prey = assign_prey(pred, mode == PredatorMode.HUNTING, prey_pos)
-    v = predator_velocity(pred, mode, prey, prey_pos, target, home, p)
+    prey = assign(pred, mode == PredatorMode.HUNTING, prey_pos)
+    v = velocity(pred, mode, prey, prey_pos, target, home, p)
     assert np.all(np.isfinite(v))
     assert np.all(np.linalg.norm(v, axis=1) <= p.v_max * (1 + 1e-12))
     out = pred - target
@@ -114,13 +145,13 @@ def test_a_prey_across_the_zone_is_approached_around_its_edge() -> None:
     target = np.zeros(2)
     pred = np.array([[-13.0, 0.0]])  # inside the guard band, west of the target
     prey_pos = np.array([[30.0, 0.5]])  # east, across the zone
-    v = predator_velocity(
+    v = velocity(
         pred, np.array([PredatorMode.HUNTING]), np.array([0]), prey_pos, target, pred.copy(), p
     )
     assert v[0, 0] <= 1e-12  # no motion toward the target (east)
     # Far from the zone, the same predator heads straight for its prey at full speed.
     far = np.array([[-100.0, 0.0]])
-    v_far = predator_velocity(
+    v_far = velocity(
         far, np.array([PredatorMode.HUNTING]), np.array([0]), prey_pos, target, far.copy(), p
     )
     direction = (prey_pos[0] - far[0]) / np.linalg.norm(prey_pos[0] - far[0])
@@ -131,7 +162,7 @@ def test_the_zone_pushes_a_predator_inside_it_out() -> None:
     p = params(1)
     target = np.array([60.0, 60.0])
     pred = np.array([[60.0, 65.0]])  # Fig. 10: 5 m from the target, inside r_ft = 12
-    v = predator_velocity(
+    v = velocity(
         pred,
         np.array([PredatorMode.IDLE]),
         np.array([-1]),
@@ -176,7 +207,7 @@ def test_separation_of_a_close_pair_and_a_far_pair() -> None:
     np.testing.assert_allclose(sep, [[-4.0, 0.0], [4.0, 0.0], [0.0, 0.0]])
     # Through eq. (29): two idle predators far from the target move apart.
     p = params(3)
-    v = predator_velocity(
+    v = velocity(
         pred,
         np.full(3, PredatorMode.IDLE),
         np.full(3, -1),
@@ -192,11 +223,9 @@ def test_separation_of_a_close_pair_and_a_far_pair() -> None:
 def test_modes_idle_hunting_by_sensing_range() -> None:
     pred = np.array([[0.0, 0.0], [100.0, 0.0]])
     prey_pos = np.array([[10.0, 0.0], [100.0, 15.5]])
-    modes = predator_modes(
-        pred, np.full(2, PredatorMode.IDLE), pred.copy(), prey_pos, 15.0, math.inf
-    )
+    modes = modes_of(pred, np.full(2, PredatorMode.IDLE), pred.copy(), prey_pos, 15.0, math.inf)
     np.testing.assert_array_equal(modes, [PredatorMode.HUNTING, PredatorMode.IDLE])
-    none = predator_modes(
+    none = modes_of(
         pred, np.full(2, PredatorMode.HUNTING), pred.copy(), np.zeros((0, 2)), 15.0, math.inf
     )
     np.testing.assert_array_equal(none, [PredatorMode.IDLE, PredatorMode.IDLE])
@@ -210,7 +239,7 @@ def test_returning_beyond_territory_with_hysteresis() -> None:
     def mode_at(x: float, prev: int) -> int:
         pred = np.array([[x, 0.0]])
         prey = prey_pos + np.array([x, 0.0])
-        return int(predator_modes(pred, np.array([prev]), home, prey, 15.0, territory)[0])
+        return int(modes_of(pred, np.array([prev]), home, prey, 15.0, territory)[0])
 
     assert mode_at(39.0, PredatorMode.HUNTING) == PredatorMode.HUNTING
     assert mode_at(41.0, PredatorMode.HUNTING) == PredatorMode.RETURNING
@@ -221,7 +250,7 @@ def test_returning_beyond_territory_with_hysteresis() -> None:
     # A returning predator flies home, ignoring its prey.
     p = params(1)
     pred = np.array([[30.0, 0.0]])
-    v = predator_velocity(
+    v = velocity(
         pred,
         np.array([PredatorMode.RETURNING]),
         np.array([0]),
@@ -235,7 +264,7 @@ def test_returning_beyond_territory_with_hysteresis() -> None:
 
 def test_infinite_territory_never_returns() -> None:
     pred = np.array([[1e6, 0.0]])
-    modes = predator_modes(
+    modes = modes_of(
         pred, np.array([PredatorMode.RETURNING]), np.zeros((1, 2)), pred + 1.0, 15.0, math.inf
     )
     np.testing.assert_array_equal(modes, [PredatorMode.HUNTING])
@@ -246,7 +275,7 @@ def test_speed_is_saturated_per_predator(n_pred: int) -> None:
     p = params(n_pred, gamma3=5.0)
     pred = np.column_stack((np.arange(n_pred) * 50.0, np.zeros(n_pred)))
     prey_pos = pred + np.array([0.0, 10.0])
-    v = predator_velocity(
+    v = velocity(
         pred,
         np.full(n_pred, PredatorMode.HUNTING),
         np.arange(n_pred),

@@ -10,7 +10,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from swarmd.core.modes import TargetMode
-from swarmd.core.params import TargetParams
+from swarmd.core.params import TargetParams, one
 from swarmd.core.target import target_velocity
 
 MOBILE = TargetParams(mobile=True, r_tp=12.0, gain=0.5, v_max=1.0, yaw_rate_max=1.5)
@@ -23,7 +23,7 @@ def test_stationary_target_never_moves(n: int, seed: int) -> None:
     rng = np.random.default_rng(seed)
     target = np.array([60.0, 60.0])
     uavs = target + rng.uniform(-20.0, 20.0, (n, 2))
-    v, mode = target_velocity(target, uavs, STATIONARY)
+    v, mode = target_velocity(target, uavs, one(STATIONARY))
     np.testing.assert_array_equal(v, 0.0)
     assert mode == TargetMode.IDLE
 
@@ -35,7 +35,7 @@ def test_mobile_target_flees_the_nearest_uav_within_r_tp(n: int, seed: int, gain
     p = TargetParams(mobile=True, r_tp=12.0, gain=gain, v_max=1.0, yaw_rate_max=1.5)
     target = np.array([10.0, -5.0])
     uavs = target + rng.uniform(-25.0, 25.0, (n, 2))
-    v, mode = target_velocity(target, uavs, p)
+    v, mode = target_velocity(target, uavs, one(p))
     d = np.linalg.norm(uavs - target, axis=1)
     j = int(np.argmin(d))
     assert np.linalg.norm(v) <= p.v_max * (1 + 1e-12)
@@ -54,7 +54,9 @@ def test_flight_speed_grows_as_the_uav_closes_in() -> None:
     target = np.zeros(2)
     speeds = []
     for d in (11.5, 11.0, 10.5, 10.0):
-        v, _ = target_velocity(target, np.array([[d * math.cos(1.0), d * math.sin(1.0)]]), MOBILE)
+        v, _ = target_velocity(
+            target, np.array([[d * math.cos(1.0), d * math.sin(1.0)]]), one(MOBILE)
+        )
         speeds.append(float(np.linalg.norm(v)))
     assert speeds == sorted(speeds)
     assert speeds[0] == pytest.approx(0.25)
@@ -62,6 +64,6 @@ def test_flight_speed_grows_as_the_uav_closes_in() -> None:
 
 
 def test_no_uavs_left_means_idle() -> None:
-    v, mode = target_velocity(np.zeros(2), np.zeros((0, 2)), MOBILE)
+    v, mode = target_velocity(np.zeros(2), np.zeros((0, 2)), one(MOBILE))
     np.testing.assert_array_equal(v, 0.0)
     assert mode == TargetMode.IDLE

@@ -16,8 +16,10 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from swarmd.core import tracking
+from swarmd.core.params import ControlParams, one
 from swarmd.core.plant import disc_disturbance, unicycle_step
-from swarmd.core.tracking import Tracker, follow, leash, track
+from swarmd.core.tracking import Tracker, leash
 from swarmd.mission import mission_from_data
 from swarmd.mission.convert import control_params
 
@@ -31,6 +33,43 @@ CTL = control_params(
     )
 )
 finite = {"allow_nan": False, "allow_infinity": False}
+
+
+def limits(n: int, speed_max: float | np.ndarray) -> np.ndarray:
+    """The controller takes one speed limit per vehicle."""
+    return np.ascontiguousarray(np.broadcast_to(np.asarray(speed_max, dtype=np.float64), (n,)))
+
+
+def track(
+    pose: np.ndarray,
+    ref: np.ndarray,
+    v_d: np.ndarray,
+    theta_prev: np.ndarray,
+    primed: np.ndarray,
+    dt: float,
+    ctl: ControlParams,
+    speed_max: float | np.ndarray,
+    yaw_max: float,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """`tracking.track` with the control record and the per-vehicle limits."""
+    n = pose.shape[0]
+    return tracking.track(
+        pose, ref, v_d, theta_prev, primed, dt, one(ctl), limits(n, speed_max), yaw_max
+    )
+
+
+def follow(
+    pose: np.ndarray,
+    tracker: Tracker,
+    v_d: np.ndarray,
+    dt: float,
+    ctl: ControlParams,
+    speed_max: float | np.ndarray,
+    yaw_max: float,
+) -> tuple[np.ndarray, np.ndarray, Tracker]:
+    """`tracking.follow` with the control record and the per-vehicle limits."""
+    n = pose.shape[0]
+    return tracking.follow(pose, tracker, v_d, dt, one(ctl), limits(n, speed_max), yaw_max)
 
 
 def line_poses(

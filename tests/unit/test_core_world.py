@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import math
-from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -192,10 +191,8 @@ def test_a_uav_on_top_of_a_predator_is_caught_by_that_predator() -> None:
 def test_inactive_uavs_get_no_commands_from_guidance() -> None:
     p = world_params()
     w = World.initial(grid(4, (0.0, 0.0)), np.zeros((0, 3)), TARGET)
-    w = replace(w, fleet_active=np.array([True, False, True, False]))
-    u1, u2, mem, info = fleet_guidance(
-        observe(w), w.fleet_memory, DT, p.spacing, p.fleet, p.control, False
-    )
+    w = w._replace(fleet_active=np.array([True, False, True, False]))
+    u1, u2, mem, info = fleet_guidance(observe(w), w.fleet_memory, DT, p)
     np.testing.assert_array_equal(u1[[1, 3]], 0.0)
     np.testing.assert_array_equal(u2[[1, 3]], 0.0)
     assert np.all(u1[[0, 2]] > 0.0)

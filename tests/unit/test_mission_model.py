@@ -639,7 +639,7 @@ def test_convert_gives_radians_and_resolved_defaults() -> None:
     assert p.spacing.cohesion == 0.5
     assert p.predators.territory == math.inf
     assert p.fleet.r_down == 1.0
-    assert p.fleet.evasion_planner == "line"
+    assert p.fleet.line_escape is True  # evasion_planner "line"
     assert p.target.r_tp == 12.0
     assert p.predators.r_ft == 12.0
     assert math.isclose(p.fleet.evasion_angle, math.pi / 4)
@@ -686,7 +686,7 @@ def test_convert_keeps_explicit_values() -> None:
     assert (p.fleet.sensing_range, p.fleet.evasion_speed) == (20, 1.5)
     assert (p.fleet.pursuit_radius, p.fleet.arrival_radius) == (9, 2)
     assert math.isclose(p.fleet.evasion_angle, math.pi / 6)
-    assert p.fleet.evasion_planner == "radial"
+    assert p.fleet.line_escape is False  # evasion_planner "radial"
     assert (p.target.r_tp, p.target.mobile, p.predators.r_ft) == (7, True, 10)
     np.testing.assert_array_equal(p.control.A_c, [[-1, 0.5], [0, -2]])
     assert math.isclose(p.control.cos_min, 0.5)

@@ -1,6 +1,6 @@
-"""The fused tick (swarmd.kernel.loop) flies exactly what the per-tick compiled step flies: the
-same kernels in the same order, so whole missions give the same trajectory and metrics, bit for
-bit. Only the Python between the kernels is gone."""
+"""The simulator's compiled blocks of ticks (swarmd.sim.loop.fly) fly exactly what the world
+step called tick by tick flies: the same laws in the same order, so whole missions give the
+same trajectory and metrics, bit for bit. Only the Python between the ticks is gone."""
 
 from __future__ import annotations
 
@@ -16,11 +16,11 @@ MISSIONS = Path(__file__).resolve().parents[2] / "missions"
 
 
 @pytest.mark.parametrize("name", ["attack.json", "fig13-two-clusters.json", "fig12-close.json"])
-def test_the_fused_tick_flies_the_stepwise_mission_bit_for_bit(name: str) -> None:
+def test_the_compiled_blocks_fly_the_stepwise_mission_bit_for_bit(name: str) -> None:
     mission = load_mission(MISSIONS / name)
     mission = mission.model_copy(update={"duration": min(mission.duration, 60.0)})
-    fused = simulate(mission, engine="compiled")
-    stepwise = simulate(mission, engine="stepwise")
+    fused = simulate(mission)
+    stepwise = simulate(mission, stepwise=True)
     a, b = fused.trajectory, stepwise.trajectory
     assert a is not None
     assert b is not None

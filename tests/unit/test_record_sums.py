@@ -1,4 +1,4 @@
-"""MetricsAccumulator's compiled tick sums (swarmd.kernel.metrics) against the plain numpy
+"""MetricsAccumulator's compiled tick sums (swarmd.record.sums) against the plain numpy
 accumulation they replaced, kept here as the reference: random sequences of ticks, with UAVs
 caught, evading and foraging, predators entering and leaving the target's zone and sharing
 prey, give the same metrics."""
@@ -9,7 +9,6 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from swarmd.core.coherence import in_spacing_band
 from swarmd.core.geometry import norm
 from swarmd.core.modes import FleetMode
 from swarmd.record.metrics import HOLD_FRACTION, MetricsAccumulator
@@ -24,7 +23,7 @@ class Reference(MetricsAccumulator):
         self.steps += 1
         active = mode != FleetMode.INACTIVE
         self.survivors = int(active.sum())
-        band = in_spacing_band(nearest, self.r, self.eps)
+        band = (nearest >= self.r - self.eps) & (nearest <= self.r + self.eps)  # eq. (15)
         foraging = mode == FleetMode.FORAGING
         self.foraging_ticks += int(foraging.sum())
         self.compliant_ticks += int((foraging & band).sum())

@@ -1,17 +1,17 @@
 """One tick's reductions for swarmd.record.metrics.MetricsAccumulator, compiled: what the tick
-adds to the mission's metrics, in one numba call instead of some forty numpy ones. The
-definitions are the accumulator's (its module docstring); tests/unit/test_kernel_metrics.py
-checks this against a plain numpy computation of each."""
+adds to the mission's metrics, one record per tick (`SUMS`, fields by name). The definitions
+are the accumulator's (its module docstring)."""
 
 from __future__ import annotations
 
 from typing import Any
 
-import numba
 import numpy as np
 
+from swarmd.core.coherence import in_band
+from swarmd.core.geometry import BoolArray, FloatArray, IntArray
+from swarmd.core.jit import njit
 from swarmd.core.modes import FleetMode
-from swarmd.kernel.graph import NJIT
 
 FORAGING, EVADING, INACTIVE = (
     int(FleetMode.FORAGING),
@@ -19,20 +19,31 @@ FORAGING, EVADING, INACTIVE = (
     int(FleetMode.INACTIVE),
 )
 
+SUMS = np.dtype(
+    [
+        ("survivors", np.int64),  # active UAVs
+        ("foraging", np.int64),  # of them FORAGING
+        ("compliant", np.int64),  # of those, in the spacing band (eq. 15)
+        ("closest", np.float64),  # closest pair of active UAVs neither of which is EVADING
+        ("to_target", np.float64),  # closest predator to the target, of those out of its zone
+        ("pair", np.float64),  # closest pair of predators
+        ("shared", np.bool_),  # two predators hunt the same prey
+        ("centroid", np.float64),  # survivors' centroid to the target (inf without survivors)
+        ("evading", np.bool_),  # anyone EVADING
+        ("calm", np.int64),  # active, not EVADING
+        ("calm_band", np.int64),  # of them in the spacing band
+    ]
+)
 
-TickSums = tuple[int, int, int, float, float, float, bool, float, bool, int, int]
-"""What tick_sums returns (see there)."""
 
-
-@numba.njit(**NJIT)
+@njit
 def tick_sums(
-    fleet_pos: Any, mode: Any, nearest: Any, ei: Any, ej: Any, ed: Any, pred_pos: Any,
-    pred_prey: Any, target: Any, left_zone: Any, r: float, eps: float, r_ft: float,
-) -> tuple[int, int, int, float, float, float, bool, float, bool, int, int]:  # fmt: skip
-    """(survivors, foraging, compliant, closest calm pair, closest predator to the target
-    (of those that have left its zone; `left_zone` is updated in place), closest predator
-    pair, shared prey, centroid-target distance (inf without survivors), anyone evading,
-    calm UAVs, calm UAVs in the spacing band)."""
+    out: Any, row: int, fleet_pos: FloatArray, mode: IntArray, nearest: FloatArray,
+    ei: IntArray, ej: IntArray, ed: FloatArray, pred_pos: FloatArray, pred_prey: IntArray,
+    target: FloatArray, left_zone: BoolArray, r: float, eps: float, r_ft: float,
+) -> None:  # fmt: skip
+    """Write the tick's sums into record `out[row]` (dtype SUMS); `left_zone` (which predators
+    have been outside r_ft) is updated in place."""
     n = mode.shape[0]
     survivors = foraging = compliant = calm = calm_band = 0
     evading = False
@@ -45,7 +56,7 @@ def tick_sums(
         survivors += 1
         cx += fleet_pos[k, 0]
         cy += fleet_pos[k, 1]
-        band = r - eps <= nearest[k] <= r + eps
+        band = in_band(nearest[k], r, eps)
         if m == FORAGING:
             foraging += 1
             compliant += band
@@ -83,5 +94,8 @@ def tick_sums(
     if survivors:
         dx, dy = cx / survivors - target[0], cy / survivors - target[1]
         centroid = np.sqrt(dx * dx + dy * dy)
-    return (survivors, foraging, compliant, closest, to_target, pair, shared, centroid,
-            evading, calm, calm_band)  # fmt: skip
+    rec = out[row]
+    rec["survivors"], rec["foraging"], rec["compliant"] = survivors, foraging, compliant
+    rec["closest"], rec["to_target"], rec["pair"] = closest, to_target, pair
+    rec["shared"], rec["centroid"], rec["evading"] = shared, centroid, evading
+    rec["calm"], rec["calm_band"] = calm, calm_band
