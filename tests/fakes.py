@@ -9,7 +9,8 @@
 - `RecordingBridge`: the real MQTT bridge (swarmd.mqtt.bridge: upload and command parsing,
   verdicts) without a broker: what it would publish is kept in `published`.
 
-`Harness` wires both to a real Daemon: no socket, no broker."""
+`Harness` wires both to a real Daemon: no socket, no broker. The fleet also serves one of the
+daemon's parts alone (`report` and `send` push its messages on demand, no loop running)."""
 
 from __future__ import annotations
 
@@ -140,6 +141,16 @@ class ScriptedFleet:
 
     def _send(self, v: Vehicle, msg: mav.Message) -> None:
         self.transport.inject(0, v.addr, v.codec.encode(msg))
+
+    def send(self, sysid: int, msg: mav.Message) -> None:
+        """`msg` from vehicle `sysid` to swarmd, now."""
+        self._send(self.vehicle(sysid), msg)
+
+    def report(self) -> None:
+        """One burst of every vehicle's heartbeat and telemetry, now."""
+        for v in self.vehicles:
+            for msg in self._telemetry(v):
+                self._send(v, msg)
 
     async def run(self) -> None:
         """Fly and report, every PERIOD wall seconds, until cancelled."""

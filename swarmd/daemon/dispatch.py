@@ -1,0 +1,79 @@
+"""Where inbound MAVLink goes, as the link hands it over (link.py): a vehicle's messages to the
+roster (roster.py: a dispatch table, unused types counted and logged once here), a heartbeat
+of a ground station not yet known to the router as a new endpoint, and a ground station's
+frames, as they came, to the vehicle they address (every vehicle of the network for a
+broadcast), an operator's takeover of a vehicle noted (takeover.py) so that swarmd lets it be."""
+
+from __future__ import annotations
+
+from swarmd import mavlink as mav
+from swarmd.clock import Clock
+from swarmd.daemon import gcs, protocol
+from swarmd.daemon.journal import Current, Journal, log
+from swarmd.daemon.link import MavlinkLink
+from swarmd.daemon.roster import Roster
+from swarmd.daemon.router import Router, takeover, target_of
+from swarmd.daemon.transport import Addr
+
+
+class Dispatch:
+    """The link's two inbound callbacks: `inbound` (vehicles) and `from_gcs` (ground stations)."""
+
+    def __init__(
+        self,
+        clock: Clock,
+        roster: Roster,
+        router: Router,
+        link: MavlinkLink,
+        journal: Journal,
+        current: Current,
+    ) -> None:
+        self.clock = clock
+        self.roster = roster
+        self.router = router
+        self.link = link
+        self.journal = journal
+        self.current = current
+        self.unused_logged: set[str] = set()  # message types already said to be unused
+
+    def inbound(self, network: int, addr: Addr, msg: mav.Message) -> None:
+        """A message from a vehicle, or a new ground station's first heartbeat."""
+        if (
+            msg.get_type() == "HEARTBEAT"
+            and mav.integer(msg, "type") == protocol.GCS_TYPE
+            and not self.router.is_gcs(network, addr)
+        ):
+            self.router.learn(network, addr)  # a ground station given a link to swarmd
+            sysid = msg.get_srcSystem()
+            self.journal.event(f"ground station {addr[0]}:{addr[1]} (sysid {sysid}) joined")
+            return
+        self.roster.handle(network, addr, msg, self.clock.now())
+        for kind in self.roster.counts.unused_types.keys() - self.unused_logged:
+            self.unused_logged.add(kind)
+            log.info("not used by the guidance: %s (counted)", kind)
+
+    def from_gcs(self, network: int, addr: Addr, msg: mav.Message) -> None:
+        """Route a ground station's message to the vehicle it addresses (to every vehicle of
+        the network for a broadcast), as it came; note an operator's takeover."""
+        del addr
+        frame = mav.frame_bytes(msg)
+        target = target_of(msg)
+        if target == 0:
+            vehicles = [a for (net, _), a in self.roster.addresses() if net == network]
+        else:
+            found = self.roster.address_of(network, target)
+            if found is None:
+                self.router.unroutable += 1
+                return
+            vehicles = [found]
+        for a in vehicles:
+            self.link.send_raw(network, a, frame)
+        self.router.frames_to_vehicles += len(vehicles)
+        what = takeover(msg)
+        i = self.roster.index.get((network, target)) if target else None
+        s = self.current()
+        if what is None or i is None or s.mission_t0 is None:
+            return
+        if s.takeovers.take(i, self.clock.now()):
+            text = f"taken over by an operator ({what}): held off"
+            self.journal.vehicle_event(i, text, gcs.WARNING)

@@ -1,0 +1,106 @@
+"""The fleet gathered for a mission: discovered by heartbeat (until the mission's fleet.count
+answered, or discovery_timeout), the mission's vehicles chosen from those heard (roster.py) and
+given the mission's per-vehicle state, then every one brought up (flight.py: rates, arm,
+takeoff, setpoint stream, OFFBOARD) at once. A vehicle that fails is left out and said why; a
+mission with none up is a LinkError."""
+
+from __future__ import annotations
+
+import asyncio
+from collections.abc import Callable
+
+from swarmd.daemon.flight import BringUp, FlightError, Pilot
+from swarmd.daemon.gcs import GcsReporter
+from swarmd.daemon.journal import Journal, log
+from swarmd.daemon.link import MavlinkLink
+from swarmd.daemon.publish import Publisher
+from swarmd.daemon.roster import Roster
+from swarmd.daemon.settings import Settings
+from swarmd.daemon.sortie import Sortie
+from swarmd.errors import LinkError
+from swarmd.mission import Mission
+from swarmd.mqtt.bridge import MqttBridge
+
+
+def bring_up_plan(mission: Mission) -> BringUp:
+    """Position and attitude at twice the guidance rate: a pose at most half a tick old."""
+    return BringUp(2.0 / mission.dt, mission.fleet.altitude, mission.dt)
+
+
+class Muster:
+    """Discovers, assigns and brings up the fleet of the Sortie it is handed."""
+
+    def __init__(
+        self,
+        settings: Settings,
+        roster: Roster,
+        pilot: Pilot,
+        link: MavlinkLink,
+        journal: Journal,
+        bridge: Callable[[], MqttBridge | None],
+    ) -> None:
+        self.s = settings
+        self.roster = roster
+        self.pilot = pilot
+        self.link = link
+        self.journal = journal
+        self.bridge = bridge  # the MQTT bridge, once the daemon runs (None: no MQTT)
+
+    async def discover(self, s: Sortie) -> None:
+        """Wait for the mission's fleet to answer, then assign it (unless the mission ended)."""
+        want = s.mission.fleet.count
+        where = ", ".join(f"udp:{self.s.listen[0]}:{p}" for p in self.link.ports)
+        log.info("waiting for %d vehicles on %s", want, where)
+        await self.pilot.until(
+            lambda: len(self.roster.candidates) >= want or s.end.is_set(),
+            self.s.discovery_timeout,
+        )
+        if s.end.is_set():
+            return
+        if not self.roster.candidates:
+            raise LinkError(
+                f"no vehicle heartbeat on {where} within {self.s.discovery_timeout:g} s: is "
+                "sim-autopilot (or the fleet) sending there?"
+            )
+        self.assign(s, "answered")
+
+    def assign(self, s: Sortie, heard: str) -> None:
+        """The mission's fleet is set from the vehicles heard: per-vehicle state, and say who
+        flies."""
+        extra = self.roster.assign(s.mission.fleet.count)
+        n, want, j = self.roster.size, s.mission.fleet.count, self.journal
+        keys = self.roster.keys
+        bridge = self.bridge()
+        publisher = None if bridge is None else Publisher(bridge, s.mission_id, keys)
+        s.fleet(keys, GcsReporter(keys, self.s.signing_key), publisher)
+        j.phase("starting")
+        if extra:
+            j.event(f"{len(extra)} vehicles beyond the mission's {want} left out: {extra}")
+        if n < want:
+            j.event(f"only {n} of {want} vehicles {heard}; flying with them")
+        else:
+            j.event(f"{s.mission_id}: {n} vehicles")
+
+    async def bring_up_all(self, s: Sortie) -> None:
+        """Every vehicle of the fleet up and in OFFBOARD, at once; LinkError if none is."""
+        plan = bring_up_plan(s.mission)
+
+        async def one(i: int) -> None:
+            try:
+                await self.pilot.bring_up(i, plan)
+                s.flying[i] = True
+            except FlightError as exc:
+                s.failures[self.roster.label(i)] = str(exc)
+                self.journal.event(f"{self.roster.label(i)}: not flying: {exc}")
+
+        await asyncio.gather(*(one(i) for i in range(self.roster.size)))
+        if not s.flying.any():
+            raise LinkError(
+                "no vehicle reached OFFBOARD: "
+                + "; ".join(f"{k}: {v}" for k, v in s.failures.items())
+            )
+        self.journal.event(f"{int(s.flying.sum())} vehicles in OFFBOARD, mission starts")
+        self.journal.phase("flying")
+        bridge = self.bridge()
+        if bridge is not None:
+            bridge.set_mission_state(s.mission_id, "flying")

@@ -1,0 +1,154 @@
+"""The daemon's inbound router alone (swarmd/daemon/dispatch.py), over the in-memory transport
+with the scripted fleet behind it (tests/fakes.py), no Daemon running: vehicles' messages reach
+the roster and an unused type is logged once; a ground station's heartbeat makes it an
+endpoint; its frames reach the vehicle they address, every vehicle for a broadcast, none for a
+system id the fleet does not have; a takeover is noted only once the mission flies."""
+
+from __future__ import annotations
+
+import asyncio
+import logging
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import pytest
+
+from swarmd import mavlink as mav
+from swarmd.clock import Clock
+from swarmd.daemon import protocol
+from swarmd.daemon.dispatch import Dispatch
+from swarmd.daemon.gcs import GcsReporter
+from swarmd.daemon.journal import Journal
+from swarmd.daemon.link import COMPID, SYSID, MavlinkLink
+from swarmd.daemon.roster import Roster
+from swarmd.daemon.router import Router
+from swarmd.daemon.sortie import Sortie
+from swarmd.daemon.transport import Addr, MemoryTransport
+from tests.fakes import GCS_ADDR, GCS_SYSID, ScriptedFleet
+from tests.integration.small import FLEET, small_mission
+
+
+@dataclass
+class Parts:
+    """A Dispatch and what it is handed, wired as the Daemon wires them."""
+
+    fleet: ScriptedFleet
+    sortie: Sortie
+    roster: Roster
+    router: Router
+    clock: Clock
+    dispatch: Dispatch
+
+
+def with_dispatch(test: Callable[[Parts], None], gcs: tuple[Addr, ...] = ()) -> None:
+    """`test` on a Dispatch whose fleet has been heard and assigned, the link open."""
+    mission = small_mission("dispatch", 60.0)
+    transport = MemoryTransport()
+    fleet = ScriptedFleet(mission, transport, 1.0)
+    sortie = Sortie.of(mission, "dispatch")
+    clock = Clock()
+    roster = Roster(sortie.geodesy, sortie.contacts, SYSID, COMPID)
+    router = Router(gcs, 1)
+    link = MavlinkLink(transport, 1, clock, router=router)
+    journal = Journal(clock, roster, link, lambda: sortie)
+    dispatch = Dispatch(clock, roster, router, link, journal, lambda: sortie)
+    link.attach(dispatch.inbound, dispatch.from_gcs)
+
+    async def main() -> None:
+        async with link:
+            fleet.report()  # discovery: the heartbeats
+            roster.assign(FLEET)
+            sortie.fleet(roster.keys, GcsReporter(roster.keys, None), None)
+            fleet.report()  # and the assigned fleet's telemetry
+            test(Parts(fleet, sortie, roster, router, clock, dispatch))
+
+    asyncio.run(main())
+
+
+def set_mode(sysid: int, mode: int) -> mav.Message:
+    return protocol.command_long(protocol.set_mode(mode), sysid, 0)
+
+
+def routed(fleet: ScriptedFleet, since: int) -> list[int]:
+    """The vehicles that got a ground station's command since `since`."""
+    return [r.sysid for r in fleet.commands(since) if r.msg.get_srcSystem() == GCS_SYSID]
+
+
+def test_vehicles_reach_the_roster_and_an_unused_type_is_logged_once(
+    caplog: pytest.LogCaptureFixture,
+) -> None:
+    def test(p: Parts) -> None:
+        assert len(p.roster.candidates) == FLEET
+        assert (p.roster.has_pose()).all()
+        assert (p.roster.custom_mode == protocol.POSCTL).all()
+        vibration = mav.build(
+            "VIBRATION", time_usec=0, vibration_x=0.0, vibration_y=0.0, vibration_z=0.0,
+            clipping_0=0, clipping_1=0, clipping_2=0,
+        )  # fmt: skip
+        with caplog.at_level(logging.INFO, logger="swarmd.daemon.daemon"):
+            for sysid in (1, 2, 1):
+                p.fleet.send(sysid, vibration)
+        assert p.roster.counts.unused_types["VIBRATION"] == 3
+        lines = [r.getMessage() for r in caplog.records if "not used" in r.getMessage()]
+        assert lines == ["not used by the guidance: VIBRATION (counted)"]
+
+    with_dispatch(test)
+
+
+def test_a_ground_station_heartbeat_makes_it_an_endpoint() -> None:
+    def test(p: Parts) -> None:
+        assert not p.router.is_gcs(0, GCS_ADDR)
+        heartbeat = mav.build(
+            "HEARTBEAT", type=protocol.GCS_TYPE, autopilot=protocol.NO_AUTOPILOT, base_mode=0,
+            custom_mode=0, system_status=0, mavlink_version=3,
+        )  # fmt: skip
+        p.fleet.from_gcs(heartbeat)
+        assert p.router.is_gcs(0, GCS_ADDR)
+        assert p.roster.size == FLEET  # not taken for a vehicle
+        (event,) = p.sortie.events
+        assert event.endswith(f"ground station 127.0.0.9:14550 (sysid {GCS_SYSID}) joined")
+        mark = len(p.fleet.log)
+        p.fleet.from_gcs(set_mode(3, protocol.POSCTL))  # from now on, its frames are routed
+        assert routed(p.fleet, mark) == [3]
+
+    with_dispatch(test)
+
+
+def test_frames_go_to_the_vehicle_addressed_to_all_for_a_broadcast_to_none_unknown() -> None:
+    def test(p: Parts) -> None:
+        mark = len(p.fleet.log)
+        p.fleet.from_gcs(set_mode(2, protocol.POSCTL))
+        assert routed(p.fleet, mark) == [2]
+        assert p.fleet.vehicle(2).mode == protocol.POSCTL
+        mark = len(p.fleet.log)
+        p.fleet.from_gcs(set_mode(0, protocol.HOLD))  # target_system 0: everyone
+        assert sorted(routed(p.fleet, mark)) == list(range(1, FLEET + 1))
+        mark = len(p.fleet.log)
+        p.fleet.from_gcs(set_mode(9, protocol.HOLD))  # no such vehicle
+        assert routed(p.fleet, mark) == []
+        assert (p.router.frames_to_vehicles, p.router.unroutable) == (1 + FLEET, 1)
+
+    with_dispatch(test, gcs=(GCS_ADDR,))
+
+
+def test_a_takeover_is_noted_once_the_mission_flies() -> None:
+    def test(p: Parts) -> None:
+        p.fleet.from_gcs(set_mode(2, protocol.POSCTL))  # in bring-up: swarmd's to command
+        assert p.sortie.takeovers.free.all()
+        assert p.sortie.events == []
+        p.sortie.start_clock(p.clock.now())
+        told = len(p.fleet.to_gcs)
+        p.fleet.from_gcs(set_mode(2, protocol.POSCTL))
+        assert p.sortie.takeovers.free.tolist() == [True, False, True, True]
+        (event,) = p.sortie.events
+        assert event.endswith("sysid 2 taken over by an operator (set mode POSCTL): held off")
+        texts = [
+            (m.get_srcSystem(), m.get_type())
+            for d in p.fleet.to_gcs[told:]
+            for m in mav.Codec(0, 0).parse(d.data).messages
+        ]
+        assert (2, "STATUSTEXT") in texts  # told to the ground station as sysid 2's companion
+        p.fleet.from_gcs(set_mode(3, protocol.OFFBOARD))  # OFFBOARD is no takeover
+        assert p.sortie.takeovers.free.tolist() == [True, False, True, True]
+
+    with_dispatch(test, gcs=(GCS_ADDR,))
