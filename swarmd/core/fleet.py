@@ -208,7 +208,8 @@ def guidance_tick(
     delta = spacing_potential(graph, s.r, s.social_range, s.cohesion)
     vg = atc_group_velocity(graph, mem.vg[idx], mem.v_prev[idx], f.mu)
 
-    # Algorithm 1 by zone, then pursuit of the target (a stationary one approached tapering).
+    # Algorithm 1 by zone, then pursuit of the target; a stationary one is approached with the
+    # speed tapering to zero inside arrival_radius (pursuing or not: a radius of its own).
     threat = nearest_threat(pos, obs.pred_pos, obs.pred_seen, f.sensing_range)
     zone = zones(threat, f.r_p)
     va = fish_velocity(pos, obs.target, threat, pred_vel, f.r_p)
@@ -217,7 +218,7 @@ def guidance_tick(
         dx, dy = obs.target[0] - pos[k, 0], obs.target[1] - pos[k, 1]
         to_target = np.sqrt(dx * dx + dy * dy)
         pursuing[k] = zone[k] == ZONE_I and to_target < f.pursuit_radius
-        if pursuing[k] and not mobile:
+        if zone[k] == ZONE_I and not mobile and to_target < f.arrival_radius:
             taper = min(1.0, to_target / max(f.arrival_radius, 1e-9))
             va[k, 0] *= taper
             va[k, 1] *= taper
@@ -315,8 +316,24 @@ def fleet_guidance(
         np.ascontiguousarray(obs.pred_seen, dtype=bool),
         np.ascontiguousarray(obs.target, dtype=np.float64),
     )
+    prm = record_of(params)[0]
+    if params.spacing.min_samples <= 1:
+        out: tuple[FloatArray, FloatArray, FleetMemory, FleetInfo] = guidance_step(
+            obs, mem, dt, prm
+        )
+        return out
     net = fleet_network(obs, params.spacing.comm_range, params.spacing.min_samples)
-    return guidance_tick(obs, mem, net, dt, record_of(params)[0])
+    return guidance_tick(obs, mem, net, dt, prm)
+
+
+@njit
+def guidance_step(
+    obs: FleetObservation, mem: FleetMemory, dt: float, prm: Any
+) -> tuple[FloatArray, FloatArray, FleetMemory, FleetInfo]:
+    """`network` then `guidance_tick` in one compiled call: clusters as the communication
+    graph's components (DBSCAN min_samples = 1)."""
+    net = network(obs.pose, obs.active, prm.spacing.comm_range)
+    return guidance_tick(obs, mem, net, dt, prm)
 
 
 def warm_up() -> None:

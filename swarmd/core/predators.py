@@ -41,21 +41,38 @@ def prey_distances(pred_pos: FloatArray, prey_pos: FloatArray) -> FloatArray:
 
 
 @njit
-def assign_prey(dist: FloatArray, hunting: BoolArray) -> IntArray:
-    """Eq. (27) under Assumption 1, from the (P, n) distances: each hunting predator takes its
-    nearest prey, never one that another predator has; conflicts go to the closer predator
-    (greedy on distance, the first minimum on a tie)."""
+def assign_prey(dist: FloatArray, hunting: BoolArray, kept: IntArray, R_ps: float) -> IntArray:
+    """Eq. (27) under Assumption 1 ("a prey cannot be attacked by predator j if it is already in
+    pursuit by predator i"), from the (P, n) distances: a hunting predator keeps the prey it
+    pursued (`kept`, -1 for none) until it catches it, loses it (out of R_ps) or abandons the
+    chase (it is no longer hunting); a prey claimed by two keepers stays with the closer. Every
+    other hunting predator takes the nearest prey nobody pursues, conflicts going to the closer
+    predator (greedy on distance, the first minimum on a tie). The paper's predators attack the
+    nearest prey; re-deciding that every tick would let a closer predator take another's prey."""
     n_pred, n_prey = dist.shape
     prey = np.full(n_pred, -1, np.int64)
     if n_prey == 0:
         return prey
+    taken = np.zeros(n_prey, np.bool_)
+    keep_d = np.full(n_pred, np.inf)
+    for p in range(n_pred):
+        q = kept[p]
+        if hunting[p] and 0 <= q < n_prey and dist[p, q] <= R_ps:
+            keep_d[p] = dist[p, q]
+    for p in np.argsort(keep_d, kind="mergesort"):
+        if np.isfinite(keep_d[p]) and not taken[kept[p]]:
+            prey[p] = kept[p]
+            taken[kept[p]] = True
     d = dist.copy()
     rounds = 0
     for p in range(n_pred):
-        if hunting[p]:
+        if hunting[p] and prey[p] < 0:
             rounds += 1
         else:
             d[p, :] = np.inf
+    for q in range(n_prey):
+        if taken[q]:
+            d[:, q] = np.inf
     for _ in range(min(rounds, n_prey)):
         bp, bq, bd = 0, 0, d[0, 0]
         for p in range(n_pred):

@@ -14,8 +14,8 @@ from swarmd.core.fleet import (
     FleetMemory,
     FleetObservation,
     fleet_network,
+    guidance_step,
     guidance_tick,
-    network,
 )
 from swarmd.core.geometry import BoolArray, FloatArray, IntArray
 from swarmd.core.jit import njit
@@ -124,7 +124,13 @@ def advance_world(
     pred_pos = np.ascontiguousarray(adv.pred_pose[:, :2])
     dist = prey_distances(pred_pos, prey_pos)
     pred_mode = predator_modes(pred_pos, adv.pred_mode, adv.pred_home, dist, pp.R_ps, pp.territory)
-    local = assign_prey(dist, pred_mode == HUNTING)
+    local_of = np.full(n, -1, np.int64)  # fleet index -> index among the active prey
+    local_of[prey_idx] = np.arange(prey_idx.shape[0])
+    kept = np.full(n_pred, -1, np.int64)
+    for p in range(n_pred):
+        if 0 <= adv.pred_prey[p] < n:
+            kept[p] = local_of[adv.pred_prey[p]]  # -1 once caught
+    local = assign_prey(dist, pred_mode == HUNTING, kept, pp.R_ps)
     v_pred = predator_velocity(pred_pos, pred_mode, local, prey_pos, target, adv.pred_home, pp,
                                pred_v_max)  # fmt: skip
     p_u1, p_u2, pred_tracker = follow(
@@ -185,9 +191,7 @@ def world_step(
 ) -> tuple[World, StepInfo]:
     """One tick of the whole model, fleet guidance and control then `advance_world`, for
     clusters as connected components (DBSCAN min_samples = 1)."""
-    obs = observe(world)
-    net = network(obs.pose, obs.active, prm.spacing.comm_range)
-    u1, u2, memory, info = guidance_tick(obs, world.fleet_memory, net, dt, prm)
+    u1, u2, memory, info = guidance_step(observe(world), world.fleet_memory, dt, prm)
     new_world, caught = advance_world(world, u1, u2, prm, pred_v_max, dt, disturbance, memory)
     return new_world, StepInfo(info, caught)
 

@@ -82,6 +82,7 @@ class Finish:
         if s.acc is not None:
             metrics.update(s.acc.result())
         metrics["shared_prey_ticks"] = None  # not observable over MAVLink
+        metrics["prey_steals"] = None
         metrics.update(
             {
                 "wall_time_s": s.wall_time(),

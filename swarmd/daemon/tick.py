@@ -32,6 +32,7 @@ from swarmd.core.params import WorldParams
 from swarmd.daemon import gcs
 from swarmd.daemon.contacts import Picture
 from swarmd.mqtt.payloads import EventKind
+from swarmd.record.metrics import warm_up as warm_metrics
 
 ALT_GAIN = 0.5  # 1/s: vertical speed per metre of altitude error
 ALT_SPEED = 1.0  # m/s: the most the altitude hold asks for
@@ -43,9 +44,10 @@ Guidance = Callable[
 
 
 def prepare() -> None:
-    """Load the compiled guidance (compile it, the first time on a machine), so that no tick
-    waits for it."""
+    """Load the compiled guidance and metric sums (compile them, the first time on a
+    machine), so that no tick waits for them."""
     warm_up()
+    warm_metrics()
 
 
 @dataclass(frozen=True, slots=True)

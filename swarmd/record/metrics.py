@@ -7,6 +7,8 @@ Definitions (also in README):
 - predator_min_target_distance: smallest predator-target distance, counted for each predator
   from the first tick it is outside r_ft (Fig. 10 starts the predators inside the zone).
 - shared_prey_ticks: ticks in which two predators hunt the same prey (Assumption 1 forbids it).
+- prey_steals: times a prey passed to another predator while the one pursuing it was still
+  hunting within R_ps of it (Assumption 1 forbids it too), read from the assignment history.
 - time_to_target_s: first time the centroid of the surviving UAVs is within r of the target.
 - transient_s: time from the start, or from the end of the last tick with a UAV EVADING, until
   spacing holds again: at least `hold_fraction` of the active, non-evading UAVs compliant.
@@ -35,6 +37,7 @@ class MetricsAccumulator:
     dt: float
     fleet_size: int
     n_predators: int
+    R_ps: float = float("inf")  # the predators' sensing range, for prey_steals
     steps: int = 0
     compliant_ticks: int = 0
     foraging_ticks: int = 0
@@ -42,6 +45,7 @@ class MetricsAccumulator:
     predator_min_target_distance: float = float("inf")
     predator_min_separation: float = float("inf")
     shared_prey_ticks: int = 0
+    prey_steals: int = 0
     max_clusters: int = 0
     final_clusters: int = 0
     time_to_target_s: float | None = None
@@ -49,10 +53,12 @@ class MetricsAccumulator:
     spacing_held_at: float | None = None
     survivors: int = field(init=False)
     pred_left_zone: BoolArray = field(init=False)
+    pred_prev_prey: IntArray = field(init=False)
 
     def __post_init__(self) -> None:
         self.survivors = self.fleet_size
         self.pred_left_zone = np.zeros(self.n_predators, dtype=bool)
+        self.pred_prev_prey = np.full(self.n_predators, -1, dtype=np.int64)
 
     def update(
         self,
@@ -65,16 +71,20 @@ class MetricsAccumulator:
         pred_pos: FloatArray,
         pred_prey: IntArray,
         target: FloatArray,
+        pred_mode: IntArray | None = None,
     ) -> None:
         """Fold in one tick: the state at time t and what the guidance decided at t (the
-        tick's sums in one compiled call, swarmd.record.sums)."""
+        tick's sums in one compiled call, swarmd.record.sums). Without the predators' modes
+        (live, where they are not observable) no steal is counted."""
         ei, ej, ed = edges
+        if pred_mode is None:
+            pred_mode = np.full(self.n_predators, -1, dtype=np.int64)
         sums = np.zeros(1, dtype=SUMS)
         tick_sums(
             sums, 0, np.ascontiguousarray(fleet_pos, dtype=np.float64), mode, nearest, ei, ej,
             ed, np.ascontiguousarray(pred_pos, dtype=np.float64), pred_prey,
             np.ascontiguousarray(target, dtype=np.float64), self.pred_left_zone,
-            self.r, self.eps, self.r_ft,
+            self.r, self.eps, self.r_ft, pred_mode, self.pred_prev_prey, self.R_ps,
         )  # fmt: skip
         self.add(t, sums[0], n_clusters)
 
@@ -92,6 +102,7 @@ class MetricsAccumulator:
         )
         self.predator_min_separation = min(self.predator_min_separation, float(sums["pair"]))
         self.shared_prey_ticks += int(sums["shared"])
+        self.prey_steals += int(sums["steals"])
         if self.time_to_target_s is None and sums["centroid"] <= self.r:
             self.time_to_target_s = t
         calm, calm_band = int(sums["calm"]), int(sums["calm_band"])
@@ -126,9 +137,20 @@ class MetricsAccumulator:
             "predator_min_target_distance": finite(self.predator_min_target_distance),
             "predator_min_separation": finite(self.predator_min_separation),
             "shared_prey_ticks": self.shared_prey_ticks,
+            "prey_steals": self.prey_steals,
             "max_clusters": self.max_clusters,
             "final_clusters": self.final_clusters,
             "time_to_target_s": self.time_to_target_s,
             "last_attack_end_s": round(self.last_attack_end, 9),
             "transient_s": transient,
         }
+
+
+def warm_up() -> None:
+    """Compile (or load from the disk cache) the per-tick sums on a tiny tick, so that a live
+    mission's first tick does not wait for them."""
+    acc = MetricsAccumulator(r=1.0, eps=0.1, r_ft=1.0, dt=0.1, fleet_size=2, n_predators=1)
+    pos = np.zeros((2, 2))
+    edges = (np.zeros(1, np.int64), np.ones(1, np.int64), np.ones(1))
+    acc.update(0.0, pos, np.zeros(2, np.int64), np.ones(2), edges, 1, np.ones((1, 2)),
+               np.full(1, -1, np.int64), np.zeros(2))  # fmt: skip

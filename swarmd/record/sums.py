@@ -11,13 +11,14 @@ import numpy as np
 from swarmd.core.coherence import in_band
 from swarmd.core.geometry import BoolArray, FloatArray, IntArray
 from swarmd.core.jit import njit
-from swarmd.core.modes import FleetMode
+from swarmd.core.modes import FleetMode, PredatorMode
 
 FORAGING, EVADING, INACTIVE = (
     int(FleetMode.FORAGING),
     int(FleetMode.EVADING),
     int(FleetMode.INACTIVE),
 )
+HUNTING = int(PredatorMode.HUNTING)
 
 SUMS = np.dtype(
     [
@@ -32,6 +33,7 @@ SUMS = np.dtype(
         ("evading", np.bool_),  # anyone EVADING
         ("calm", np.int64),  # active, not EVADING
         ("calm_band", np.int64),  # of them in the spacing band
+        ("steals", np.int64),  # prey taken from a predator still hunting it within R_ps
     ]
 )
 
@@ -41,9 +43,15 @@ def tick_sums(
     out: Any, row: int, fleet_pos: FloatArray, mode: IntArray, nearest: FloatArray,
     ei: IntArray, ej: IntArray, ed: FloatArray, pred_pos: FloatArray, pred_prey: IntArray,
     target: FloatArray, left_zone: BoolArray, r: float, eps: float, r_ft: float,
+    pred_mode: IntArray, prev_prey: IntArray, R_ps: float,
 ) -> None:  # fmt: skip
     """Write the tick's sums into record `out[row]` (dtype SUMS); `left_zone` (which predators
-    have been outside r_ft) is updated in place."""
+    have been outside r_ft) and `prev_prey` (each predator's prey at the last tick) are updated
+    in place.
+
+    A steal (Assumption 1) is read from the assignment history alone, whatever rule made it: a
+    prey pursued by another predator than at the last tick, while that predator is still
+    hunting and still within R_ps of it at the tick's start (it neither lost nor abandoned it)."""
     n = mode.shape[0]
     survivors = foraging = compliant = calm = calm_band = 0
     evading = False
@@ -90,6 +98,16 @@ def tick_sums(
         for q in range(p + 1, n_pred):
             if pred_prey[p] >= 0 and pred_prey[p] == pred_prey[q]:
                 shared = True
+    steals = 0
+    for p in range(n_pred):
+        q = pred_prey[p]
+        for o in range(n_pred):
+            if o == p or q < 0 or prev_prey[o] != q or pred_mode[o] != HUNTING:
+                continue
+            dx, dy = pred_pos[o, 0] - fleet_pos[q, 0], pred_pos[o, 1] - fleet_pos[q, 1]
+            if np.sqrt(dx * dx + dy * dy) <= R_ps:
+                steals += 1
+    prev_prey[:] = pred_prey
     centroid = np.inf
     if survivors:
         dx, dy = cx / survivors - target[0], cy / survivors - target[1]
@@ -98,4 +116,4 @@ def tick_sums(
     rec["survivors"], rec["foraging"], rec["compliant"] = survivors, foraging, compliant
     rec["closest"], rec["to_target"], rec["pair"] = closest, to_target, pair
     rec["shared"], rec["centroid"], rec["evading"] = shared, centroid, evading
-    rec["calm"], rec["calm_band"] = calm, calm_band
+    rec["calm"], rec["calm_band"], rec["steals"] = calm, calm_band, steals

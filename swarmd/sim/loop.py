@@ -32,8 +32,8 @@ class Recording(NamedTuple):
 @njit
 def fly(
     world: World, prm: Any, pred_v_max: FloatArray, dt: float, draws: FloatArray, k0: int,
-    left_zone: BoolArray, r: float, eps: float, r_ft: float, sums: Any, clusters: IntArray,
-    rec: Recording,
+    left_zone: BoolArray, prev_prey: IntArray, r: float, eps: float, r_ft: float, R_ps: float,
+    sums: Any, clusters: IntArray, rec: Recording,
 ) -> World:  # fmt: skip
     """Fly ticks k0 .. k0 + len(draws) - 1 (disturbance draws[i] at tick k0 + i); tick i's metric
     sums go to sums[i] and its cluster count to clusters[i]; the state each tick starts from
@@ -48,7 +48,7 @@ def fly(
             sums, i, np.ascontiguousarray(before.fleet_pose[:, :2]), world.fleet_memory.mode,
             fleet.nearest, fleet.edge_i, fleet.edge_j, fleet.edge_dist,
             np.ascontiguousarray(old.pred_pose[:, :2]), adv.pred_prey, old.target_pose[:2].copy(),
-            left_zone, r, eps, r_ft,
+            left_zone, r, eps, r_ft, adv.pred_mode, prev_prey, R_ps,
         )  # fmt: skip
         clusters[i] = fleet.n_clusters
         if recording:

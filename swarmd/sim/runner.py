@@ -70,6 +70,7 @@ def simulate(
         dt=dt,
         fleet_size=n,
         n_predators=n_pred,
+        R_ps=params.predators.R_ps,
     )
     rec = Recorder(n_steps if record else 0, n, n_pred)
     blocks = not stepwise and params.spacing.min_samples <= 1
@@ -84,8 +85,8 @@ def simulate(
         draws = disc_disturbances(rng, m, n + n_pred + 1, bound)
         if blocks:
             world = fly(
-                world, prm, v_max, dt, draws, k0, acc.pred_left_zone, acc.r, acc.eps, acc.r_ft,
-                sums, clusters, Recording(*rec.arrays()),
+                world, prm, v_max, dt, draws, k0, acc.pred_left_zone, acc.pred_prev_prey,
+                acc.r, acc.eps, acc.r_ft, acc.R_ps, sums, clusters, Recording(*rec.arrays()),
             )  # fmt: skip
             for i in range(m):
                 acc.add((k0 + i) * dt, sums[i], int(clusters[i]))
@@ -126,7 +127,7 @@ def _tick(
     edges = (fleet.edge_i, fleet.edge_j, fleet.edge_dist)
     acc.update(
         t, before.fleet_pose[:, :2], mode, fleet.nearest, edges, fleet.n_clusters,
-        old.pred_pose[:, :2], adv.pred_prey, old.target_pose[:2],
+        old.pred_pose[:, :2], adv.pred_prey, old.target_pose[:2], adv.pred_mode,
     )  # fmt: skip
     if rec is not None:
         poses = (before.fleet_pose, old.pred_pose, old.target_pose)

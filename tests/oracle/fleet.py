@@ -160,7 +160,8 @@ def fleet_guidance(
     pursuing = (zone == ZONE_I) & (to_target < fleet.pursuit_radius)
     if not target_mobile:
         taper = np.minimum(1.0, to_target / max(fleet.arrival_radius, 1e-9))
-        va = np.where(pursuing[:, None], va * taper[:, None], va)
+        arriving = (zone == ZONE_I) & (to_target < fleet.arrival_radius)
+        va = np.where(arriving[:, None], va * taper[:, None], va)
 
     vb = (
         reunion_velocity(pos, graph, labels, n_clusters, spacing.reunion_range)

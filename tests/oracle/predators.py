@@ -30,19 +30,32 @@ def assign_prey(
     hunting: BoolArray,
     prey_pos: FloatArray,
     dist: FloatArray | None = None,
+    kept: IntArray | None = None,
+    R_ps: float = np.inf,
 ) -> IntArray:
-    """Eq. (27) under Assumption 1: each hunting predator takes its nearest prey, never one that
-    another predator has; conflicts go to the closer predator (greedy on distance). `dist` may
-    pass in prey_distances() already computed this tick."""
+    """Eq. (27) under Assumption 1: a hunting predator keeps its prey (`kept`, local indices)
+    while it is within R_ps, the closer keeper winning a prey claimed twice; the others take the
+    nearest free prey, conflicts going to the closer predator (greedy on distance)."""
     n_pred = pred_pos.shape[0]
     prey = np.full(n_pred, -1, dtype=np.int64)
     if prey_pos.shape[0] == 0 or not hunting.any():
         return prey
     dist = prey_distances(pred_pos, prey_pos) if dist is None else dist.copy()
-    dist[~hunting] = np.inf
-    for _ in range(min(int(hunting.sum()), prey_pos.shape[0])):
+    n_prey = prey_pos.shape[0]
+    kept = np.full(n_pred, -1) if kept is None else kept
+    claims = sorted(
+        (float(dist[p, kept[p]]), p)
+        for p in range(n_pred)
+        if hunting[p] and 0 <= kept[p] < n_prey and dist[p, kept[p]] <= R_ps
+    )
+    for _, p in claims:
+        if kept[p] not in prey:
+            prey[p] = kept[p]
+    dist[~hunting | (prey >= 0)] = np.inf
+    dist[:, prey[prey >= 0]] = np.inf
+    for _ in range(min(int((hunting & (prey < 0)).sum()), n_prey)):
         flat = int(np.argmin(dist))
-        p, q = divmod(flat, prey_pos.shape[0])
+        p, q = divmod(flat, n_prey)
         if not np.isfinite(dist[p, q]):
             break
         prey[p] = q

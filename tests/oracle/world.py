@@ -96,8 +96,11 @@ def advance(
     dt: float,
     disturbance: FloatArray | None = None,
     fleet_memory: FleetMemory | None = None,
+    greedy: bool = False,
 ) -> tuple[World, IntArray]:
-    """Advance the physical world one tick under the fleet's commands (u1, u2).
+    """Advance the physical world one tick under the fleet's commands (u1, u2). `greedy`
+    re-decides every predator's prey each tick from distances (the rule before Assumption 1 was
+    kept), to show what prey_steals catches.
 
     Predators (Algorithm 3) and the target (Algorithm 4) run their own guidance and the same
     tracking controller; all agents move by the unicycle plant with `disturbance`, a
@@ -120,7 +123,15 @@ def advance(
     pred_mode = predator_modes(
         pred_pos, adv.pred_mode, adv.pred_home, prey_pos, pp.R_ps, pp.territory, dist
     )
-    local_prey = assign_prey(pred_pos, pred_mode == PredatorMode.HUNTING, prey_pos, dist)
+    # The prey each predator pursued, as an index among this tick's active prey (-1: none).
+    kept = np.array(
+        [int(np.searchsorted(prey_idx, q)) if q in prey_idx and not greedy else -1
+         for q in adv.pred_prey],
+        dtype=np.int64,
+    )  # fmt: skip
+    local_prey = assign_prey(
+        pred_pos, pred_mode == PredatorMode.HUNTING, prey_pos, dist, kept, pp.R_ps
+    )
     v_pred = predator_velocity(pred_pos, pred_mode, local_prey, prey_pos, target, adv.pred_home, pp)
     p_u1, p_u2, pred_tracker = follow(
         adv.pred_pose, adv.pred_tracker, v_pred, dt, params.control, pp.v_max, pp.yaw_rate_max
@@ -188,11 +199,15 @@ def advance(
 
 
 def step(
-    world: World, params: WorldParams, dt: float, disturbance: FloatArray | None = None
+    world: World,
+    params: WorldParams,
+    dt: float,
+    disturbance: FloatArray | None = None,
+    greedy: bool = False,
 ) -> tuple[World, StepInfo]:
     """One tick of the whole model: fleet guidance and control, then `advance`."""
     u1, u2, memory, info = fleet_guidance(observe(world), world.fleet_memory, dt, params)
-    new_world, caught = advance(world, u1, u2, params, dt, disturbance, memory)
+    new_world, caught = advance(world, u1, u2, params, dt, disturbance, memory, greedy)
     return new_world, StepInfo(info, caught)
 
 

@@ -38,8 +38,9 @@ def params(p: int, **kw: float) -> PredatorParams:
 
 
 def assign(pred: np.ndarray, hunting: np.ndarray, prey_pos: np.ndarray) -> np.ndarray:
-    """Eq. (27) from the positions: `assign_prey` on this tick's distances."""
-    return assign_prey(prey_distances(pred, prey_pos), np.asarray(hunting, dtype=bool))
+    """Eq. (27) from the positions: `assign_prey` on this tick's distances, nobody pursued yet."""
+    kept = np.full(pred.shape[0], -1, dtype=np.int64)
+    return assign_prey(prey_distances(pred, prey_pos), np.asarray(hunting, bool), kept, np.inf)
 
 
 def modes_of(
@@ -285,3 +286,39 @@ def test_speed_is_saturated_per_predator(n_pred: int) -> None:
         p,
     )
     np.testing.assert_allclose(np.linalg.norm(v, axis=1), p.v_max)
+
+
+def test_a_pursued_prey_is_kept_and_never_taken_by_a_closer_predator() -> None:
+    """Assumption 1: predator 0 chases prey 0; predator 1, now closer to it, may not take it."""
+    pred = np.array([[0.0, 0.0], [9.0, 0.0]])
+    prey_pos = np.array([[10.0, 0.0], [30.0, 0.0]])
+    dist = prey_distances(pred, prey_pos)
+    both = np.array([True, True])
+    greedy = assign_prey(dist, both, np.array([-1, -1]), 50.0)
+    np.testing.assert_array_equal(greedy, [1, 0])  # re-deciding: predator 1 takes prey 0
+    np.testing.assert_array_equal(assign_prey(dist, both, np.array([0, -1]), 50.0), [0, 1])
+
+
+def test_a_prey_is_released_when_lost_caught_or_the_chase_abandoned() -> None:
+    pred = np.array([[0.0, 0.0], [9.0, 0.0]])
+    prey_pos = np.array([[10.0, 0.0], [30.0, 0.0]])
+    dist = prey_distances(pred, prey_pos)
+    both = np.array([True, True])
+    # Lost: beyond R_ps = 8 of its pursuer, the prey is free again for the nearest predator.
+    np.testing.assert_array_equal(assign_prey(dist, both, np.array([0, -1]), 8.0), [1, 0])
+    # Abandoned: predator 0 no longer hunts; its prey is free.
+    np.testing.assert_array_equal(
+        assign_prey(dist, np.array([False, True]), np.array([0, -1]), 50.0), [-1, 0]
+    )
+    # Caught: predator 0's prey is gone (-1 in `kept`); predator 1 keeps its own, and no prey
+    # is left for predator 0.
+    only = dist[:, 1:]
+    np.testing.assert_array_equal(assign_prey(only, both, np.array([-1, 0]), 50.0), [-1, 0])
+
+
+def test_a_prey_claimed_by_two_keepers_stays_with_the_closer() -> None:
+    pred = np.array([[0.0, 0.0], [7.0, 0.0]])
+    prey_pos = np.array([[10.0, 0.0], [40.0, 0.0]])
+    dist = prey_distances(pred, prey_pos)
+    got = assign_prey(dist, np.array([True, True]), np.array([0, 0]), 50.0)
+    np.testing.assert_array_equal(got, [1, 0])

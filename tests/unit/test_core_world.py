@@ -11,7 +11,7 @@ from hypothesis import strategies as st
 
 from swarmd.core.estimates import finite_difference
 from swarmd.core.evasion import approach_angle
-from swarmd.core.fleet import fleet_guidance
+from swarmd.core.fleet import FleetMemory, FleetObservation, fleet_guidance
 from swarmd.core.modes import FleetMode, PredatorMode, TargetMode
 from swarmd.core.params import WorldParams
 from swarmd.core.plant import disc_disturbance
@@ -357,3 +357,23 @@ def test_predators_starting_outside_the_no_go_circle_never_enter_it(seed: int) -
     assert d.min() >= p.predators.r_ft
     # They were hunting, not idling far away.
     assert any((w.adversaries.pred_mode == PredatorMode.HUNTING).any() for w in worlds)
+
+
+@pytest.mark.parametrize("distance", [25.0, 19.0, 15.0, 12.5, 11.0, 6.0])
+def test_a_stationary_target_is_approached_tapering_inside_the_arrival_radius(
+    distance: float,
+) -> None:
+    """The schema's arrival_radius (20 m by default): the approach speed to a stationary target
+    tapers linearly to zero inside it, in pursuit or not (pursuit_radius, 12 m, is another
+    radius). A bug had the taper start only inside the pursuit radius: speed 1.0 at 12.5 m,
+    then 0.6 at 11.9 m."""
+    p = world_params(0)
+    assert p.fleet.arrival_radius == 20.0
+    assert p.fleet.pursuit_radius < 15.0
+    pose = np.array([[60.0 - distance, 60.0, 0.0]])  # alone, heading at the target
+    obs = FleetObservation(pose, np.ones(1, bool), np.zeros((0, 2)), np.zeros(0, bool), TARGET[:2])
+    _, _, memory, _ = fleet_guidance(obs, FleetMemory.initial(pose, 0), DT, p)
+    speed = float(np.hypot(*memory.v_prev[0]))  # the combined velocity of eq. (18)
+    f = p.fleet
+    expected = min(f.v_max, f.lam * f.alpha * min(1.0, distance / f.arrival_radius))
+    assert speed == pytest.approx(expected, rel=1e-9)

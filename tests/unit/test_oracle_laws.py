@@ -389,8 +389,11 @@ def test_predator_laws_equal_the_oracle(seed: int, n: int, p: int) -> None:
         mode, o_predators.predator_modes(pred, prev, home, prey, pp.R_ps, pp.territory)
     )
     hunting = mode == predators.HUNTING
-    prey_of = predators.assign_prey(dist, hunting)
-    np.testing.assert_array_equal(prey_of, o_predators.assign_prey(pred, hunting, prey))
+    kept = rng.integers(-1, max(prey.shape[0], 1), p).astype(np.int64)  # claimed twice at times
+    prey_of = predators.assign_prey(dist, hunting, kept, pp.R_ps)
+    np.testing.assert_array_equal(
+        prey_of, o_predators.assign_prey(pred, hunting, prey, None, kept, pp.R_ps)
+    )
     np.testing.assert_allclose(
         predators.separation(pred, pp.r_pp), o_predators.separation(pred, pp.r_pp), **TOL
     )

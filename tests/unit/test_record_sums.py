@@ -18,8 +18,16 @@ class Reference(MetricsAccumulator):
     """MetricsAccumulator.update as it was in numpy (before the compiled sums)."""
 
     def update(  # type: ignore[override]
-        self, t, fleet_pos, mode, nearest, edges, n_clusters, pred_pos, pred_prey, target
-    ):
+        self, t, fleet_pos, mode, nearest, edges, n_clusters, pred_pos, pred_prey, target,
+        pred_mode,
+    ):  # fmt: skip
+        # A steal: q now pursued by p, at the last tick by o != p still hunting within R_ps.
+        for p, q in enumerate(pred_prey):
+            for o, before in enumerate(self.pred_prev_prey):
+                pursued = q >= 0 and o != p and before == q and pred_mode[o] == 1
+                if pursued and np.hypot(*(pred_pos[o] - fleet_pos[q])) <= self.R_ps:
+                    self.prey_steals += 1
+        self.pred_prev_prey = np.array(pred_prey, dtype=np.int64)
         self.steps += 1
         active = mode != FleetMode.INACTIVE
         self.survivors = int(active.sum())
@@ -73,7 +81,8 @@ def test_the_compiled_sums_give_the_reference_metrics(
     seed: int, n: int, p: int, ticks: int
 ) -> None:
     rng = np.random.default_rng(seed)
-    kw = {"r": 4.0, "eps": 0.5, "r_ft": 12.0, "dt": 0.1, "fleet_size": n, "n_predators": p}
+    kw = {"r": 4.0, "eps": 0.5, "r_ft": 12.0, "dt": 0.1, "fleet_size": n, "n_predators": p,
+          "R_ps": float(rng.uniform(5.0, 30.0))}  # fmt: skip
     ours, ref = MetricsAccumulator(**kw), Reference(**kw)
     target = rng.uniform(-10, 10, 2)
     for k in range(ticks):
@@ -85,9 +94,10 @@ def test_the_compiled_sums_give_the_reference_metrics(
         j = rng.integers(0, max(n, 1), m)
         edges = (i, j, rng.uniform(1.0, 8.0, m)) if n else (i[:0], j[:0], np.zeros(0))
         pred = target + rng.normal(0.0, 12.0, (p, 2))
-        prey = rng.integers(-1, max(n, 1), p)
+        prey = rng.integers(-1, max(n, 1), p) if n else np.full(p, -1)
+        pred_mode = rng.integers(0, 3, p).astype(np.int64)
         args = (k * 0.1, pos, modes.astype(np.int64), nearest, edges, int(rng.integers(1, 4)),
-                pred, prey.astype(np.int64), target)  # fmt: skip
+                pred, prey.astype(np.int64), target, pred_mode)  # fmt: skip
         ours.update(*args)
         ref.update(*args)
     assert ours.result() == ref.result()
