@@ -167,10 +167,10 @@ class MavlinkLink:
         frames = self.codecs[network].encode_velocity_setpoints(
             sysids, boot_ms, forward, turn_cw, down
         )
-        stamp = self.clock.unix(self.clock.now())
-        for frame, addr in zip(frames, addrs, strict=True):
-            self._sendto(network, frame, addr)
-            if self.tlog is not None:
+        self.counts.send_errors += self.transport.send_batch(network, frames, addrs)
+        if self.tlog is not None:
+            stamp = self.clock.unix(self.clock.now())
+            for frame in frames:
                 self.tlog.write(frame, stamp)
         self.counts.frames_out += len(frames)
 

@@ -43,6 +43,9 @@ class Transport(Protocol):
         """Send one datagram; False if it was dropped (a full send buffer drops it, as UDP
         does, unless `buffered`: then it waits in the loop's buffer)."""
 
+    def send_batch(self, network: int, frames: list[bytes], addrs: list[Addr]) -> int:
+        """frames[k] to addrs[k], unbuffered (a tick's setpoints); how many were dropped."""
+
 
 def _grow_receive_buffer(sock: socket.socket) -> None:
     """Every vehicle of a network sends on one physics tick, so hundreds of datagrams arrive
@@ -119,6 +122,18 @@ class UdpTransport:
             return False
         return True
 
+    def send_batch(self, network: int, frames: list[bytes], addrs: list[Addr]) -> int:
+        if network >= len(self._transports):
+            return len(frames)
+        send = self._socks[network].sendto
+        dropped = 0
+        for frame, addr in zip(frames, addrs, strict=True):
+            try:
+                send(frame, addr)
+            except (BlockingIOError, InterruptedError, ConnectionRefusedError):
+                dropped += 1
+        return dropped
+
 
 @dataclass(frozen=True, slots=True)
 class Datagram:
@@ -164,6 +179,11 @@ class MemoryTransport:
         if self.peer is not None:
             self.peer(datagram)
         return True
+
+    def send_batch(self, network: int, frames: list[bytes], addrs: list[Addr]) -> int:
+        return sum(
+            not self.sendto(network, frame, addr) for frame, addr in zip(frames, addrs, strict=True)
+        )
 
     def inject(self, network: int, addr: Addr, data: bytes) -> None:
         """A datagram arriving at swarmd's port of `network` from `addr` (dropped when the
