@@ -14,6 +14,7 @@ from __future__ import annotations
 import dataclasses
 from collections.abc import Callable
 from dataclasses import dataclass
+from functools import partial
 
 import numpy as np
 
@@ -107,12 +108,25 @@ class Setpoints:
 
 @dataclass(frozen=True, slots=True)
 class TickOut:
+    """The tick's setpoints and decisions; who left or rejoined and whether the mission ends
+    are worked out when asked, so that the daemon can send the setpoints first."""
+
     active: BoolArray  # flown in the network this tick
     setpoints: Setpoints
     mode: IntArray  # (N,) FleetMode after the tick
     info: FleetInfo
-    changes: tuple[Change, ...]
-    end: str | None  # why the mission ends with this tick, if it does
+    _changes: Callable[[], tuple[Change, ...]]
+    _end: Callable[[], str | None]
+
+    @property
+    def changes(self) -> tuple[Change, ...]:
+        """Who left the network this tick (and why) and who rejoined it."""
+        return self._changes()
+
+    @property
+    def end(self) -> str | None:
+        """Why the mission ends with this tick, if it does."""
+        return self._end()
 
 
 def setpoints(
@@ -164,8 +178,8 @@ class Tick:
             setpoints(active, u1, u2, s.rel_alt, self.altitude),
             memory.mode,
             info,
-            changes(s, carry.was_active, active, carry.ever_active),
-            self._end(s, active, memory.mode, info),
+            partial(changes, s, carry.was_active, active, carry.ever_active),
+            partial(self._end, s, active, memory.mode, info),
         )
         return out, Carry(memory, active, carry.ever_active | active)
 
