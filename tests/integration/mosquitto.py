@@ -12,6 +12,7 @@ import contextlib
 import getpass
 import json
 import os
+import random
 import shutil
 import socket
 import subprocess
@@ -56,6 +57,27 @@ def free_port() -> int:
     with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as sock:
         sock.bind((HOST, 0))
         return int(sock.getsockname()[1])
+
+
+def closed_port() -> int:
+    """A TCP port nothing listens on, outside the kernel's ephemeral range, for a port that
+    stays closed while clients try it: a connect to a closed port inside that range can be
+    given that very port as its own source and connect to itself (TCP simultaneous open),
+    which then holds the port and fails a later bind with "address already in use"."""
+    try:
+        low = int(Path("/proc/sys/net/ipv4/ip_local_port_range").read_text().split()[0])
+    except (OSError, ValueError, IndexError):
+        low = 32768  # Linux's default
+    rng = random.Random()
+    for _ in range(200):
+        port = rng.randrange(max(1024, low - 12000), low)
+        with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as sock:
+            try:
+                sock.bind((HOST, port))
+            except OSError:
+                continue
+            return port
+    return free_port()
 
 
 def _accepts(port: int) -> bool:
@@ -306,7 +328,7 @@ class Relay:
 
     def __init__(self, broker: Broker) -> None:
         self.broker = broker
-        self.port = free_port()
+        self.port = closed_port()  # closed until open(): clients are refused meanwhile
         self._server: asyncio.Server | None = None
         self._links: list[_Link] = []
         self._stale: list[asyncio.StreamWriter] = []  # broker sides left open by a cut
