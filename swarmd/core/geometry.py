@@ -1,4 +1,4 @@
-"""Vector helpers of Section II-A shared by the laws: u(v), v-perp, saturation, angle wrapping.
+"""Vector helpers of Section II-A shared by the laws: u(v), saturation, angle wrapping.
 
 The scalar forms (`wrap`, `unit2`, `saturate2`, `sign1`) are what the compiled laws call; the
 array forms run the same scalar code over rows, for the edges and the tests.
@@ -100,21 +100,3 @@ def norm(v: FloatArray) -> FloatArray:
     """Euclidean norm over the last axis."""
     out: FloatArray = np.sqrt(np.einsum("...i,...i->...", v, v))
     return out
-
-
-def perp(v: FloatArray) -> FloatArray:
-    """v-perp = [-v2, v1] (Section II-A): v rotated by +90 degrees."""
-    out = np.empty_like(v)
-    out[..., 0] = -v[..., 1]
-    out[..., 1] = v[..., 0]
-    return out
-
-
-def cross2(a: FloatArray, b: FloatArray) -> FloatArray:
-    """z-component of a x b: positive when b lies counter-clockwise (left) of a."""
-    return a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
-
-
-def heading_vector(theta: FloatArray) -> FloatArray:
-    """[cos th, sin th] for each heading."""
-    return np.stack((np.cos(theta), np.sin(theta)), axis=-1)

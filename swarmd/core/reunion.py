@@ -92,12 +92,14 @@ def nearest_other_cluster(
         by_y[lo:hi], key_y[lo:hi] = mem[oy], ys[oy]
     limit = reunion_range * reunion_range
     gaps = np.empty(n_clusters)
+    along_x = np.empty(n_clusters, np.bool_)  # the box lies farther along x than along y
     for k in range(n):
         qx, qy, own = pos[k, 0], pos[k, 1], labels[k]
         for c in range(n_clusters):
             gx = max(box[c, 0] - qx, qx - box[c, 1], 0.0)
             gy = max(box[c, 2] - qy, qy - box[c, 3], 0.0)
             gaps[c] = gx * gx + gy * gy
+            along_x[c] = gx >= gy
         d2, idx = limit, -1  # the search is bounded by the reunion range from the start
         for c in np.argsort(gaps):
             if c == own:
@@ -105,9 +107,7 @@ def nearest_other_cluster(
             if gaps[c] > d2:
                 break
             lo, hi = first[c], first[c + 1]
-            gx = max(box[c, 0] - qx, qx - box[c, 1], 0.0)
-            gy = max(box[c, 2] - qy, qy - box[c, 3], 0.0)
-            if gx >= gy:
+            if along_x[c]:
                 d2, idx = _sweep(qx, qx, qy, key_x[lo:hi], by_x[lo:hi], pos, d2, idx)
             else:
                 d2, idx = _sweep(qy, qx, qy, key_y[lo:hi], by_y[lo:hi], pos, d2, idx)

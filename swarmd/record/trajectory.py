@@ -63,13 +63,4 @@ class Recorder:
         )  # fmt: skip
 
     def done(self) -> Trajectory:
-        return Trajectory(
-            self.t,
-            self.fleet_pose,
-            self.fleet_mode,
-            self.fleet_cluster,
-            self.predator_pose,
-            self.predator_mode,
-            self.target_pose,
-            self.target_mode,
-        )
+        return Trajectory(*self.arrays())

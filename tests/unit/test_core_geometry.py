@@ -9,7 +9,12 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from swarmd.core.geometry import cross2, heading_vector, norm, perp, saturate, unit, wrap_angle
+from swarmd.core.geometry import norm, saturate, unit, wrap_angle
+from tests.oracle.geometry import (  # the oracle's, no longer the product's
+    cross2,
+    heading_vector,
+    perp,
+)
 
 angles = st.floats(-1e3, 1e3, allow_nan=False, allow_infinity=False)
 coords = st.floats(-1e3, 1e3, allow_nan=False, allow_infinity=False)
