@@ -51,10 +51,20 @@ def combine(
 
 
 @njit
+def atc_velocity(
+    graph: NeighbourGraph, edge_w: FloatArray, self_w: FloatArray, vg_prev: FloatArray,
+    v: FloatArray, mu: float,
+) -> FloatArray:  # fmt: skip
+    """Eq. (17) with the weights given: psi_i = (1 - mu) v^g_{i,k-1} + mu v_i, then
+    v^g_i = sum_l a_li psi_l."""
+    psi = (1.0 - mu) * vg_prev + mu * v
+    return combine(graph, edge_w, self_w, psi)
+
+
+@njit
 def atc_group_velocity(
     graph: NeighbourGraph, vg_prev: FloatArray, v: FloatArray, mu: float
 ) -> FloatArray:
-    """Eq. (17): psi_i = (1 - mu) v^g_{i,k-1} + mu v_i, then v^g_i = sum_l a_li psi_l."""
+    """Eq. (17) with the Metropolis weights of `graph`."""
     edge_w, self_w = metropolis_weights(graph)
-    psi = (1.0 - mu) * vg_prev + mu * v
-    return combine(graph, edge_w, self_w, psi)
+    return atc_velocity(graph, edge_w, self_w, vg_prev, v, mu)

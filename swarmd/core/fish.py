@@ -24,20 +24,21 @@ class NearestThreat(NamedTuple):
 
 @njit
 def nearest_threat(
-    pos: FloatArray, pred_pos: FloatArray, pred_seen: BoolArray, sensing_range: float
+    pos: FloatArray, pred_pos: FloatArray, pred_known: BoolArray, sensing_range: float
 ) -> NearestThreat:
-    """Step 5 of Algorithm 1: the nearest predator, among those the UAV can sense."""
+    """Step 5 of Algorithm 1: the nearest predator within sensing range, by each UAV's own
+    estimates `pred_pos` (n, P, 2), among those it knows (`pred_known`, (n, P))."""
     n = pos.shape[0]
     idx = np.full(n, -1, np.int64)
     off = np.zeros((n, 2))
     dist = np.full(n, np.inf)
     for k in range(n):
         best, best_d2, bx, by = -1, np.inf, 0.0, 0.0
-        for p in range(pred_pos.shape[0]):
-            if not pred_seen[p]:
+        for p in range(pred_pos.shape[1]):
+            if not pred_known[k, p]:
                 continue
-            dx = pos[k, 0] - pred_pos[p, 0]
-            dy = pos[k, 1] - pred_pos[p, 1]
+            dx = pos[k, 0] - pred_pos[k, p, 0]
+            dy = pos[k, 1] - pred_pos[k, p, 1]
             d2 = dx * dx + dy * dy
             if best < 0 or d2 < best_d2:
                 best, best_d2, bx, by = p, d2, dx, dy
@@ -71,10 +72,11 @@ def fish_velocity(
     pos: FloatArray,
     target: FloatArray,
     threat: NearestThreat,
-    pred_vel: FloatArray,
+    threat_vel: FloatArray,
     r_p: float,
 ) -> FloatArray:
-    """v^a of Algorithm 1 for each UAV.
+    """v^a of Algorithm 1 for each UAV, from its own estimates: of the target (n, 2), and of
+    its nearest threat's velocity (n, 2), eq. (22).
 
     Zone I, eq. (8): u(w^f - X). Zones II-III, eq. (9): c1 u((X - w^p)^perp), a step
     perpendicular to the predator with c1 = sign((X - w^p) . (w^p_k - w^p_{k-1})^perp): the
@@ -90,8 +92,7 @@ def fish_velocity(
         z = zone_of(threat.dist[k], r_p)
         ox, oy = threat.offset[k, 0], threat.offset[k, 1]
         if z == ZONE_II_III:
-            p = threat.index[k]
-            c1 = sign1(np.sign(pred_vel[p, 0] * oy - pred_vel[p, 1] * ox))
+            c1 = sign1(np.sign(threat_vel[k, 0] * oy - threat_vel[k, 1] * ox))
             ux, uy = unit2(-oy, ox)
             va[k, 0], va[k, 1] = c1 * ux, c1 * uy
         elif z == ZONE_IV:
@@ -99,5 +100,5 @@ def fish_velocity(
             gain = r_p - threat.dist[k]
             va[k, 0], va[k, 1] = ux * gain, uy * gain
         else:
-            va[k, 0], va[k, 1] = unit2(target[0] - pos[k, 0], target[1] - pos[k, 1])
+            va[k, 0], va[k, 1] = unit2(target[k, 0] - pos[k, 0], target[k, 1] - pos[k, 1])
     return va

@@ -20,8 +20,18 @@ import numpy as np
 
 from swarmd.core.clustering import components, dbscan_labels
 from swarmd.core.coherence import spacing_potential
-from swarmd.core.diffusion import atc_group_velocity
-from swarmd.core.estimates import finite_difference
+from swarmd.core.diffusion import atc_velocity, metropolis_weights
+from swarmd.core.estimates import (
+    NONE,
+    PRIOR,
+    Estimates,
+    Measurements,
+    diffuse,
+    memory_ticks,
+    sense,
+    usable,
+    velocities,
+)
 from swarmd.core.evasion import escape_one, escape_point
 from swarmd.core.fish import ZONE_I, ZONE_IV, fish_velocity, nearest_threat, zones
 from swarmd.core.geometry import BoolArray, FloatArray, IntArray, saturate2
@@ -35,16 +45,34 @@ from swarmd.core.tracking import Tracker, leash_one, track_one
 FORAGING, EVADING = int(FleetMode.FORAGING), int(FleetMode.EVADING)
 REUNITING, PURSUING = int(FleetMode.REUNITING), int(FleetMode.PURSUING)
 INACTIVE = int(FleetMode.INACTIVE)
+NO_NOISE = np.zeros((0, 1, 2))  # sensors without noise (swarmd.core.estimates.sense)
 
 
 class FleetObservation(NamedTuple):
-    """What the fleet knows at a tick: its own poses, the predators it can see, the target."""
+    """What the fleet senses at a tick: its own poses and, per UAV, its measurements of the
+    contacts (swarmd.core.estimates: the predators q < P, the target q = P)."""
 
     pose: FloatArray  # (N, 3)
     active: BoolArray  # (N,) flying and part of the network
-    pred_pos: FloatArray  # (P, 2)
-    pred_seen: BoolArray  # (P,) position known this tick
-    target: FloatArray  # (2,) known to all (Section II)
+    meas_pos: FloatArray  # (N, P + 1, 2) measured positions, world frame
+    meas_seen: BoolArray  # (N, P + 1) measured this tick
+
+    @staticmethod
+    def exact(
+        pose: FloatArray, active: BoolArray, pred_pos: FloatArray, pred_seen: BoolArray,
+        target: FloatArray, sensing_range: float,
+    ) -> FleetObservation:  # fmt: skip
+        """The observation of noiseless sensors: every active UAV measures the `pred_seen`
+        predators within sensing_range where they are, and the target."""
+        pose = np.ascontiguousarray(pose, dtype=np.float64)
+        active = np.ascontiguousarray(active, dtype=bool)
+        truth = np.vstack((np.reshape(pred_pos, (-1, 2)), np.reshape(target, (1, 2))))
+        visible = np.append(np.asarray(pred_seen, dtype=bool), True)
+        m = sense(
+            pose, active, np.ascontiguousarray(truth, dtype=np.float64), visible,
+            float(sensing_range), 0.0, 0.0, NO_NOISE,
+        )  # fmt: skip
+        return FleetObservation(pose, active, m.pos, m.seen)
 
 
 class FleetMemory(NamedTuple):
@@ -58,13 +86,11 @@ class FleetMemory(NamedTuple):
     esc_origin: FloatArray  # (N, 2) x(t0) of eq. (19)
     esc_heading: FloatArray  # (N,) th_d of eq. (21)
     esc_step: FloatArray  # (N,) n of eq. (19)
-    pred_prev: FloatArray  # (P, 2) last predator positions, for eq. (22)
-    pred_prev_seen: BoolArray  # (P,)
-    target_prev: FloatArray  # (2,) for eq. (23)
-    target_prev_valid: bool
+    estimates: Estimates  # each UAV's own picture of the contacts, Section V-B
 
     @staticmethod
-    def initial(pose: FloatArray, n_predators: int) -> FleetMemory:
+    def initial(pose: FloatArray, n_predators: int, target: FloatArray) -> FleetMemory:
+        """A fleet that knows only where the target is (a priori, Section II)."""
         n = pose.shape[0]
         return FleetMemory(
             tracker=Tracker.at(pose),
@@ -75,10 +101,7 @@ class FleetMemory(NamedTuple):
             esc_origin=np.ascontiguousarray(pose[:, :2], dtype=np.float64),
             esc_heading=np.ascontiguousarray(pose[:, 2], dtype=np.float64),
             esc_step=np.zeros(n),
-            pred_prev=np.zeros((n_predators, 2)),
-            pred_prev_seen=np.zeros(n_predators, dtype=bool),
-            target_prev=np.zeros(2),
-            target_prev_valid=False,
+            estimates=Estimates.initial(n, n_predators, np.asarray(target, dtype=np.float64)),
         )
 
 
@@ -91,8 +114,8 @@ class FleetInfo(NamedTuple):
     edge_i: IntArray  # (E,) fleet indices of the communication links of the tick
     edge_j: IntArray  # (E,)
     edge_dist: FloatArray  # (E,) their lengths
-    pred_vel: FloatArray  # (P, 2) the fleet's predator velocity estimates, eq. (22)
-    target_vel: FloatArray  # (2,) the target velocity estimate, eq. (23)
+    pred_vel: FloatArray  # (N, P, 2) each UAV's predator velocity estimates, eq. (22)
+    target_vel: FloatArray  # (N, 2) each UAV's target velocity estimate, eq. (23)
 
 
 class Network(NamedTuple):
@@ -107,8 +130,9 @@ class Network(NamedTuple):
 def restart(mem: FleetMemory, rows: BoolArray, pose: FloatArray) -> FleetMemory:
     """The memory with `rows` started afresh at `pose`, as FleetMemory.initial would: for a
     UAV that rejoins the network after being away (its old reference, group velocity and
-    escape line describe a past it did not fly)."""
-    fresh = FleetMemory.initial(pose, mem.pred_prev.shape[0])
+    escape line describe a past it did not fly; its estimates are kept, as old as they are)."""
+    est = mem.estimates
+    fresh = FleetMemory.initial(pose, est.age.shape[1] - 1, np.zeros(2))
     m = rows[:, None]
     return mem._replace(
         tracker=Tracker(
@@ -127,9 +151,12 @@ def restart(mem: FleetMemory, rows: BoolArray, pose: FloatArray) -> FleetMemory:
 
 
 def forget_threats(mem: FleetMemory) -> FleetMemory:
-    """The memory without its last sighting of the threats: the next tick estimates no velocity
-    from them (eqs. 22-23), as after a pause during which they moved unseen."""
-    return mem._replace(pred_prev_seen=np.zeros_like(mem.pred_prev_seen), target_prev_valid=False)
+    """The memory with every estimate made older than any measurement, as after a pause during
+    which the contacts moved unseen: kept until a new measurement comes, but no threat to act
+    on and no velocity from them (eqs. 22-23)."""
+    est = mem.estimates
+    age = np.where(est.age == NONE, NONE, PRIOR)
+    return mem._replace(estimates=Estimates(est.pos.copy(), age))
 
 
 @njit
@@ -161,8 +188,8 @@ def _combined_velocity(
     target_vel: FloatArray, f: Any, mobile: bool,
 ) -> FloatArray:  # fmt: skip
     """Eq. (18): v = lam (alpha v^a + beta v^b) + (1 - lam) v^g + gamma delta while v^a or v^b
-    acts (else v^g carries the UAV), plus the target's velocity for a UAV pursuing a mobile
-    target, saturated at v_max."""
+    acts (else v^g carries the UAV), plus its estimate of the target's velocity (n, 2) for a
+    UAV pursuing a mobile target, saturated at v_max."""
     n = va.shape[0]
     v = np.empty((n, 2))
     for k in range(n):
@@ -175,7 +202,7 @@ def _combined_velocity(
             v[k, c] = on * (f.alpha * va[k, c] + f.beta * vb[k, c]) + (1.0 - on) * vg[k, c]
             v[k, c] += f.gamma * delta[k, c]
             if mobile and pursuing[k]:
-                v[k, c] += target_vel[c]
+                v[k, c] += target_vel[k, c]
         v[k, 0], v[k, 1] = saturate2(v[k, 0], v[k, 1], f.v_max)
     return v
 
@@ -194,28 +221,43 @@ def guidance_tick(
     pose = obs.pose[idx]
     pos = np.ascontiguousarray(pose[:, :2])
     tr = mem.tracker
+    edge_w, self_w = metropolis_weights(graph)
 
-    # Section V-B: predator and target velocity estimates, eqs. (22)-(23).
-    pred_vel = finite_difference(
-        obs.pred_pos, mem.pred_prev, obs.pred_seen & mem.pred_prev_seen, dt
-    )
-    target_vel = np.zeros(2)
-    if mem.target_prev_valid:
-        target_vel[0] = (obs.target[0] - mem.target_prev[0]) / dt
-        target_vel[1] = (obs.target[1] - mem.target_prev[1]) / dt
+    # Section V-B: each UAV's estimates of the contacts by ATC diffusion (eqs. 2-5), their
+    # velocities by differences (eqs. 22-23); the laws below act on these, never on the truth.
+    remembered = memory_ticks(prm.estimation.memory, dt)
+    est = diffuse(
+        graph, edge_w, self_w, idx, mem.estimates, Measurements(obs.meas_pos, obs.meas_seen),
+        prm.estimation.mu, remembered,
+    )  # fmt: skip
+    vel = velocities(mem.estimates, est, idx, dt)
+    known = usable(est, idx, remembered)
+    n_pred = est.pos.shape[1] - 1
+    pred_est = np.empty((n, n_pred, 2))
+    target = np.empty((n, 2))
+    target_vel = np.empty((n, 2))
+    for k in range(n):
+        pred_est[k] = est.pos[idx[k], :n_pred]
+        target[k, 0], target[k, 1] = est.pos[idx[k], n_pred, 0], est.pos[idx[k], n_pred, 1]
+        target_vel[k, 0], target_vel[k, 1] = vel[k, n_pred, 0], vel[k, n_pred, 1]
 
     # Coherent motion (eq. 16) and diffusion of v^g (eq. 17), per cluster by construction.
     delta = spacing_potential(graph, s.r, s.social_range, s.cohesion)
-    vg = atc_group_velocity(graph, mem.vg[idx], mem.v_prev[idx], f.mu)
+    vg = atc_velocity(graph, edge_w, self_w, mem.vg[idx], mem.v_prev[idx], f.mu)
 
     # Algorithm 1 by zone, then pursuit of the target; a stationary one is approached with the
     # speed tapering to zero inside arrival_radius (pursuing or not: a radius of its own).
-    threat = nearest_threat(pos, obs.pred_pos, obs.pred_seen, f.sensing_range)
+    threat = nearest_threat(pos, pred_est, known[:, :n_pred], f.sensing_range)
+    threat_vel = np.zeros((n, 2))
+    for k in range(n):
+        if threat.index[k] >= 0:
+            threat_vel[k, 0] = vel[k, threat.index[k], 0]
+            threat_vel[k, 1] = vel[k, threat.index[k], 1]
     zone = zones(threat, f.r_p)
-    va = fish_velocity(pos, obs.target, threat, pred_vel, f.r_p)
+    va = fish_velocity(pos, target, threat, threat_vel, f.r_p)
     pursuing = np.zeros(n, np.bool_)
     for k in range(n):
-        dx, dy = obs.target[0] - pos[k, 0], obs.target[1] - pos[k, 1]
+        dx, dy = target[k, 0] - pos[k, 0], target[k, 1] - pos[k, 1]
         to_target = np.sqrt(dx * dx + dy * dy)
         pursuing[k] = zone[k] == ZONE_I and to_target < f.pursuit_radius
         if zone[k] == ZONE_I and not mobile and to_target < f.arrival_radius:
@@ -243,9 +285,8 @@ def guidance_tick(
             esc_step[k] = mem.esc_step[idx[k]] + 1.0
             if not escaping[k]:  # eq. (19)'s x(t0) and eq. (21)'s heading, once per escape
                 esc_origin[k, 0], esc_origin[k, 1] = x, y
-                p = threat.index[k]
                 esc_heading[k] = escape_one(
-                    threat.offset[k, 0], threat.offset[k, 1], pred_vel[p, 0], pred_vel[p, 1],
+                    threat.offset[k, 0], threat.offset[k, 1], threat_vel[k, 0], threat_vel[k, 1],
                     f.evasion_angle,
                 )  # fmt: skip
                 esc_step[k] = 1.0
@@ -275,6 +316,8 @@ def guidance_tick(
     vg_all, v_all = mem.vg.copy(), mem.v_prev.copy()
     escaping_all, origin_all = mem.escaping.copy(), mem.esc_origin.copy()
     heading_all, step_all = mem.esc_heading.copy(), mem.esc_step.copy()
+    pred_vel_all = np.zeros((n_all, n_pred, 2))
+    target_vel_all = np.zeros((n_all, 2))
     for k in range(n):
         a = idx[k]
         if zone[k] != ZONE_I:
@@ -294,14 +337,16 @@ def guidance_tick(
         vg_all[a, 0], vg_all[a, 1], v_all[a, 0], v_all[a, 1] = vg[k, 0], vg[k, 1], v[k, 0], v[k, 1]
         escaping_all[a], heading_all[a], step_all[a] = escape[k], esc_heading[k], esc_step[k]
         origin_all[a, 0], origin_all[a, 1] = esc_origin[k, 0], esc_origin[k, 1]
+        pred_vel_all[a] = vel[k, :n_pred]
+        target_vel_all[a, 0], target_vel_all[a, 1] = target_vel[k, 0], target_vel[k, 1]
     new_mem = FleetMemory(
         Tracker(ref, theta_d, primed), vg_all, v_all, mode, escaping_all, origin_all,
-        heading_all, step_all, obs.pred_pos.copy(), obs.pred_seen.copy(), obs.target.copy(),
-        True,
+        heading_all, step_all, est,
     )  # fmt: skip
     info = FleetInfo(
-        cluster, n_clusters, nearest, idx[graph.i], idx[graph.j], graph.dist, pred_vel, target_vel
-    )
+        cluster, n_clusters, nearest, idx[graph.i], idx[graph.j], graph.dist, pred_vel_all,
+        target_vel_all,
+    )  # fmt: skip
     return U1, U2, new_mem, info
 
 
@@ -312,9 +357,8 @@ def fleet_guidance(
     obs = FleetObservation(
         np.ascontiguousarray(obs.pose, dtype=np.float64),
         np.ascontiguousarray(obs.active, dtype=bool),
-        np.ascontiguousarray(obs.pred_pos, dtype=np.float64),
-        np.ascontiguousarray(obs.pred_seen, dtype=bool),
-        np.ascontiguousarray(obs.target, dtype=np.float64),
+        np.ascontiguousarray(obs.meas_pos, dtype=np.float64),
+        np.ascontiguousarray(obs.meas_seen, dtype=bool),
     )
     prm = record_of(params)[0]
     if params.spacing.min_samples <= 1:
@@ -349,9 +393,10 @@ def warm_up() -> None:
     )
 
     pose = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.5], [50.0, 0.0, 1.0]])
-    obs = FleetObservation(
-        pose, np.ones(3, dtype=bool), np.array([[0.5, 0.5]]), np.ones(1, dtype=bool), np.zeros(2)
-    )
+    obs = FleetObservation.exact(
+        pose, np.ones(3, dtype=bool), np.array([[0.5, 0.5]]), np.ones(1, dtype=bool), np.zeros(2),
+        10.0,
+    )  # fmt: skip
     params = WorldParams(
         spacing=SpacingParams(r=1.0, eps=0.1, social_range=1.1, comm_range=2.0),
         fleet=FleetParams(
@@ -380,4 +425,4 @@ def warm_up() -> None:
             k1=1.0, A_c=-np.eye(2), eta=0.1, boundary_layer=0.5, cos_min=0.1, leash=1.0
         ),
     )
-    fleet_guidance(obs, FleetMemory.initial(pose, 1), 0.1, params)
+    fleet_guidance(obs, FleetMemory.initial(pose, 1, np.zeros(2)), 0.1, params)

@@ -103,12 +103,23 @@ class ControlParams:
 
 
 @dataclass(frozen=True, slots=True)
+class EstimationParams:
+    """Each UAV's estimate of the predators and the target, Section V-B, eqs. (2)-(5)."""
+
+    mu: float = 1.0  # LMS step size mu_k of eq. (4); 1 takes each new measurement as it is
+    range_sd: float = 0.0  # standard deviation of a measured range, m
+    bearing_sd: float = 0.0  # standard deviation of a measured bearing, rad
+    memory: float = 0.0  # how long an estimate not refreshed still counts as a threat, s
+
+
+@dataclass(frozen=True, slots=True)
 class WorldParams:
     spacing: SpacingParams
     fleet: FleetParams
     predators: PredatorParams
     target: TargetParams
     control: ControlParams
+    estimation: EstimationParams = field(default_factory=EstimationParams)
 
 
 _SCALARS = {float: np.float64, int: np.int64, bool: np.bool_}

@@ -9,7 +9,9 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
+from swarmd.core.estimates import sense
 from swarmd.core.fleet import (
+    NO_NOISE,
     FleetInfo,
     FleetMemory,
     FleetObservation,
@@ -72,9 +74,8 @@ class World(NamedTuple):
             target_tracker=Tracker.at(target[None, :]),
         )
         pose = np.ascontiguousarray(fleet_pose, dtype=np.float64).copy()
-        return World(
-            0, 0.0, pose, np.ones(pose.shape[0], dtype=bool), FleetMemory.initial(pose, n_pred), adv
-        )
+        memory = FleetMemory.initial(pose, n_pred, target[:2])
+        return World(0, 0.0, pose, np.ones(pose.shape[0], dtype=bool), memory, adv)
 
 
 class StepInfo(NamedTuple):
@@ -85,17 +86,21 @@ class StepInfo(NamedTuple):
 
 
 @njit
-def observe(world: World) -> FleetObservation:
-    """The fleet's view of the world: every predator is visible to sensors in range (the range
-    is applied per UAV by the guidance); the target's position is known to all."""
+def observe(world: World, prm: Any, noise: FloatArray) -> FleetObservation:
+    """What the fleet's sensors measure of the world (swarmd.core.estimates.sense): each active
+    UAV the predators within its sensing range, and the target; `noise` a (N, P + 1, 2)
+    standard normal draw, empty for exact sensors."""
     adv = world.adversaries
-    return FleetObservation(
-        world.fleet_pose,
-        world.fleet_active,
-        np.ascontiguousarray(adv.pred_pose[:, :2]),
-        np.ones(adv.pred_pose.shape[0], np.bool_),
-        adv.target_pose[:2].copy(),
-    )
+    n_pred = adv.pred_pose.shape[0]
+    truth = np.empty((n_pred + 1, 2))
+    truth[:n_pred] = adv.pred_pose[:, :2]
+    truth[n_pred] = adv.target_pose[:2]
+    e = prm.estimation
+    m = sense(
+        world.fleet_pose, world.fleet_active, truth, np.ones(n_pred + 1, np.bool_),
+        prm.fleet.sensing_range, e.range_sd, e.bearing_sd, noise,
+    )  # fmt: skip
+    return FleetObservation(world.fleet_pose, world.fleet_active, m.pos, m.seen)
 
 
 @njit
@@ -187,11 +192,14 @@ def advance_world(
 
 @njit
 def world_step(
-    world: World, prm: Any, pred_v_max: FloatArray, dt: float, disturbance: FloatArray
-) -> tuple[World, StepInfo]:
-    """One tick of the whole model, fleet guidance and control then `advance_world`, for
-    clusters as connected components (DBSCAN min_samples = 1)."""
-    u1, u2, memory, info = guidance_step(observe(world), world.fleet_memory, dt, prm)
+    world: World, prm: Any, pred_v_max: FloatArray, dt: float, disturbance: FloatArray,
+    noise: FloatArray,
+) -> tuple[World, StepInfo]:  # fmt: skip
+    """One tick of the whole model, the fleet's sensing (`noise` as `observe` takes it),
+    guidance and control, then `advance_world`, for clusters as connected components (DBSCAN
+    min_samples = 1)."""
+    obs = observe(world, prm, noise)
+    u1, u2, memory, info = guidance_step(obs, world.fleet_memory, dt, prm)
     new_world, caught = advance_world(world, u1, u2, prm, pred_v_max, dt, disturbance, memory)
     return new_world, StepInfo(info, caught)
 
@@ -228,17 +236,23 @@ def advance(
 
 
 def step(
-    world: World, params: WorldParams, dt: float, disturbance: FloatArray | None = None
+    world: World,
+    params: WorldParams,
+    dt: float,
+    disturbance: FloatArray | None = None,
+    noise: FloatArray | None = None,
 ) -> tuple[World, StepInfo]:
     """One tick of the whole model: `world_step`, or with DBSCAN's min_samples > 1 the same
-    laws with the clusters relabelled by scikit-learn in between."""
+    laws with the clusters relabelled by scikit-learn in between. `noise`: the sensors' draw
+    (`observe`), None for exact sensors."""
     prm = record_of(params)[0]
     v_max = np.ascontiguousarray(params.predators.v_max, dtype=np.float64)
     dist = _disturbance(disturbance)
+    nz = NO_NOISE if noise is None else np.ascontiguousarray(noise, dtype=np.float64)
     if params.spacing.min_samples <= 1:
-        out: tuple[World, StepInfo] = world_step(world, prm, v_max, dt, dist)
+        out: tuple[World, StepInfo] = world_step(world, prm, v_max, dt, dist, nz)
         return out
-    obs = observe(world)
+    obs = observe(world, prm, nz)
     net = fleet_network(obs, params.spacing.comm_range, params.spacing.min_samples)
     u1, u2, memory, info = guidance_tick(obs, world.fleet_memory, net, dt, prm)
     new_world, caught = advance_world(world, u1, u2, prm, v_max, dt, dist, memory)

@@ -3,12 +3,15 @@ traffic receiver, fused into one picture and brought to the tick's time.
 
 Identification is by ICAO address, as sim_autopilot's perception assigns them: predator p is
 0xFA0000 + p, the target 0xFB0000 (a block no real aircraft holds); any other traffic is
-counted and left out of the guidance. Fusion keeps, per contact, the newest report from any
-vehicle. At a tick each contact's position is its report moved on by the reported velocity for
-the report's age (at most `timeout`); the guidance then estimates velocities from successive
-positions, eqs. (22)-(23), unchanged. A predator no vehicle has reported for `timeout` is not
-seen. The target's position is known a priori (Section II): the mission's until reported, then
-the last report's.
+counted and left out of the guidance.
+
+Each vehicle's own reports are its measurements (Section V-B): at a tick, vehicle k has
+measured contact q if it reported q within `timeout`, at the report's position moved on by the
+reported velocity for the report's age. The guidance runs each vehicle's estimator on them
+(swarmd.core.estimates), the same as offline. Beside them, the newest report of each contact
+from any vehicle makes the fleet's picture, for the flight log and the metrics; a predator no
+vehicle has reported for `timeout` is not seen there. The target's position is known a priori
+(Section II): the mission's until reported, then the last report's.
 """
 
 from __future__ import annotations
@@ -37,10 +40,54 @@ class Picture:
     pred_heading: FloatArray  # (P,) ccw from east, from the reported track
     target: FloatArray  # (2,)
     target_seen: bool  # reported within the timeout (else the last known or a-priori one)
+    meas_pos: FloatArray | None = None  # (N, P + 1, 2) each vehicle's measurements, world x, y
+    meas_seen: BoolArray | None = None  # (N, P + 1) measured within the timeout
+
+
+class _Reports:
+    """The newest report per row (and per vehicle, for a vehicle's own)."""
+
+    def __init__(self, shape: tuple[int, ...]) -> None:
+        self.lat = np.zeros(shape)
+        self.lon = np.zeros(shape)
+        self.amsl = np.zeros(shape)
+        self.vel = np.zeros((*shape, 2))  # east, north m/s
+        self.t = np.full(shape, -math.inf)
+
+    def grown(self, vehicles: int) -> _Reports:
+        """The same reports with room for `vehicles` rows (the first axis)."""
+        out = _Reports((vehicles, *self.t.shape[1:]))
+        k = self.t.shape[0]
+        for name in ("lat", "lon", "amsl", "vel", "t"):
+            getattr(out, name)[:k] = getattr(self, name)
+        return out
+
+    def put(
+        self, at: tuple[int, ...], lat: float, lon: float, amsl: float,
+        vel: tuple[float, float], now: float,
+    ) -> None:  # fmt: skip
+        if now < self.t[at]:
+            return  # an older report than the one held
+        self.lat[at], self.lon[at], self.amsl[at], self.t[at] = lat, lon, amsl, now
+        self.vel[at] = vel
+
+    def positions(
+        self, geodesy: Geodesy, now: float, timeout: float
+    ) -> tuple[FloatArray, BoolArray]:
+        """Every report brought to `now` (NaN where none), and which are within the timeout."""
+        age = now - self.t
+        known = np.isfinite(self.t)
+        pos = np.full((*self.t.shape, 2), np.nan)
+        if known.any():
+            pos[known] = geodesy.world(self.lat[known], self.lon[known], self.amsl[known])
+            ahead = np.clip(age[known], 0.0, timeout)
+            pos[known] += self.vel[known] * ahead[:, None]
+        return pos, age <= timeout
 
 
 class Contacts:
-    """The newest report per contact: rows 0..P-1 the predators, row P the target."""
+    """The newest report per contact (rows 0..P-1 the predators, row P the target), from any
+    vehicle and from each."""
 
     def __init__(
         self, n_predators: int, target: FloatArray, geodesy: Geodesy, timeout: float = 2.0
@@ -50,11 +97,8 @@ class Contacts:
         self.geodesy = geodesy
         self.timeout = timeout
         self.target_prior = np.asarray(target, dtype=np.float64).copy()
-        self.lat = np.zeros(rows)
-        self.lon = np.zeros(rows)
-        self.amsl = np.zeros(rows)
-        self.vel = np.zeros((rows, 2))  # east, north m/s
-        self.t = np.full(rows, -math.inf)
+        self.newest = _Reports((rows,))
+        self.own = _Reports((0, rows))  # per vehicle, grown as vehicles report
         self.reports = 0
         self.unknown = 0  # traffic that is neither a predator nor the target
         self.invalid = 0  # reports without valid coordinates
@@ -76,8 +120,11 @@ class Contacts:
         heading_cdeg: int,
         speed_cms: int,
         now: float,
+        vehicle: int = -1,
     ) -> bool:
-        """Fold in one ADSB_VEHICLE; False if it was left out (unknown or invalid)."""
+        """Fold in one ADSB_VEHICLE, received from fleet vehicle `vehicle` (its measurement;
+        -1 for traffic from elsewhere, which counts only in the fleet's picture); False if it
+        was left out (unknown or invalid)."""
         row = self.row(icao)
         if row is None:
             self.unknown += 1
@@ -87,29 +134,32 @@ class Contacts:
             self.invalid += 1
             return False
         self.reports += 1
-        if now < self.t[row]:
-            return True  # an older report than the one held
-        self.lat[row], self.lon[row], self.amsl[row] = lat, lon, alt_mm * 1e-3
+        vel = (0.0, 0.0)
         if flags & VALID_VELOCITY and flags & VALID_HEADING:
             track = math.radians(heading_cdeg * 0.01)  # clockwise from north
             speed = speed_cms * 0.01
-            self.vel[row] = speed * math.sin(track), speed * math.cos(track)
-        else:
-            self.vel[row] = 0.0
-        self.t[row] = now
+            vel = (speed * math.sin(track), speed * math.cos(track))
+        amsl = alt_mm * 1e-3
+        self.newest.put((row,), lat, lon, amsl, vel, now)
+        if vehicle >= 0:
+            if vehicle >= self.own.t.shape[0]:
+                self.own = self.own.grown(vehicle + 1)
+            self.own.put((vehicle, row), lat, lon, amsl, vel, now)
         return True
 
-    def picture(self, now: float) -> Picture:
-        """Every contact brought to `now` (one vectorised conversion for all of them)."""
-        age = now - self.t
-        seen = age <= self.timeout
-        known = np.isfinite(self.t)
-        pos = np.full((self.n_predators + 1, 2), np.nan)
-        if known.any():
-            pos[known] = self.geodesy.world(self.lat[known], self.lon[known], self.amsl[known])
-            ahead = np.clip(age[known], 0.0, self.timeout)
-            pos[known] += self.vel[known] * ahead[:, None]
-        heading = np.arctan2(self.vel[:, 1], self.vel[:, 0])
+    def picture(self, now: float, vehicles: int = 0) -> Picture:
+        """Every contact brought to `now` (one vectorised conversion for all of them): the
+        fleet's picture, and the measurements of vehicles 0 .. vehicles - 1."""
+        pos, seen = self.newest.positions(self.geodesy, now, self.timeout)
+        vel = self.newest.vel
+        heading = np.arctan2(vel[:, 1], vel[:, 0])
         p = self.n_predators
-        target = pos[p] if known[p] else self.target_prior
-        return Picture(pos[:p], seen[:p], heading[:p], target.copy(), bool(seen[p]))
+        target = pos[p] if np.isfinite(self.newest.t[p]) else self.target_prior
+        if self.own.t.shape[0] < vehicles:
+            self.own = self.own.grown(vehicles)
+        meas, measured = self.own.positions(self.geodesy, now, self.timeout)
+        meas, measured = meas[:vehicles], measured[:vehicles]
+        return Picture(
+            pos[:p], seen[:p], heading[:p], target.copy(), bool(seen[p]),
+            np.nan_to_num(meas), measured,
+        )  # fmt: skip

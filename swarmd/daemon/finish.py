@@ -81,6 +81,8 @@ class Finish:
         metrics: dict[str, Any] = {"mission": s.mission.name, "seed": s.mission.seed}
         if s.acc is not None:
             metrics.update(s.acc.result())
+        if s.est is not None:
+            metrics.update(s.est.result())
         metrics["shared_prey_ticks"] = None  # not observable over MAVLink
         metrics["prey_steals"] = None
         metrics.update(
@@ -96,4 +98,5 @@ class Finish:
                 "events": list(s.events),
             }
         )
-        return LiveResult(metrics, recorder.trajectory(), s.events)
+        errors = s.est.series_array() if s.est is not None else None
+        return LiveResult(metrics, recorder.trajectory(errors), s.events)

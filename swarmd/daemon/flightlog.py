@@ -49,7 +49,8 @@ class Recorder:
         self.predator_pose.append(pred_pose.copy())
         self.target_pose.append(target_pose.copy())
 
-    def trajectory(self) -> Trajectory:
+    def trajectory(self, estimation_error: FloatArray | None = None) -> Trajectory:
+        """The ticks put so far, with the estimation errors per tick if given."""
         k = len(self.t)
 
         def stack(rows: list[np.ndarray], shape: tuple[int, ...], dtype: type) -> np.ndarray:
@@ -64,6 +65,7 @@ class Recorder:
             predator_mode=np.full((k, self.n_pred), UNKNOWN_MODE, dtype=np.int64),
             target_pose=stack(self.target_pose, (3,), np.float64),
             target_mode=np.full(k, UNKNOWN_MODE, dtype=np.int64),
+            estimation_error=estimation_error,
         )
 
 

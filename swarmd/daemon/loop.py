@@ -98,7 +98,7 @@ class GuidanceLoop:
             terminated=r.terminated.copy(),
             free=s.takeovers.free,
             flying=s.flying.copy(),
-            picture=s.contacts.picture(now),
+            picture=s.contacts.picture(now, r.size),
             resumed=resumed,
         )
 
@@ -140,6 +140,13 @@ class GuidanceLoop:
         assert acc is not None  # both made by the daemon before the clock starts
         assert recorder is not None
         accumulate(acc, t, pose, mode, info, picture.pred_pos, picture.pred_seen, picture.target)
+        if s.est is not None and s.carry is not None:
+            # Live, the estimates are compared with the newest report of any vehicle.
+            seen = np.append(picture.pred_seen, True)
+            truth = np.where(seen[:, None], np.vstack((picture.pred_pos, picture.target)), np.nan)
+            s.est.update(
+                t, s.carry.memory.estimates, out.active, truth, info.cluster, info.n_clusters
+            )
         pred_pose = np.column_stack((picture.pred_pos, picture.pred_heading))
         target = np.array([picture.target[0], picture.target[1], 0.0])
         recorder.put(t, pose, mode, info.cluster, pred_pose, target)

@@ -238,7 +238,6 @@ class Roster:
             self.on_text(i, mav.integer(msg, "severity"), mav.text(msg, "text"))
 
     def _adsb(self, i: int, msg: mav.Message, now: float) -> None:
-        del i
         self.contacts.report(
             mav.integer(msg, "ICAO_address"),
             mav.integer(msg, "flags"),
@@ -248,6 +247,7 @@ class Roster:
             mav.integer(msg, "heading"),
             mav.integer(msg, "hor_velocity"),
             now - mav.integer(msg, "tslc"),
+            vehicle=i,
         )
 
     def _ignore(self, i: int, msg: mav.Message, now: float) -> None:

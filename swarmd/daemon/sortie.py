@@ -23,6 +23,7 @@ from swarmd.daemon.takeover import Takeovers
 from swarmd.daemon.tick import Carry, Tick
 from swarmd.mission import Mission, target_pose, world_params
 from swarmd.mqtt.payloads import MissionPhase
+from swarmd.record.estimation import EstimationAccumulator
 from swarmd.record.metrics import MetricsAccumulator
 
 
@@ -65,6 +66,7 @@ class Sortie:
     carry: Carry | None = None  # the guidance's memory, from the first tick on
     recorder: Recorder | None = None
     acc: MetricsAccumulator | None = None
+    est: EstimationAccumulator | None = None
     # Per fleet index, once the fleet is known:
     streaming: BoolArray = field(default_factory=_none)  # gets a setpoint every dt
     flying: BoolArray = field(default_factory=_none)  # brought up at least once

@@ -15,6 +15,7 @@ from typing import Any
 import numpy as np
 
 from swarmd.clock import Clock
+from swarmd.core.estimates import memory_ticks
 from swarmd.daemon import protocol
 from swarmd.daemon.flight import BringUp, FlightError, Pilot
 from swarmd.daemon.flightlog import Recorder
@@ -23,6 +24,8 @@ from swarmd.daemon.muster import bring_up_plan
 from swarmd.daemon.roster import Roster
 from swarmd.daemon.sortie import Sortie
 from swarmd.daemon.tick import Carry
+from swarmd.mission import target_pose
+from swarmd.record.estimation import EstimationAccumulator
 from swarmd.record.metrics import MetricsAccumulator
 
 SUPERVISE_PERIOD = 0.5  # mission seconds between checks for vehicles to fly back
@@ -62,7 +65,13 @@ class Supervisor:
             fleet_size=n,
             n_predators=s.n_pred,
         )
-        s.carry = Carry.initial(self.roster.poses(), s.n_pred)
+        s.est = EstimationAccumulator(
+            n_predators=s.n_pred,
+            dt=m.dt,
+            r=p.spacing.r,
+            memory_ticks=memory_ticks(p.estimation.memory, m.dt),
+        )
+        s.carry = Carry.initial(self.roster.poses(), s.n_pred, target_pose(m)[:2])
         if s.paused:  # `hold` came during bring-up
             self.pause()
         # The cyclic garbage collector runs when it pleases, so a collection can land inside a

@@ -77,10 +77,11 @@ class Carry:
     ever_active: BoolArray
 
     @staticmethod
-    def initial(pose: FloatArray, n_predators: int) -> Carry:
+    def initial(pose: FloatArray, n_predators: int, target: FloatArray) -> Carry:
+        """Nobody in the network yet; the fleet knows the target a priori (Section II)."""
         n = pose.shape[0]
         none = np.zeros(n, dtype=bool)
-        return Carry(FleetMemory.initial(pose, n_predators), none, none.copy())
+        return Carry(FleetMemory.initial(pose, n_predators, target), none, none.copy())
 
     def out_of_network(self) -> Carry:
         """Everyone counted out (a hold): each rejoins, memory restarted, when flown again."""
@@ -139,6 +140,14 @@ def setpoints(
     return Setpoints(np.where(active, u1, 0.0), np.where(active, -u2, 0.0), down)
 
 
+def measurements(picture: Picture, n: int) -> tuple[FloatArray, BoolArray]:
+    """Each vehicle's measurements of the contacts (its own ADSB_VEHICLE reports), or none."""
+    rows = picture.pred_pos.shape[0] + 1
+    if picture.meas_pos is None or picture.meas_seen is None:
+        return np.zeros((n, rows, 2)), np.zeros((n, rows), dtype=bool)
+    return picture.meas_pos, picture.meas_seen
+
+
 def hold_setpoints(rel_alt: FloatArray, altitude: float) -> Setpoints:
     """Zero velocity for everyone (no tick flies), the altitude held."""
     zero = np.zeros(rel_alt.size)
@@ -169,9 +178,7 @@ class Tick:
         back = active & ~carry.was_active & carry.ever_active
         if back.any():
             memory = restart(memory, back, s.pose)
-        picture = s.picture
-        pred_pos = np.nan_to_num(picture.pred_pos)  # the core ignores what is not seen
-        obs = FleetObservation(s.pose, active, pred_pos, picture.pred_seen, picture.target)
+        obs = FleetObservation(s.pose, active, *measurements(s.picture, s.pose.shape[0]))
         u1, u2, memory, info = self.guidance(obs, memory, s.elapsed, p)
         out = TickOut(
             active,

@@ -12,6 +12,7 @@ import numpy as np
 from swarmd.core.geometry import FloatArray
 from swarmd.core.params import (
     ControlParams,
+    EstimationParams,
     FleetParams,
     PredatorParams,
     SpacingParams,
@@ -50,7 +51,7 @@ def fleet_params(m: Mission) -> FleetParams:
         yaw_rate_max=math.radians(f.yaw_rate_max_deg_s),
         r_p=g.r_p,
         r_down=m.predators.r_down,
-        sensing_range=g.resolved_sensing_range,
+        sensing_range=m.resolved_sensing_range,
         evasion_angle=math.radians(g.evasion_angle_deg),
         evasion_speed=m.resolved_evasion_speed,
         line_escape=g.evasion_planner == "line",
@@ -109,6 +110,18 @@ def world_params(m: Mission) -> WorldParams:
         predators=predator_params(m),
         target=target_params(m),
         control=control_params(m),
+        estimation=estimation_params(m),
+    )
+
+
+def estimation_params(m: Mission) -> EstimationParams:
+    """Section V-B's sensors and diffusion; the bearing in radians."""
+    e = m.estimation
+    return EstimationParams(
+        mu=e.mu,
+        range_sd=e.range_sd,
+        bearing_sd=math.radians(e.bearing_sd_deg),
+        memory=e.memory,
     )
 
 

@@ -285,7 +285,12 @@ class Guidance(_Model):
     )
     sensing_range: PositiveOrNull = Field(
         default=None,
-        description="How far a UAV perceives a predator, m; >= r_p; null = 2 r_p (Fig. 6 zone II).",
+        description=(
+            "How far a UAV's sensor measures a predator, m; >= r_p; null = 2 r_p (the outer edge "
+            "of Fig. 6's zone II) plus the distance a predator and a UAV close in two ticks at "
+            "full speed, so that a predator entering zone II has been measured twice and its "
+            "velocity is known (eq. 22 differences two estimates)."
+        ),
     )
     evasion_angle_deg: float = Field(
         default=45.0, gt=0, le=90, description="Escape angle θ_c of eq. (21), degrees, in (0, 90]."
@@ -316,21 +321,52 @@ class Guidance(_Model):
         ),
     )
 
-    @property
-    def resolved_sensing_range(self) -> float:
-        """sensing_range, or 2 r_p: the outer edge of zone II of Fig. 6."""
-        return self.sensing_range if self.sensing_range is not None else 2.0 * self.r_p
-
     @model_validator(mode="after")
     def _check(self) -> Self:
         """A UAV must sense a predator before it is inside r_p."""
         errors: list[InitErrorDetails] = []
-        sensing = self.resolved_sensing_range
-        if sensing < self.r_p:
+        sensing = self.sensing_range
+        if sensing is not None and sensing < self.r_p:
             text = f"must be >= guidance.r_p ({self.r_p!r}), got {show(sensing)}"
             errors.append(_rule(("sensing_range",), text, sensing))
         _raise_if_any("Guidance", errors)
         return self
+
+
+class Estimation(_Model):
+    """Each UAV's estimate of the predators and the target, Section V-B: a range-and-bearing
+    measurement, the LMS adapt step of eq. (4), the combine over its neighbours (eq. 3).
+
+    The noise is zero by default: the paper gives none (its positions come "using a GPS") and
+    its figures show none, and with zero noise every UAV's estimate of what it senses is the
+    truth, so the scenarios fly as with perfect knowledge."""
+
+    mu: float = Field(
+        default=1.0,
+        gt=0,
+        le=1,
+        description=(
+            "LMS step size μ_k of eq. (4), in (0, 1]: 1 takes each measurement as it is; smaller "
+            "values average noise over ticks and lag a moving contact."
+        ),
+    )
+    range_sd: float = Field(
+        default=0.0, ge=0, description="Standard deviation of a measured range, m; >= 0."
+    )
+    bearing_sd_deg: float = Field(
+        default=0.0,
+        ge=0,
+        le=90,
+        description="Standard deviation of a measured bearing, degrees, in [0, 90].",
+    )
+    memory: float = Field(
+        default=0.0,
+        ge=0,
+        description=(
+            "How long a predator estimate no UAV has refreshed still counts as a threat, s; 0 = "
+            "only what was measured this tick (by the UAV or a neighbour)."
+        ),
+    )
 
 
 def _eigen_text(value: complex) -> str:
@@ -559,6 +595,10 @@ class Mission(_Model):
     disturbance: Disturbance = Field(
         default=Disturbance(), description="The bounded disturbance Δ of eq. (38)."
     )
+    estimation: Estimation = Field(
+        default=Estimation(),
+        description="Sensor noise and the diffusion of the adversaries' estimates (Section V-B).",
+    )
     faults: tuple[LinkSilence, ...] = Field(
         default=(),
         description=(
@@ -572,6 +612,16 @@ class Mission(_Model):
         """guidance.evasion_speed, or fleet.v_max."""
         speed = self.guidance.evasion_speed
         return speed if speed is not None else self.fleet.v_max
+
+    @property
+    def resolved_sensing_range(self) -> float:
+        """guidance.sensing_range, or 2 r_p plus two ticks of the fastest predator and a UAV
+        closing at full speed (see Guidance.sensing_range)."""
+        sensing = self.guidance.sensing_range
+        if sensing is not None:
+            return sensing
+        fastest = max((p.v_max for p in self.predators.agents), default=0.0)
+        return 2.0 * self.guidance.r_p + 2.0 * self.dt * (fastest + self.fleet.speed_max)
 
     @property
     def resolved_pursuit_radius(self) -> float:

@@ -248,13 +248,15 @@ def _draw_predators(ax: Axes, traj: Trajectory, idx: IntArray) -> None:
 
 def timeseries_figure(traj: Trajectory, r: float, eps: float, title: str) -> Figure:
     """Stacked panels over time: survivors and clusters, UAVs per mode, spacing compliance
-    (eq. 15) and minimum separation."""
+    (eq. 15), minimum separation and, when recorded, the estimation errors (Section V-B)."""
     idx = decimation(traj.t.shape[0])
     t = traj.t[idx]
     mode = traj.fleet_mode[idx]
     pos = traj.fleet_pose[idx]
-    fig = _new_figure((10.0, 9.0))
-    axes = fig.subplots(4, 1, sharex=True)
+    errors = traj.estimation_error
+    panels = 4 if errors is None or errors.shape[0] != traj.t.shape[0] else 5
+    fig = _new_figure((10.0, 9.0 if panels == 4 else 11.0))
+    axes = fig.subplots(panels, 1, sharex=True)
     fig.suptitle(title)
 
     ax = axes[0]
@@ -301,8 +303,16 @@ def timeseries_figure(traj: Trajectory, r: float, eps: float, title: str) -> Fig
     )
     ax.set_ylim(bottom=0.0)
     ax.set_ylabel("min separation [m]")
-    ax.set_xlabel("t [s]")
     ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize="small", frameon=False)
+    if panels == 5 and errors is not None:
+        ax = axes[4]
+        ax.plot(t, errors[idx, 0], color="tab:red", linewidth=1.0, label="predators (max)")
+        ax.plot(t, errors[idx, 1], color="tab:green", linewidth=1.0, label="target (max)")
+        ax.axhline(r / 2, color="black", linestyle=":", linewidth=1.0, label=f"r/2 = {r / 2:g}")
+        ax.set_ylim(bottom=0.0)
+        ax.set_ylabel("estimate\nerror [m]")
+        ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize="small", frameon=False)
+    axes[-1].set_xlabel("t [s]")
     for a in axes:
         a.grid(True, linewidth=0.4, alpha=0.5)
     if t.size > 1:

@@ -22,6 +22,9 @@ class Trajectory:
     predator_mode: IntArray  # (T, P)
     target_pose: FloatArray  # (T, 3)
     target_mode: IntArray  # (T,)
+    # (T, 2) per tick: the largest error of a predator estimate the laws act on (NaN when no
+    # UAV holds one) and of a target estimate (swarmd.record.estimation); None if not recorded.
+    estimation_error: FloatArray | None = None
 
 
 class Recorder:
@@ -62,5 +65,10 @@ class Recorder:
             self.predator_mode, self.target_pose, self.target_mode,
         )  # fmt: skip
 
-    def done(self) -> Trajectory:
-        return Trajectory(*self.arrays())
+    def done(self, estimation_error: FloatArray | None = None) -> Trajectory:
+        """The trajectory, with the estimation errors per tick if given."""
+        t, fleet_pose, mode, cluster, pred_pose, pred_mode, target, target_mode = self.arrays()
+        return Trajectory(
+            t, fleet_pose, mode, cluster, pred_pose, pred_mode, target, target_mode,
+            estimation_error,
+        )  # fmt: skip

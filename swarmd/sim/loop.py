@@ -9,9 +9,11 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
+from swarmd.core.fleet import NO_NOISE
 from swarmd.core.geometry import BoolArray, FloatArray, IntArray
 from swarmd.core.jit import njit
 from swarmd.core.world import World, world_step
+from swarmd.record.estimation import EstimationBlock, estimation_sums
 from swarmd.record.sums import tick_sums
 
 
@@ -31,17 +33,23 @@ class Recording(NamedTuple):
 
 @njit
 def fly(
-    world: World, prm: Any, pred_v_max: FloatArray, dt: float, draws: FloatArray, k0: int,
+    world: World, prm: Any, pred_v_max: FloatArray, dt: float, draws: FloatArray,
+    noise: FloatArray, k0: int,
     left_zone: BoolArray, prev_prey: IntArray, r: float, eps: float, r_ft: float, R_ps: float,
-    sums: Any, clusters: IntArray, rec: Recording,
+    sums: Any, clusters: IntArray, rec: Recording, est: EstimationBlock, n_active: IntArray,
 ) -> World:  # fmt: skip
-    """Fly ticks k0 .. k0 + len(draws) - 1 (disturbance draws[i] at tick k0 + i); tick i's metric
+    """Fly ticks k0 .. k0 + len(draws) - 1 (disturbance draws[i] and, unless `noise` is empty,
+    the sensors' noise[i] at tick k0 + i); tick i's metric
     sums go to sums[i] and its cluster count to clusters[i]; the state each tick starts from
-    and the modes it decides go to `rec` at row k0 + i. Returns the world after the last."""
+    and the modes it decides go to `rec` at row k0 + i; the estimates' errors against the
+    truth go to `est` and the number of active UAVs to n_active[i]. Returns the world after the
+    last."""
     recording = rec.t.shape[0] > 0
+    noisy = noise.shape[0] > 0
     for i in range(draws.shape[0]):
         before = world
-        world, info = world_step(world, prm, pred_v_max, dt, draws[i])
+        nz = noise[i] if noisy else NO_NOISE
+        world, info = world_step(world, prm, pred_v_max, dt, draws[i], nz)
         adv, old = world.adversaries, before.adversaries
         fleet = info.fleet
         tick_sums(
@@ -51,6 +59,15 @@ def fly(
             left_zone, r, eps, r_ft, adv.pred_mode, prev_prey, R_ps,
         )  # fmt: skip
         clusters[i] = fleet.n_clusters
+        truth = np.empty((old.pred_pose.shape[0] + 1, 2))
+        truth[:-1] = old.pred_pose[:, :2]
+        truth[-1] = old.target_pose[:2]
+        estimation_sums(
+            est.rows, est.hist, est.sighted, est.agreed, i, world.fleet_memory.estimates,
+            before.fleet_active, truth, fleet.cluster, fleet.n_clusters, est.memory_ticks,
+            est.tol, est.edges,
+        )  # fmt: skip
+        n_active[i] = np.count_nonzero(before.fleet_active)
         if recording:
             k = k0 + i
             rec.t[k] = k * dt

@@ -16,12 +16,14 @@ from typing import Any
 
 import numpy as np
 
+from swarmd.core.estimates import memory_ticks
 from swarmd.core.geometry import FloatArray
 from swarmd.core.jit import COMPILED
 from swarmd.core.params import WorldParams, record_of
 from swarmd.core.plant import disc_disturbances
 from swarmd.core.world import World, step
 from swarmd.mission import Mission, fleet_poses, predator_poses, target_pose, world_params
+from swarmd.record.estimation import EstimationAccumulator
 from swarmd.record.metrics import MetricsAccumulator
 from swarmd.record.sums import SUMS
 from swarmd.record.trajectory import Recorder, Trajectory
@@ -72,27 +74,44 @@ def simulate(
         n_predators=n_pred,
         R_ps=params.predators.R_ps,
     )
+    est = EstimationAccumulator(
+        n_predators=n_pred,
+        dt=dt,
+        r=params.spacing.r,
+        memory_ticks=memory_ticks(params.estimation.memory, dt),
+    )
     rec = Recorder(n_steps if record else 0, n, n_pred)
     blocks = not stepwise and params.spacing.min_samples <= 1
     prm = record_of(params)[0]
     v_max = np.ascontiguousarray(params.predators.v_max, dtype=np.float64)
     sums = np.zeros(DRAW_TICKS, dtype=SUMS)
+    block = est.block(DRAW_TICKS)
+    n_active = np.zeros(DRAW_TICKS, dtype=np.int64)
     clusters = np.zeros(DRAW_TICKS, dtype=np.int64)
     every = max(1, n_steps // 100)
     start = time.perf_counter()
+    e = params.estimation
+    noisy = e.range_sd > 0.0 or e.bearing_sd > 0.0
+    no_noise = np.zeros((0, n, n_pred + 1, 2))
     for k0 in range(0, n_steps, DRAW_TICKS):
         m = min(DRAW_TICKS, n_steps - k0)
         draws = disc_disturbances(rng, m, n + n_pred + 1, bound)
+        noise = rng.standard_normal((m, n, n_pred + 1, 2)) if noisy else no_noise
         if blocks:
             world = fly(
-                world, prm, v_max, dt, draws, k0, acc.pred_left_zone, acc.pred_prev_prey,
+                world, prm, v_max, dt, draws, noise, k0, acc.pred_left_zone, acc.pred_prev_prey,
                 acc.r, acc.eps, acc.r_ft, acc.R_ps, sums, clusters, Recording(*rec.arrays()),
+                block, n_active,
             )  # fmt: skip
             for i in range(m):
                 acc.add((k0 + i) * dt, sums[i], int(clusters[i]))
+            est.add_block(k0 * dt, block, m, n_active)
         else:
             for i in range(m):
-                world = _tick(world, params, dt, draws[i], k0 + i, acc, rec if record else None)
+                nz = noise[i] if noisy else None
+                world = _tick(
+                    world, params, dt, draws[i], nz, k0 + i, acc, est, rec if record else None
+                )
         if progress is not None:
             for k in range(k0, k0 + m):
                 if k % every == 0 or k == n_steps - 1:
@@ -103,9 +122,11 @@ def simulate(
         "seed": seed,
         "engine": "compiled" if COMPILED else "uncompiled",
         **acc.result(),
+        **est.result(),
         "wall_time_s": wall,
     }
-    return SimResult(mission.name, seed, metrics, rec.done() if record else None)
+    traj = rec.done(est.series_array()) if record else None
+    return SimResult(mission.name, seed, metrics, traj)
 
 
 def _tick(
@@ -113,13 +134,15 @@ def _tick(
     params: WorldParams,
     dt: float,
     draw: FloatArray,
+    noise: FloatArray | None,
     k: int,
     acc: MetricsAccumulator,
+    est: EstimationAccumulator,
     rec: Recorder | None,
 ) -> World:
     """Tick k flown by `step`, folded into the metrics and the recording."""
     before = world
-    world, info = step(world, params, dt, draw)
+    world, info = step(world, params, dt, draw, noise)
     mode = world.fleet_memory.mode
     adv, old = world.adversaries, before.adversaries
     t = k * dt
@@ -129,6 +152,9 @@ def _tick(
         t, before.fleet_pose[:, :2], mode, fleet.nearest, edges, fleet.n_clusters,
         old.pred_pose[:, :2], adv.pred_prey, old.target_pose[:2], adv.pred_mode,
     )  # fmt: skip
+    truth = np.vstack((old.pred_pose[:, :2], old.target_pose[None, :2]))
+    est.update(t, world.fleet_memory.estimates, before.fleet_active, truth, fleet.cluster,
+               fleet.n_clusters)  # fmt: skip
     if rec is not None:
         poses = (before.fleet_pose, old.pred_pose, old.target_pose)
         rec.put(k, t, poses, mode, fleet.cluster, adv.pred_mode, adv.target_mode)

@@ -21,7 +21,8 @@ import numpy as np
 from sklearn.cluster import DBSCAN
 
 from swarmd.core import world as product_world
-from swarmd.core.fleet import FleetMemory, FleetObservation
+from swarmd.core.estimates import NONE, PRIOR, Estimates
+from swarmd.core.fleet import FleetInfo, FleetMemory, FleetObservation
 from swarmd.core.modes import PredatorMode
 from swarmd.core.params import (
     ControlParams,
@@ -183,7 +184,17 @@ def random_fleet(
         target = pos[rng.integers(0, n)] + rng.normal(0.0, f.pursuit_radius, 2)
     else:
         target = rng.uniform(-200.0, 200.0, 2)
-    obs = FleetObservation(pose, active, pred, seen, target)
+    obs = FleetObservation.exact(pose, active, pred, seen, target, f.sensing_range)
+    # The oracle keeps one last sighting for the fleet: every UAV holds it (tiled).
+    pred_prev = pred + rng.normal(0.0, 0.3, (p, 2))
+    pred_prev_seen = rng.random(p) < 0.8
+    target_prev = target + rng.normal(0.0, 0.2, 2)
+    est_pos = np.zeros((n, p + 1, 2))
+    est_pos[:, :p] = pred_prev
+    est_pos[:, p] = target_prev
+    est_age = np.full((n, p + 1), NONE, dtype=np.int64)
+    est_age[:, :p] = np.where(pred_prev_seen, 0, NONE)
+    est_age[:, p] = 0 if rng.random() < 0.7 else PRIOR
     mem = FleetMemory(
         tracker=Tracker(
             pos + rng.normal(0.0, params.control.leash, (n, 2)),
@@ -197,10 +208,7 @@ def random_fleet(
         esc_origin=pos + rng.normal(0.0, 3.0, (n, 2)),
         esc_heading=rng.uniform(-np.pi, np.pi, n),
         esc_step=rng.integers(0, 8, n).astype(np.float64),
-        pred_prev=pred + rng.normal(0.0, 0.3, (p, 2)),
-        pred_prev_seen=rng.random(p) < 0.8,
-        target_prev=target + rng.normal(0.0, 0.2, 2),
-        target_prev_valid=bool(rng.random() < 0.7),
+        estimates=Estimates(est_pos, est_age),
     )
     return obs, mem
 
@@ -211,9 +219,10 @@ def random_world(
     """A world whose predators idle, hunt and return, crowd each other and the target's zone,
     catch UAVs; the fleet's memory as `random_fleet` draws it."""
     obs, mem = random_fleet(rng, params, n, p)
+    truth = oracle_observation(obs)
     pp = params.predators
     pred_theta = rng.uniform(-np.pi, np.pi, p)
-    pred_pose = np.column_stack((obs.pred_pos, pred_theta))
+    pred_pose = np.column_stack((truth.pred_pos, pred_theta))
     # Some predators right on a UAV (caught within r_down), some near the target's zone.
     for q in range(p):
         kind = rng.random()
@@ -222,9 +231,9 @@ def random_world(
                 0.0, params.fleet.r_down * 0.5, 2
             )
         elif kind < 0.45:
-            pred_pose[q, :2] = obs.target + rng.normal(0.0, pp.r_ft + pp.guard, 2)
+            pred_pose[q, :2] = truth.target + rng.normal(0.0, pp.r_ft + pp.guard, 2)
     home = pred_pose[:, :2] + rng.normal(0.0, 30.0, (p, 2))  # some far from home: returning
-    target_pose = np.array([*obs.target, rng.uniform(-np.pi, np.pi)])
+    target_pose = np.array([*truth.target, rng.uniform(-np.pi, np.pi)])
     adv = product_world.Adversaries(
         pred_pose=pred_pose,
         pred_home=home,
@@ -264,13 +273,94 @@ def oracle_tracker(t: Tracker) -> oracle_tracking.Tracker:
 
 
 def oracle_memory(mem: FleetMemory) -> oracle_fleet.FleetMemory:
-    fields = {k: _copy(v) for k, v in mem._asdict().items()}
+    """The oracle's one last sighting per contact: any UAV's fresh estimate (all of them equal
+    the truth of the last tick, with exact sensors)."""
+    fields = {k: _copy(v) for k, v in mem._asdict().items() if k != "estimates"}
     fields["tracker"] = oracle_tracker(mem.tracker)
+    est = mem.estimates
+    p = est.age.shape[1] - 1
+    fresh = est.age == 0
+    last = np.zeros((p + 1, 2))
+    for q in range(p + 1):
+        rows = np.flatnonzero(fresh[:, q])
+        if rows.size:
+            last[q] = est.pos[rows[0], q]
+    held = fresh.any(axis=0)
+    fields["pred_prev"] = last[:p].copy()
+    fields["pred_prev_seen"] = held[:p].copy()
+    fields["target_prev"] = last[p].copy()
+    fields["target_prev_valid"] = bool(held[p])
     return oracle_fleet.FleetMemory(**fields)
 
 
+FAR = 1e7  # where the oracle puts a predator no UAV measured: beyond every sensing range
+
+
 def oracle_observation(obs: FleetObservation) -> oracle_fleet.FleetObservation:
-    return oracle_fleet.FleetObservation(*(x.copy() for x in obs))
+    """The truth the exact sensors measured: a contact's position from any UAV that measured
+    it; a predator no one measured is far away and unseen."""
+    p = obs.meas_seen.shape[1] - 1
+    pos = np.full((p + 1, 2), FAR)
+    seen = obs.meas_seen.any(axis=0)
+    for q in np.flatnonzero(seen):
+        pos[q] = obs.meas_pos[np.flatnonzero(obs.meas_seen[:, q])[0], q]
+    if not seen[p]:
+        pos[p] = 0.0
+    return oracle_fleet.FleetObservation(
+        obs.pose.copy(), obs.active.copy(), pos[:p].copy(), seen[:p].copy(), pos[p].copy()
+    )
+
+
+def in_product_terms(
+    ref: Any, got: Any, before: FleetMemory, after: FleetMemory, active: np.ndarray
+) -> Any:
+    """The oracle's result `ref` in the product's terms, for `mismatches(got, ...)`: its one
+    last sighting per contact becomes every `active` UAV's estimate that is fresh in `after`,
+    its velocities (eqs. 22-23) those of every active UAV that differenced two fresh estimates
+    (`before`, the memory the tick started from, and `after`). The others are the product's own
+    relays (or untouched) and are not compared."""
+    if isinstance(ref, oracle_fleet.FleetMemory):
+        est = got.estimates
+        pos = est.pos.copy()
+        p = pos.shape[1] - 1
+        for q in range(p + 1):
+            pos[(est.age[:, q] == 0) & active, q] = ref.target_prev if q == p else ref.pred_prev[q]
+        fields = {
+            f.name: getattr(ref, f.name)
+            for f in dataclasses.fields(ref)
+            if f.name not in ("pred_prev", "pred_prev_seen", "target_prev", "target_prev_valid")
+        }
+        fields["tracker"] = Tracker(ref.tracker.ref, ref.tracker.theta_d, ref.tracker.primed)
+        return FleetMemory(**fields, estimates=Estimates(pos, est.age.copy()))
+    if isinstance(ref, oracle_fleet.FleetInfo):
+        both = (before.estimates.age == 0) & (after.estimates.age == 0) & active[:, None]
+        p = both.shape[1] - 1
+        fields = {f.name: getattr(ref, f.name) for f in dataclasses.fields(ref)}
+        fields["pred_vel"] = np.where(both[:, :p, None], ref.pred_vel[None, :, :], got.pred_vel)
+        fields["target_vel"] = np.where(both[:, p, None], ref.target_vel[None, :], got.target_vel)
+        return FleetInfo(**fields)
+    if dataclasses.is_dataclass(ref) and not isinstance(ref, type):
+        parts = {
+            f.name: in_product_terms(
+                getattr(ref, f.name), getattr(got, f.name), before, after, active
+            )
+            for f in dataclasses.fields(ref)
+        }
+        return type(ref)(**parts)
+    if isinstance(ref, tuple) and isinstance(got, tuple):
+        items = [
+            in_product_terms(r, g, before, after, active) for r, g in zip(ref, got, strict=True)
+        ]
+        return type(got)(*items) if hasattr(got, "_fields") else tuple(items)
+    return ref
+
+
+def compare(got: Any, ref: Any, before: FleetMemory, active: np.ndarray) -> list[str]:
+    """`mismatches(got, ref in the product's terms)` for a guidance tick (u1, u2, memory,
+    info), a world step (world, step info) or an advance (world, caught); `before` is the
+    fleet memory the tick started from, `active` the UAVs that flew it."""
+    after = got[0].fleet_memory if isinstance(got[0], product_world.World) else got[2]
+    return mismatches(got, in_product_terms(ref, got, before, after, active))
 
 
 def oracle_world_of(w: product_world.World) -> oracle_world.World:

@@ -27,8 +27,8 @@ def one(
     sensing: float = 100.0,
 ) -> tuple[int, np.ndarray]:
     pos = uav[None, :]
-    threat = nearest_threat(pos, pred[None, :], np.ones(1, dtype=bool), sensing)
-    va = fish_velocity(pos, target, threat, pred_vel[None, :], R_P)
+    threat = nearest_threat(pos, pred[None, None, :], np.ones((1, 1), dtype=bool), sensing)
+    va = fish_velocity(pos, target[None, :], threat, pred_vel[None, :], R_P)
     return int(zones(threat, R_P)[0]), va[0]
 
 
@@ -51,19 +51,29 @@ def test_zone_is_set_by_distance_to_nearest_predator(d: float, zone: int) -> Non
     assert z == zone
 
 
+def each(preds: np.ndarray, n: int = 2) -> np.ndarray:
+    """Every UAV's estimates the same (n, P, 2)."""
+    return np.ascontiguousarray(np.broadcast_to(preds, (n, *preds.shape)))
+
+
 def test_nearest_of_several_predators_decides_and_unseen_ones_are_ignored() -> None:
     pos = np.array([[0.0, 0.0], [30.0, 0.0]])
-    preds = np.array([[0.0, 5.0], [0.0, 9.0], [30.0, 2.0]])
-    seen = np.array([True, True, False])
+    preds = each(np.array([[0.0, 5.0], [0.0, 9.0], [30.0, 2.0]]))
+    seen = each(np.array([True, True, False]))
     t = nearest_threat(pos, preds, seen, 100.0)
     np.testing.assert_array_equal(t.index, [0, 0])  # UAV 1's nearest (index 2) is not seen
     np.testing.assert_allclose(t.dist, [5.0, math.hypot(30.0, 5.0)])
     np.testing.assert_allclose(t.offset, [[0.0, -5.0], [30.0, -5.0]])
     # Once seen, the close predator is the threat.
-    t2 = nearest_threat(pos, preds, np.ones(3, dtype=bool), 100.0)
+    t2 = nearest_threat(pos, preds, np.ones((2, 3), dtype=bool), 100.0)
     np.testing.assert_array_equal(t2.index, [0, 2])
+    # Each UAV acts on its own estimates: UAV 1 placing predator 2 far away is not threatened.
+    own = preds.copy()
+    own[1, 2] = [300.0, 0.0]
+    t4 = nearest_threat(pos, own, np.ones((2, 3), dtype=bool), 100.0)
+    np.testing.assert_array_equal(t4.index, [0, 0])
     # With a short sensing range nobody is sensed: index -1, distance inf, zone I.
-    t3 = nearest_threat(pos, preds, np.ones(3, dtype=bool), 1.0)
+    t3 = nearest_threat(pos, preds, np.ones((2, 3), dtype=bool), 1.0)
     np.testing.assert_array_equal(t3.index, [-1, -1])
     assert np.all(np.isinf(t3.dist))
 
@@ -163,7 +173,7 @@ def test_predator_beyond_sensing_range_is_ignored(d: float) -> None:
 
 def test_no_predators_at_all_means_forage() -> None:
     pos = np.array([[0.0, 0.0], [5.0, 5.0]])
-    t = nearest_threat(pos, np.zeros((0, 2)), np.zeros(0, dtype=bool), 50.0)
+    t = nearest_threat(pos, np.zeros((2, 0, 2)), np.zeros((2, 0), dtype=bool), 50.0)
     np.testing.assert_array_equal(zones(t, R_P), ZONE_I)
-    va = fish_velocity(pos, np.array([10.0, 0.0]), t, np.zeros((0, 2)), R_P)
+    va = fish_velocity(pos, each(np.array([10.0, 0.0])), t, np.zeros((2, 2)), R_P)
     np.testing.assert_allclose(va, [[1.0, 0.0], [math.sqrt(0.5), -math.sqrt(0.5)]])

@@ -9,11 +9,11 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from swarmd.core.estimates import finite_difference
 from swarmd.core.evasion import approach_angle
-from swarmd.core.fleet import FleetMemory, FleetObservation, fleet_guidance
+from swarmd.core.fleet import NO_NOISE, FleetMemory, FleetObservation, fleet_guidance
 from swarmd.core.modes import FleetMode, PredatorMode, TargetMode
 from swarmd.core.params import WorldParams
+from swarmd.core.params import one as one_record
 from swarmd.core.plant import disc_disturbance
 from swarmd.core.world import World, advance, observe, step
 from swarmd.mission import mission_from_data
@@ -73,10 +73,8 @@ def snapshot(w: World) -> list[np.ndarray]:
         m.esc_origin,
         m.esc_heading,
         m.esc_step,
-        m.pred_prev,
-        m.pred_prev_seen,
-        m.target_prev,
-        np.array([m.target_prev_valid]),
+        m.estimates.pos,
+        m.estimates.age,
         a.pred_pose,
         a.pred_home,
         a.pred_mode,
@@ -192,7 +190,7 @@ def test_inactive_uavs_get_no_commands_from_guidance() -> None:
     p = world_params()
     w = World.initial(grid(4, (0.0, 0.0)), np.zeros((0, 3)), TARGET)
     w = w._replace(fleet_active=np.array([True, False, True, False]))
-    u1, u2, mem, info = fleet_guidance(observe(w), w.fleet_memory, DT, p)
+    u1, u2, mem, info = fleet_guidance(observe(w, one_record(p), NO_NOISE), w.fleet_memory, DT, p)
     np.testing.assert_array_equal(u1[[1, 3]], 0.0)
     np.testing.assert_array_equal(u2[[1, 3]], 0.0)
     assert np.all(u1[[0, 2]] > 0.0)
@@ -263,7 +261,7 @@ def test_the_escape_line_starts_where_the_uav_is_and_turns_away() -> None:
     prev, w, info = started
     np.testing.assert_allclose(w.fleet_memory.esc_origin[0], prev.fleet_pose[0, :2])
     offset = prev.fleet_pose[0, :2] - prev.adversaries.pred_pose[0, :2]
-    th_p = float(approach_angle(info.fleet.pred_vel, offset[None, :])[0])
+    th_p = float(approach_angle(info.fleet.pred_vel[:, 0], offset[None, :])[0])
     th_d = float(w.fleet_memory.esc_heading[0])
     assert abs(abs(math.remainder(th_d - th_p, 2 * math.pi)) - p.fleet.evasion_angle) < 1e-9
     # The escape heads to the side of the predator's course the UAV is on (Table 2).
@@ -277,17 +275,27 @@ def test_the_escape_line_starts_where_the_uav_is_and_turns_away() -> None:
 
 
 def test_velocity_estimates_are_finite_differences() -> None:
+    """Eqs. (22)-(23): each UAV that measured a predator on two ticks running (or heard of it
+    from a neighbour that did) differences its two estimates; the others have none."""
     p = world_params()
     w0 = attack_world(0)
+    preds = w0.adversaries.pred_pose.copy()
+    preds[0, :2] = [30.0, 42.0]  # within sensing of the fleet's north edge; the other is not
+    w0 = World.initial(w0.fleet_pose, preds, TARGET)
     w1, i1 = step(w0, p, DT)
     np.testing.assert_array_equal(i1.fleet.pred_vel, 0.0)  # no previous sample yet
     _w2, i2 = step(w1, p, DT)
     expected = (w1.adversaries.pred_pose[:, :2] - w0.adversaries.pred_pose[:, :2]) / DT
-    np.testing.assert_allclose(i2.fleet.pred_vel, expected, atol=1e-12)
+    fresh = (w1.fleet_memory.estimates.age[:, :2] == 0) & (
+        _w2.fleet_memory.estimates.age[:, :2] == 0
+    )
+    assert fresh[:, 0].any()
+    assert not fresh[:, 1].any()
+    np.testing.assert_allclose(
+        i2.fleet.pred_vel[fresh], np.broadcast_to(expected, (*fresh.shape, 2))[fresh], atol=1e-12
+    )
+    np.testing.assert_array_equal(i2.fleet.pred_vel[~fresh], 0.0)
     np.testing.assert_array_equal(i2.fleet.target_vel, 0.0)  # a stationary target
-    valid = np.array([True, False])
-    out = finite_difference(np.array([[1.0, 2.0], [3.0, 3.0]]), np.zeros((2, 2)), valid, 0.5)
-    np.testing.assert_allclose(out, [[2.0, 4.0], [0.0, 0.0]])
 
 
 def test_stationary_target_stays_and_mobile_target_flees() -> None:
@@ -371,8 +379,10 @@ def test_a_stationary_target_is_approached_tapering_inside_the_arrival_radius(
     assert p.fleet.arrival_radius == 20.0
     assert p.fleet.pursuit_radius < 15.0
     pose = np.array([[60.0 - distance, 60.0, 0.0]])  # alone, heading at the target
-    obs = FleetObservation(pose, np.ones(1, bool), np.zeros((0, 2)), np.zeros(0, bool), TARGET[:2])
-    _, _, memory, _ = fleet_guidance(obs, FleetMemory.initial(pose, 0), DT, p)
+    obs = FleetObservation.exact(
+        pose, np.ones(1, bool), np.zeros((0, 2)), np.zeros(0, bool), TARGET[:2], 10.0
+    )
+    _, _, memory, _ = fleet_guidance(obs, FleetMemory.initial(pose, 0, TARGET[:2]), DT, p)
     speed = float(np.hypot(*memory.v_prev[0]))  # the combined velocity of eq. (18)
     f = p.fleet
     expected = min(f.v_max, f.lam * f.alpha * min(1.0, distance / f.arrival_radius))

@@ -42,6 +42,7 @@ def report(
     heading_cdeg: int = 0,
     speed_cms: int = 0,
     flags: int = ALL_FLAGS,
+    vehicle: int = -1,
 ) -> bool:
     """An ADSB_VEHICLE at world (x, y), its lat/lon from sim_autopilot's frames."""
     lat, lon, amsl = geodetic(ORIGIN, x, y, alt)
@@ -54,6 +55,7 @@ def report(
         heading_cdeg,
         speed_cms,
         now,
+        vehicle,
     )
 
 
@@ -120,6 +122,28 @@ def test_reports_without_valid_coordinates_are_counted_invalid(
     assert np.array_equal(after.pred_pos, before.pred_pos, equal_nan=True)
     assert np.array_equal(after.target, PRIOR)
     assert not after.target_seen
+
+
+def test_each_vehicle_measures_what_it_reported_itself() -> None:
+    """Section V-B live: a vehicle's own ADSB_VEHICLE reports are its measurements, brought
+    to the tick's time; what other vehicles reported is not (the estimator diffuses it)."""
+    c = contacts()
+    report(c, ICAO_PREDATOR + 1, 100.0, 100.0, 10.0, vehicle=2)
+    report(c, ICAO_PREDATOR + 1, 101.0, 100.0, 10.0, vehicle=0, heading_cdeg=9000, speed_cms=200)
+    report(c, ICAO_TARGET, 50.0, -20.0, 10.0, vehicle=0)
+    report(c, ICAO_PREDATOR, 0.0, 0.0, 10.0)  # not from the fleet: the picture only
+    pic = c.picture(10.5, vehicles=4)
+    assert pic.meas_pos is not None
+    assert pic.meas_seen is not None
+    assert pic.meas_seen.shape == (4, N_PRED + 1)
+    assert pic.meas_seen[:, 1].tolist() == [True, False, True, False]
+    assert pic.meas_seen[:, N_PRED].tolist() == [True, False, False, False]
+    assert not pic.meas_seen[:, 0].any()
+    assert pic.pred_seen[0]
+    ex, ey = velocity(9000, 200)
+    assert pic.meas_pos[0, 1] == pytest.approx([101.0 + 0.5 * ex, 100.0 + 0.5 * ey], abs=0.02)
+    assert pic.meas_pos[2, 1] == pytest.approx([100.0, 100.0], abs=0.02)
+    assert not c.picture(10.0 + TIMEOUT + 0.1, vehicles=4).meas_seen.any()  # type: ignore[union-attr]
 
 
 def test_the_newest_report_wins_and_an_older_one_does_not_overwrite() -> None:

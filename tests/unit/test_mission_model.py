@@ -146,6 +146,19 @@ def test_schema_layout_is_a_discriminated_union() -> None:
 # --- defaults and round trips ----------------------------------------------------------------
 
 
+def test_the_default_sensing_range_sees_a_predator_twice_before_zone_ii() -> None:
+    """Eq. (22) differences two estimates: by default a UAV measures a predator from 2 r_p plus
+    what the fastest predator and a UAV at full speed close in two ticks, so a predator
+    entering zone II (Fig. 6) has been measured on the tick before."""
+    data = base()
+    data["predators"] = {"agents": [{"position": [50.0, 0.0], "v_max": 3.0}, {"position": [0, 50]}]}
+    m = mission_from_data(data)
+    closing = 3.0 + m.fleet.speed_max
+    assert m.resolved_sensing_range == pytest.approx(2 * m.guidance.r_p + 2 * m.dt * closing)
+    data["guidance"] = {"sensing_range": 30.0}
+    assert mission_from_data(data).resolved_sensing_range == 30.0
+
+
 def test_minimal_mission_takes_every_default() -> None:
     m = mission_from_data(base())
     assert (m.seed, m.dt, m.duration) == (0, 0.1, 200.0)
@@ -153,7 +166,10 @@ def test_minimal_mission_takes_every_default() -> None:
     assert m.spacing.resolved_social_range == 4.5
     assert m.spacing.resolved_comm_range == 8.0
     assert m.spacing.resolved_reunion_range == math.inf
-    assert m.guidance.resolved_sensing_range == 12.0
+    # 2 r_p, plus two ticks of a UAV at full speed (no predator here to close in too).
+    assert m.resolved_sensing_range == pytest.approx(12.0 + 2 * 0.1 * m.fleet.speed_max)
+    assert (m.estimation.mu, m.estimation.range_sd, m.estimation.bearing_sd_deg) == (1.0, 0, 0)
+    assert m.estimation.memory == 0.0
     assert m.target.resolved_r_tp == 12.0
     assert m.resolved_evasion_speed == m.fleet.v_max
     assert m.resolved_pursuit_radius == m.target.r_ft
@@ -632,7 +648,7 @@ def test_convert_gives_radians_and_resolved_defaults() -> None:
     assert p.spacing.comm_range == 8.0
     assert p.spacing.reunion_range == math.inf
     assert p.spacing.min_samples == 1
-    assert p.fleet.sensing_range == 12.0
+    assert p.fleet.sensing_range == m.resolved_sensing_range == 12.5  # 2 r_p + 2 dt speed_max
     assert p.fleet.evasion_speed == 2.0
     assert p.fleet.pursuit_radius == 12.0
     assert p.fleet.arrival_radius == 20.0

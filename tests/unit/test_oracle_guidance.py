@@ -15,7 +15,7 @@ from swarmd.core.params import WorldParams
 from tests.oracle import fleet as oracle
 from tests.unit.oracle_cases import (
     border_tie,
-    mismatches,
+    compare,
     oracle_memory,
     oracle_observation,
     random_dt,
@@ -39,7 +39,7 @@ def test_the_guidance_tick_equals_the_oracle(seed: int, n: int, p: int) -> None:
     s = prm.spacing
     assume(not border_tie(obs.pose[obs.active, :2], s.comm_range, s.min_samples))
     got, ref = both_ticks(obs, mem, random_dt(rng), prm)
-    assert not mismatches(got, ref)
+    assert not compare(got, ref, mem, obs.active)
 
 
 def test_the_random_ticks_reach_every_branch() -> None:
@@ -81,7 +81,7 @@ def test_many_ticks_fed_their_own_memory_stay_equal() -> None:
     splits = 0
     for _ in range(60):
         got, ref = both_ticks(obs, mem, 0.1, prm)
-        assert not mismatches(got, ref)
+        assert not compare(got, ref, mem, obs.active)
         mem = got[2]
         splits += got[3].n_clusters > 1
     assert splits > 0

@@ -45,7 +45,14 @@ from tests.oracle import predators as o_predators
 from tests.oracle import reunion as o_reunion
 from tests.oracle import target as o_target
 from tests.oracle import tracking as o_tracking
-from tests.unit.oracle_cases import mismatches, random_fleet, random_params, random_positions
+from tests.unit.oracle_cases import (
+    mismatches,
+    oracle_memory,
+    oracle_observation,
+    random_fleet,
+    random_params,
+    random_positions,
+)
 
 ORACLE = Path(__file__).resolve().parents[1] / "oracle"
 TOL = {"rtol": 1e-9, "atol": 1e-9}
@@ -236,17 +243,25 @@ def test_threats_zones_and_fish_velocity_equal_the_oracle(seed: int, n: int, p: 
     prm = random_params(rng, p)
     f = prm.fleet
     obs, mem = random_fleet(rng, prm, n, p)
+    truth = oracle_observation(obs)
     pos = np.ascontiguousarray(obs.pose[:, :2])
-    got = fish.nearest_threat(pos, obs.pred_pos, obs.pred_seen, f.sensing_range)
-    ref = o_fish.nearest_threat(pos, obs.pred_pos, obs.pred_seen, f.sensing_range)
+    # Every UAV's own estimates, here all the truth (the oracle's one picture for the fleet).
+    each = np.ascontiguousarray(np.broadcast_to(truth.pred_pos, (n, p, 2)))
+    known = np.ascontiguousarray(np.broadcast_to(truth.pred_seen, (n, p)))
+    got = fish.nearest_threat(pos, each, known, f.sensing_range)
+    ref = o_fish.nearest_threat(pos, truth.pred_pos, truth.pred_seen, f.sensing_range)
     assert not mismatches(got, ref)
     np.testing.assert_array_equal(fish.zones(got, f.r_p), o_fish.zones(ref, f.r_p))
-    pred_vel = (obs.pred_pos - mem.pred_prev) / 0.1
+    pred_vel = (truth.pred_pos - oracle_memory(mem).pred_prev) / 0.1
     if p and rng.random() < 0.3:
         pred_vel[0] = 0.0  # a predator that has not moved: c1 = +1
+    threat_vel = np.zeros((n, 2))
+    if p:
+        threat_vel = np.where((got.index >= 0)[:, None], pred_vel[np.maximum(got.index, 0)], 0.0)
+    targets = np.ascontiguousarray(np.broadcast_to(truth.target, (n, 2)))
     np.testing.assert_allclose(
-        fish.fish_velocity(pos, obs.target, got, pred_vel, f.r_p),
-        o_fish.fish_velocity(pos, obs.target, ref, pred_vel, f.r_p),
+        fish.fish_velocity(pos, targets, got, threat_vel, f.r_p),
+        o_fish.fish_velocity(pos, truth.target, ref, pred_vel, f.r_p),
         **TOL,
     )
 
@@ -425,15 +440,25 @@ def test_target_velocity_equals_the_oracle(seed: int, n: int) -> None:
 @settings(max_examples=60, deadline=None)
 @given(seeds, st.integers(0, 6))
 def test_finite_difference_equals_the_oracle(seed: int, p: int) -> None:
+    """Eq. (22) per UAV: two estimates measured on consecutive ticks differenced over dt, as
+    the oracle's one finite difference for the fleet; nothing where either is missing."""
     rng = np.random.default_rng(seed)
     now, before = rng.normal(0.0, 10.0, (p, 2)), rng.normal(0.0, 10.0, (p, 2))
     valid = rng.random(p) < 0.6
     dt = rng.uniform(0.02, 0.5)
-    np.testing.assert_allclose(
-        estimates.finite_difference(now, before, valid, dt),
-        o_estimates.finite_difference(now, before, valid, dt),
-        **TOL,
+    n = 3
+    was = estimates.Estimates(
+        np.ascontiguousarray(np.broadcast_to(before, (n, p, 2))),
+        np.where(valid, 0, estimates.NONE)[None].repeat(n, 0).astype(np.int64),
     )
+    after = estimates.Estimates(
+        np.ascontiguousarray(np.broadcast_to(now, (n, p, 2))), np.zeros((n, p), np.int64)
+    )
+    got = estimates.velocities(was, after, np.arange(n), dt)
+    for k in range(n):
+        np.testing.assert_allclose(
+            got[k], o_estimates.finite_difference(now, before, valid, dt), **TOL
+        )
 
 
 @settings(max_examples=100, deadline=None)

@@ -21,12 +21,13 @@ import numpy as np
 import pytest
 
 from swarmd.core import world as product
+from swarmd.core.fleet import NO_NOISE
 from swarmd.core.params import as_record
 from swarmd.core.plant import NO_DISTURBANCE
 from swarmd.mission import world_params
 from swarmd.mission.model import Mission
 from tests.oracle import world as oracle
-from tests.unit.oracle_cases import mismatches, oracle_world_of, random_params, random_world
+from tests.unit.oracle_cases import compare, oracle_world_of, random_params, random_world
 
 Path = tuple[Any, ...]  # ("fleet", "beta") or ("control", "A_c", (0, 1))
 
@@ -124,11 +125,18 @@ def test_a_product_reading_the_wrong_field_is_caught(a: Path, b: Path) -> None:
         rec = as_record(prm)
         v_max = np.ascontiguousarray(prm.predators.v_max)
         ref = oracle.step(oracle_world_of(w), prm, 0.1, None)
-        honest = product.world_step(w, rec[0], v_max, 0.1, NO_DISTURBANCE)
-        assert not mismatches(honest, ref), seed  # the product is right with the right record
+        honest = product.world_step(w, rec[0], v_max, 0.1, NO_DISTURBANCE, NO_NOISE)
+        assert not compare(honest, ref, w.fleet_memory, w.fleet_active), (
+            seed
+        )  # the product is right with the right record
         bad = swapped(rec, a, b)
         assert leaves_of(bad)[a] == leaves_of(rec)[b] != leaves_of(rec)[a]
-        if mismatches(product.world_step(w, bad[0], v_max, 0.1, NO_DISTURBANCE), ref):
+        if compare(
+            product.world_step(w, bad[0], v_max, 0.1, NO_DISTURBANCE, NO_NOISE),
+            ref,
+            w.fleet_memory,
+            w.fleet_active,
+        ):
             return  # caught
     pytest.fail(f"no state told {name(a)} from {name(b)}: the equality tests would miss a swap")
 

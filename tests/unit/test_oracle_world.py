@@ -20,7 +20,7 @@ from swarmd.mission import fleet_poses, load_mission, predator_poses, target_pos
 from tests.oracle import world as oracle
 from tests.unit.oracle_cases import (
     border_tie,
-    mismatches,
+    compare,
     oracle_memory,
     oracle_world_of,
     random_dt,
@@ -50,7 +50,7 @@ def test_advance_equals_the_oracle(seed: int, n: int, p: int) -> None:
     memory = w.fleet_memory._replace(vg=w.fleet_memory.vg + 1.0)  # a new memory is carried
     got = product.advance(w, u1, u2, prm, dt, d, memory)
     ref = oracle.advance(oracle_world_of(w), u1, u2, prm, dt, d, oracle_memory(memory))
-    assert not mismatches(got, ref)
+    assert not compare(got, ref, memory, np.zeros(n, dtype=bool))
 
 
 @settings(max_examples=200, deadline=None)
@@ -62,7 +62,10 @@ def test_step_equals_the_oracle(seed: int, n: int, p: int) -> None:
     s = prm.spacing
     assume(not border_tie(w.fleet_pose[w.fleet_active, :2], s.comm_range, s.min_samples))
     dt, d = random_dt(rng), disturbance(rng, w)
-    assert not mismatches(product.step(w, prm, dt, d), oracle.step(oracle_world_of(w), prm, dt, d))
+    got = product.step(w, prm, dt, d)
+    assert not compare(
+        got, oracle.step(oracle_world_of(w), prm, dt, d), w.fleet_memory, w.fleet_active
+    )
 
 
 def test_the_random_worlds_reach_every_branch() -> None:
@@ -98,5 +101,5 @@ def test_the_missions_fly_tick_by_tick_as_the_oracle(name: str) -> None:
         d = disc_disturbance(rng, rows, mission.disturbance.bound)
         got = product.step(w, prm, mission.dt, d)
         ref = oracle.step(oracle_world_of(w), prm, mission.dt, d)
-        assert not mismatches(got, ref), w.k
+        assert not compare(got, ref, w.fleet_memory, w.fleet_active), w.k
         w = got[0]
