@@ -3,9 +3,18 @@
 Definitions (also in README):
 - spacing_compliance: fraction of active FORAGING UAV-ticks whose nearest neighbour lies in
   [r - eps, r + eps] (eq. 15); a UAV with no neighbour in communication range is not compliant.
+  spacing_compliance_foraging is the same number under the name of its mode.
+- spacing_compliance_gathered: the same fraction over the PURSUING UAV-ticks, the fleet on the
+  target: an active UAV within pursuit_radius of the target and no predator sensed within 2 r_p
+  (Fig. 2); with a stationary target the gathered fleet, with a fleeing one the chase.
+- spacing_compliance_reuniting: the same over the REUNITING UAV-ticks (the network split into
+  clusters, eq. 14, no predator near). Each with its count of UAV-ticks (`*_uav_ticks`).
 - min_separation: smallest distance between two active UAVs neither of which is EVADING.
 - predator_min_target_distance: smallest predator-target distance, counted for each predator
   from the first tick it is outside r_ft (Fig. 10 starts the predators inside the zone).
+- predator_blocked_ticks: predator-ticks in which a hunting predator that has left the zone has
+  its prey behind the zone (the straight segment to it passes within r_ft of the target): the
+  ticks where eq. (26) is what keeps it out, so that predator_min_target_distance says something.
 - shared_prey_ticks: ticks in which two predators hunt the same prey (Assumption 1 forbids it).
 - prey_steals: times a prey passed to another predator while the one pursuing it was still
   hunting within R_ps of it (Assumption 1 forbids it too), read from the assignment history.
@@ -41,11 +50,16 @@ class MetricsAccumulator:
     steps: int = 0
     compliant_ticks: int = 0
     foraging_ticks: int = 0
+    reuniting_ticks: int = 0
+    reuniting_compliant_ticks: int = 0
+    gathered_ticks: int = 0
+    gathered_compliant_ticks: int = 0
     min_separation: float = float("inf")
     predator_min_target_distance: float = float("inf")
     predator_min_separation: float = float("inf")
     shared_prey_ticks: int = 0
     prey_steals: int = 0
+    predator_blocked_ticks: int = 0
     max_clusters: int = 0
     final_clusters: int = 0
     time_to_target_s: float | None = None
@@ -94,6 +108,10 @@ class MetricsAccumulator:
         self.survivors = int(sums["survivors"])
         self.foraging_ticks += int(sums["foraging"])
         self.compliant_ticks += int(sums["compliant"])
+        self.reuniting_ticks += int(sums["reuniting"])
+        self.reuniting_compliant_ticks += int(sums["reuniting_compliant"])
+        self.gathered_ticks += int(sums["gathered"])
+        self.gathered_compliant_ticks += int(sums["gathered_compliant"])
         self.min_separation = min(self.min_separation, float(sums["closest"]))
         self.max_clusters = max(self.max_clusters, n_clusters)
         self.final_clusters = n_clusters
@@ -103,6 +121,7 @@ class MetricsAccumulator:
         self.predator_min_separation = min(self.predator_min_separation, float(sums["pair"]))
         self.shared_prey_ticks += int(sums["shared"])
         self.prey_steals += int(sums["steals"])
+        self.predator_blocked_ticks += int(sums["blocked"])
         if self.time_to_target_s is None and sums["centroid"] <= self.r:
             self.time_to_target_s = t
         calm, calm_band = int(sums["calm"]), int(sums["calm_band"])
@@ -118,6 +137,9 @@ class MetricsAccumulator:
         def finite(x: float) -> float | None:
             return float(x) if np.isfinite(x) else None
 
+        def share(part: int, whole: int) -> float | None:
+            return part / whole if whole else None
+
         transient = (
             None
             if self.spacing_held_at is None
@@ -129,13 +151,21 @@ class MetricsAccumulator:
             "fleet_size": self.fleet_size,
             "survivors": self.survivors,
             "inactivated": self.fleet_size - self.survivors,
-            "spacing_compliance": (
-                self.compliant_ticks / self.foraging_ticks if self.foraging_ticks else None
-            ),
+            "spacing_compliance": share(self.compliant_ticks, self.foraging_ticks),
             "foraging_uav_ticks": self.foraging_ticks,
+            "spacing_compliance_foraging": share(self.compliant_ticks, self.foraging_ticks),
+            "spacing_compliance_gathered": share(
+                self.gathered_compliant_ticks, self.gathered_ticks
+            ),
+            "gathered_uav_ticks": self.gathered_ticks,
+            "spacing_compliance_reuniting": share(
+                self.reuniting_compliant_ticks, self.reuniting_ticks
+            ),
+            "reuniting_uav_ticks": self.reuniting_ticks,
             "min_separation": finite(self.min_separation),
             "predator_min_target_distance": finite(self.predator_min_target_distance),
             "predator_min_separation": finite(self.predator_min_separation),
+            "predator_blocked_ticks": self.predator_blocked_ticks,
             "shared_prey_ticks": self.shared_prey_ticks,
             "prey_steals": self.prey_steals,
             "max_clusters": self.max_clusters,

@@ -18,6 +18,7 @@ FORAGING, EVADING, INACTIVE = (
     int(FleetMode.EVADING),
     int(FleetMode.INACTIVE),
 )
+REUNITING, PURSUING = int(FleetMode.REUNITING), int(FleetMode.PURSUING)
 HUNTING = int(PredatorMode.HUNTING)
 
 SUMS = np.dtype(
@@ -25,6 +26,10 @@ SUMS = np.dtype(
         ("survivors", np.int64),  # active UAVs
         ("foraging", np.int64),  # of them FORAGING
         ("compliant", np.int64),  # of those, in the spacing band (eq. 15)
+        ("reuniting", np.int64),  # active UAVs REUNITING (the network split, eq. 14)
+        ("reuniting_compliant", np.int64),  # of those, in the spacing band
+        ("gathered", np.int64),  # active UAVs PURSUING (within pursuit_radius of the target)
+        ("gathered_compliant", np.int64),  # of those, in the spacing band
         ("closest", np.float64),  # closest pair of active UAVs neither of which is EVADING
         ("to_target", np.float64),  # closest predator to the target, of those out of its zone
         ("pair", np.float64),  # closest pair of predators
@@ -34,6 +39,7 @@ SUMS = np.dtype(
         ("calm", np.int64),  # active, not EVADING
         ("calm_band", np.int64),  # of them in the spacing band
         ("steals", np.int64),  # prey taken from a predator still hunting it within R_ps
+        ("blocked", np.int64),  # hunting predators out of the zone whose prey lies behind it
     ]
 )
 
@@ -51,9 +57,14 @@ def tick_sums(
 
     A steal (Assumption 1) is read from the assignment history alone, whatever rule made it: a
     prey pursued by another predator than at the last tick, while that predator is still
-    hunting and still within R_ps of it at the tick's start (it neither lost nor abandoned it)."""
+    hunting and still within R_ps of it at the tick's start (it neither lost nor abandoned it).
+
+    A predator is blocked when it hunts, has left the zone, and the straight segment to its prey
+    passes within r_ft of the target: the zone of eq. (26) stands in its way, so the tick tests
+    the claim that predators go around it (Fig. 16) where a straight chase would break it."""
     n = mode.shape[0]
     survivors = foraging = compliant = calm = calm_band = 0
+    reuniting = reuniting_compliant = gathered = gathered_compliant = 0
     evading = False
     cx = cy = 0.0
     is_calm = np.zeros(n, np.bool_)  # active and not evading
@@ -68,6 +79,12 @@ def tick_sums(
         if m == FORAGING:
             foraging += 1
             compliant += band
+        elif m == REUNITING:
+            reuniting += 1
+            reuniting_compliant += band
+        elif m == PURSUING:
+            gathered += 1
+            gathered_compliant += band
         if m == EVADING:
             evading = True
         else:
@@ -108,12 +125,31 @@ def tick_sums(
             if np.sqrt(dx * dx + dy * dy) <= R_ps:
                 steals += 1
     prev_prey[:] = pred_prey
+    blocked = 0
+    for p in range(n_pred):
+        q = pred_prey[p]
+        if q >= 0 and pred_mode[p] == HUNTING and left_zone[p]:
+            blocked += segment_distance(pred_pos[p], fleet_pos[q], target) < r_ft
     centroid = np.inf
     if survivors:
         dx, dy = cx / survivors - target[0], cy / survivors - target[1]
         centroid = np.sqrt(dx * dx + dy * dy)
     rec = out[row]
     rec["survivors"], rec["foraging"], rec["compliant"] = survivors, foraging, compliant
+    rec["reuniting"], rec["reuniting_compliant"] = reuniting, reuniting_compliant
+    rec["gathered"], rec["gathered_compliant"] = gathered, gathered_compliant
     rec["closest"], rec["to_target"], rec["pair"] = closest, to_target, pair
     rec["shared"], rec["centroid"], rec["evading"] = shared, centroid, evading
     rec["calm"], rec["calm_band"], rec["steals"] = calm, calm_band, steals
+    rec["blocked"] = blocked
+
+
+@njit
+def segment_distance(a: FloatArray, b: FloatArray, c: FloatArray) -> float:
+    """Distance from point c to the segment a-b (all (2,))."""
+    abx, aby = b[0] - a[0], b[1] - a[1]
+    acx, acy = c[0] - a[0], c[1] - a[1]
+    length2 = abx * abx + aby * aby
+    s = 0.0 if length2 == 0.0 else min(1.0, max(0.0, (acx * abx + acy * aby) / length2))
+    dx, dy = acx - s * abx, acy - s * aby
+    return float(np.sqrt(dx * dx + dy * dy))
