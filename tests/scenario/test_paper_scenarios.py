@@ -1,53 +1,203 @@
 """The paper's scenarios (Section VII) flown by the offline simulator, asserting what the paper
-claims for each figure, on the mission files users run."""
+claims for each figure, on the mission files users run. Each test quotes the sentence or figure
+it checks; a threshold that is ours, not the paper's, says so. Where a claim fails, the test is
+kept and marked xfail(strict) with the measured value, so that it turns red once the claim holds.
+
+Two variants are built here, not in missions/ (the paper gives no positions for Figs. 14-16):
+- "/paper": the laws as printed (issue 10's paper-literal profile, until the mission field lands):
+  eq. (16)'s attractive half at full weight, G of eq. (37) inverted up to near 90 deg, no chase
+  abandonment (Remark 4: "we did not consider this in our work"), 200 s.
+- "attack-guarding": attack.json with its predators guarding the target's far side, 17 m from it,
+  where the gathered fleet comes within their R_ps and a straight chase would cross the zone.
+"""
 
 from __future__ import annotations
 
+import math
 from functools import cache
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
 
 from swarmd.core.modes import FleetMode, PredatorMode
 from swarmd.mission import Mission, load_mission
+from swarmd.record.trajectory import Trajectory
 from swarmd.sim.runner import SimResult, simulate
 
 pytestmark = pytest.mark.scenario
 
 MISSIONS = Path(__file__).resolve().parents[2] / "missions"
 FORMATION = ["fig10-formation", "fig11-spread", "fig12-close", "fig13-two-clusters"]
+COMPLIANCE = 0.9  # ours: the paper gives no fraction; 1 - 0.9 leaves room for transients
+PAPER_GUARD_DEG = 89.0  # the paper inverts G(th~) everywhere but at th~ = 90 deg
+GUARDING = ((96.0, 86.0), (86.0, 96.0))  # attack-guarding: 17.1 m from the target (80, 80)
+
+
+def paper_literal(data: dict[str, Any]) -> dict[str, Any]:
+    """A mission's JSON with the paper's laws as printed (see the module docstring)."""
+    data["spacing"]["cohesion"] = 1.0
+    data["control"]["guard_deg"] = PAPER_GUARD_DEG
+    data["predators"]["territory"] = None
+    data["duration"] = 200.0
+    return data
 
 
 @cache
-def flown(name: str) -> tuple[Mission, SimResult]:
-    mission = load_mission(MISSIONS / f"{name}.json")
+def flown(key: str) -> tuple[Mission, SimResult]:
+    """Fly `name[/paper]`: a mission file, or the attack-guarding variant, as printed or not."""
+    name, _, profile = key.partition("/")
+    file = "attack" if name == "attack-guarding" else name
+    data = load_mission(MISSIONS / f"{file}.json").model_dump(mode="json")
+    if name == "attack-guarding":
+        for agent, position in zip(data["predators"]["agents"], GUARDING, strict=True):
+            agent["position"] = list(position)
+    if profile == "paper":
+        data = paper_literal(data)
+    mission = Mission.model_validate(data)
     return mission, simulate(mission)
+
+
+def nearest(traj: Trajectory, stop: int | None = None) -> np.ndarray:
+    """(T, N): each UAV's distance to its nearest active neighbour, per tick up to `stop`
+    (brute force, independent of the core's graph); inf for an inactive UAV."""
+    pos = traj.fleet_pose[:stop, :, :2]
+    out = np.linalg.norm(pos[:, :, None] - pos[:, None], axis=3)
+    out[:, np.arange(pos.shape[1]), np.arange(pos.shape[1])] = np.inf
+    inactive = traj.fleet_mode[:stop] == FleetMode.INACTIVE
+    out[np.broadcast_to(inactive[:, None, :], out.shape)] = np.inf
+    out = out.min(axis=2)
+    out[inactive] = np.inf
+    return out
+
+
+def adjustment_time(mission: Mission, distance: float) -> float:
+    """The bound on a spacing transient, derived from the mission: an ideal unicycle's half turn
+    at the yaw-rate limit, `distance` at v_max, and four time constants of the tracking error
+    dynamics X~' = A_c X~ (eq. 46, its slowest eigenvalue) to settle. The paper (Fig. 12): "The
+    time to adjust the positions is not instantaneous, as we are dealing with nonholonomic
+    systems and not points of mass"; it gives no figure (Section VIII: "there is a need to
+    quantify the transient period during which distancing is not satisfied")."""
+    slowest = float(np.abs(np.linalg.eigvals(np.asarray(mission.control.A_c)).real).min())
+    half_turn = math.pi / math.radians(mission.fleet.yaw_rate_max_deg_s)
+    return half_turn + distance / mission.fleet.v_max + 4.0 / slowest
+
+
+def start_correction(mission: Mission, traj: Trajectory) -> float:
+    """The farthest any UAV must move to scale its starting cluster's grid (spacing s, its
+    nearest neighbour at t = 0) to the spacing r: |x - c| |r - s| / s, c its cluster's centroid."""
+    pos, labels = traj.fleet_pose[0, :, :2], traj.fleet_cluster[0]
+    s = nearest(traj, 1)[0]
+    far = 0.0
+    for c in np.unique(labels):
+        mine = labels == c
+        offset = np.linalg.norm(pos[mine] - pos[mine].mean(axis=0), axis=1)
+        far = max(far, float((offset * abs(mission.spacing.r - s[mine]) / s[mine]).max()))
+    return far
+
+
+def transit_end(traj: Trajectory) -> int:
+    """The first tick a UAV is PURSUING or EVADING: the end of the fleet's foraging transit."""
+    busy = np.isin(traj.fleet_mode, [FleetMode.PURSUING, FleetMode.EVADING]).any(axis=1)
+    return int(np.argmax(busy)) if busy.any() else len(busy)
 
 
 @pytest.mark.parametrize("name", [*FORMATION, "attack"])
 def test_fleet_reaches_the_target_without_collisions(name: str) -> None:
+    """Contribution 3: "the strongly connected network ... moves harmoniously toward the target
+    while maintaining a safe distance between agents"; Section III-C: the UAVs "keep a safe
+    distance r from each other to prevent collision with their neighbors". The floor r/2 is ours
+    (Section VIII lets the spacing go during transients; evading UAVs are not counted)."""
     mission, result = flown(name)
     m = result.metrics
     assert m["time_to_target_s"] is not None, "the survivors' centroid never reached the target"
     assert m["min_separation"] >= mission.spacing.r / 2
-    assert m["shared_prey_ticks"] == 0
 
 
-@pytest.mark.parametrize("name", FORMATION)
+@pytest.mark.parametrize("name", [*FORMATION, "attack"])
 def test_spacing_holds_while_foraging(name: str) -> None:
+    """Section VIII: "The motion of the UAV fleet follows social behavior requirements during
+    foraging"; Figs. 15-16 (attack): "others are back to foraging and observing social
+    behavior". The requirement is eq. (15), r - eps <= |x_k - x_l| <= r + eps."""
     mission, result = flown(name)
-    assert result.metrics["spacing_compliance"] >= 0.9
-    assert result.metrics["foraging_uav_ticks"] > 100 * mission.fleet.count / 4
+    m = result.metrics
+    assert m["spacing_compliance_foraging"] >= COMPLIANCE
+    assert m["spacing_compliance"] == m["spacing_compliance_foraging"]
+    assert m["foraging_uav_ticks"] > 100 * mission.fleet.count / 4
 
 
-@pytest.mark.parametrize("name", ["fig10-formation", "attack"])
-def test_predators_stay_out_of_the_target_zone(name: str) -> None:
-    mission, result = flown(name)
-    assert result.metrics["predator_min_target_distance"] >= mission.target.r_ft - 0.5
+GATHERED_XFAIL = (
+    "the arrival law squeezes the gathered fleet: 0.82 of fig13's PURSUING UAV-ticks in the band "
+    "(nearest neighbours down to 2.1 m < r - eps = 2.5 m); issue 10's gathering law"
+)
+
+
+@pytest.mark.parametrize(
+    "name",
+    [
+        *FORMATION[:3],
+        pytest.param(FORMATION[3], marks=pytest.mark.xfail(strict=True, reason=GATHERED_XFAIL)),
+    ],
+)
+def test_spacing_holds_in_the_gathered_fleet(name: str) -> None:
+    """Fig. 10: "Several UAVs in formation" with the fleet on the target by the end of the run,
+    and Theorem 2's proof: "each node will respect the distance r given in equation 16"; the
+    paper excepts only "transient or evasion modes" (Section VIII). Gathered = PURSUING
+    UAV-ticks, within pursuit_radius of the stationary target (swarmd.record.metrics). The
+    attack is left out: most of its PURSUING ticks fall in the transient the paper excepts
+    (measured 0.79 over the whole run)."""
+    _, result = flown(name)
+    m = result.metrics
+    assert m["gathered_uav_ticks"] > 0, "the fleet never gathered on the target"
+    assert m["spacing_compliance_gathered"] >= COMPLIANCE
+
+
+ATTACK_ZONE_XFAIL = (
+    "attack.json's predators guard (30, 36) and (36, 28), far from the target (80, 80), and never "
+    "come near its zone: closest {} m (r_ft = 12 m), no tick with the zone in a chase's way; the "
+    "mission, not the law, cannot show Fig. 16's predators going around the target"
+)
+
+
+@pytest.mark.parametrize(
+    "key",
+    [
+        "fig10-formation",
+        "fig10-formation/paper",
+        "attack-guarding/paper",
+        pytest.param(
+            "attack",
+            marks=pytest.mark.xfail(strict=True, reason=ATTACK_ZONE_XFAIL.format(52.1)),
+        ),
+        pytest.param(
+            "attack/paper",
+            marks=pytest.mark.xfail(strict=True, reason=ATTACK_ZONE_XFAIL.format(66.6)),
+        ),
+    ],
+)
+def test_predators_go_around_the_target_zone(key: str) -> None:
+    """Fig. 16: "The two paths of the predators are also clear and show how they avoided the
+    target by going around it"; contribution 5: "the threat considers the target as an
+    obstacle"; Fig. 10: "obstacle avoidance capabilities". Tested where it can fail: a hunting
+    predator had its prey behind the zone (a straight chase would have crossed it) and came into
+    the band where eq. (26) repels (r_ft + guard), yet stayed outside r_ft (0.5 m of slack, ours),
+    counted from when it first left the zone (Fig. 10's start inside it). Assumption 1 with it:
+    "A particular prey cannot be attacked by a predator j if it is already in pursuit by a
+    predator i"."""
+    mission, result = flown(key)
+    m = result.metrics
+    r_ft = mission.target.r_ft
+    assert m["predator_blocked_ticks"] > 0, "the zone never stood in a chase's way"
+    assert m["predator_min_target_distance"] <= r_ft + mission.predators.guard
+    assert m["predator_min_target_distance"] >= r_ft - 0.5
+    assert m["prey_steals"] == 0
 
 
 def test_fig10_predators_leave_the_zone_they_start_in() -> None:
+    """Section VII: predators at (60, 65) and (60, 55), 5 m from the target (60, 60), "The zone
+    around the target that the predators have to avoid is set to a circle centered at the target
+    with radius r_ft = 12": they start inside it, and eq. (26) must push them out."""
     mission, result = flown("fig10-formation")
     traj = result.trajectory
     assert traj is not None
@@ -58,27 +208,62 @@ def test_fig10_predators_leave_the_zone_they_start_in() -> None:
     assert (end >= mission.target.r_ft - 0.5).all()
 
 
-def median_nearest(p: np.ndarray) -> float:
-    """Median over UAVs of the distance to the nearest other UAV (brute force)."""
-    d = np.linalg.norm(p[:, None] - p[None], axis=2) + np.eye(len(p)) * 1e9
-    return float(np.median(d.min(axis=1)))
+def test_fig10_the_fleet_in_formation_reaches_the_target() -> None:
+    """Fig. 10, "Several UAVs in formation and obstacle avoidance": "Figure 10 shows the fleet in
+    motion toward the target" and "illustrates ... how the foraging motion toward the target is
+    harmonious". Formation and obstacle avoidance are the tests above; here the fleet ends on
+    the target, one network.
+
+    What Fig. 10 does not say: its text mentions no attack, no UAV lost and none evading (those
+    are Figs. 14-16's). We fly hunting predators (R_ps 15 m, v_max 2.2 m/s against the fleet's
+    2.0; the paper gives neither) parked on the zone's edge where the fleet gathers: 2 UAVs are
+    lost (t = 51.7 s, 60.3 s) and 6 still evade at t = 200 s. Not asserted: the paper claims
+    neither losses nor their absence."""
+    mission, result = flown("fig10-formation")
+    traj = result.trajectory
+    assert traj is not None
+    active = traj.fleet_mode[-1] != FleetMode.INACTIVE
+    centroid = traj.fleet_pose[-1, active, :2].mean(axis=0)
+    assert np.linalg.norm(centroid - np.asarray(mission.target.position)) <= mission.spacing.r
+    assert result.metrics["final_clusters"] == 1
 
 
-def test_fig11_spreads_and_fig12_closes_to_the_spacing() -> None:
-    for name, grows in (("fig11-spread", True), ("fig12-close", False)):
-        mission, result = flown(name)
-        traj = result.trajectory
-        assert traj is not None
-        r, eps = mission.spacing.r, mission.spacing.eps
+@pytest.mark.parametrize(("name", "grows"), [("fig11-spread", True), ("fig12-close", False)])
+def test_fig11_spreads_and_fig12_closes_to_the_spacing(name: str, grows: bool) -> None:
+    """Fig. 11: "the group initially placed at positions less than the required minimum
+    separation r = 4. The fleet starts by adjusting their distances and repositioning themselves
+    as required." Fig. 12: "the separation between them is greater than what is required, r = 3,
+    with eps = 0.5. The figure shows how the individual UAVs correct their positions as
+    required. The time to adjust the positions is not instantaneous". Every UAV's nearest
+    neighbour: outside the band at the start, inside it from a settling time on through the
+    foraging transit, and at the end; the settling time bounded by `adjustment_time`."""
+    mission, result = flown(name)
+    traj = result.trajectory
+    assert traj is not None
+    r, eps = mission.spacing.r, mission.spacing.eps
+    end = transit_end(traj)
+    d = nearest(traj, end)
+    first = d[0]
+    assert (first < r - eps).all() if grows else (first > r + eps).all()
 
-        first = median_nearest(traj.fleet_pose[0, :, :2])
-        settled = median_nearest(traj.fleet_pose[round(10.0 / mission.dt), :, :2])
-        assert (first < r - eps) if grows else (first > r + eps)
-        assert r - eps <= settled <= r + eps
+    out = ~((d >= r - eps) & (d <= r + eps)).all(axis=1)
+    settled = (int(np.nonzero(out)[0].max()) + 1) * mission.dt
+    bound = adjustment_time(mission, start_correction(mission, traj))
+    assert settled <= bound, f"every UAV in the band only from {settled:.1f} s (bound {bound:.1f})"
+    assert end * mission.dt > bound, "the transit ends before the bound: nothing would be tested"
+    assert result.metrics["transient_s"] <= bound
+
+    last = nearest(traj)[-1]
+    assert ((last >= r - eps) & (last <= r + eps)).all()
 
 
-def test_fig13_two_clusters_merge_then_forage() -> None:
-    _, result = flown("fig13-two-clusters")
+def test_fig13_two_clusters_correct_their_spacing_merge_then_forage() -> None:
+    """Fig. 13: "the system initially starts as two different groups. The two clusters start by
+    correcting the positions of the different UAVs to satisfy the distance requirements and then
+    move harmoniously in the foraging phase toward the target." Two clusters, REUNITING in the
+    band, the transient bounded by `adjustment_time`, then one network foraging."""
+    mission, result = flown("fig13-two-clusters")
+    m = result.metrics
     traj = result.trajectory
     assert traj is not None
     clusters = traj.fleet_cluster.max(axis=1) + 1
@@ -87,32 +272,74 @@ def test_fig13_two_clusters_merge_then_forage() -> None:
     merged = int(np.argmax(clusters == 1))
     assert (traj.fleet_mode[:merged] == FleetMode.REUNITING).all()
     assert (traj.fleet_mode[merged:] != FleetMode.REUNITING).all()
+    assert m["spacing_compliance_reuniting"] >= COMPLIANCE
+    bound = adjustment_time(mission, start_correction(mission, traj))
+    assert m["transient_s"] <= bound
+    assert merged * mission.dt > bound, "merged before the bound: the clusters were not corrected"
 
 
 def test_attack_splits_the_network_mixes_modes_and_reunites() -> None:
+    """Figs. 15-16: "One can see the network divided into several groups, some with only one
+    UAV. The different groups are in different modes. Some UAVs have been inactivated by
+    predators, some are still in evasion mode, others are back to foraging and observing social
+    behavior, and one group is already in pursuit of the target". Section II: "If the evasion is
+    successful, the UAV has to follow a selforganizing behavior phase to reunite with the closet
+    cluster". (An earlier assert, survivors >= N / 2, is dropped: the paper claims no such
+    number.)"""
     _, result = flown("attack")
     m = result.metrics
     traj = result.trajectory
     assert traj is not None
     assert m["max_clusters"] > 1
     assert m["inactivated"] >= 1
-    assert m["survivors"] >= m["fleet_size"] // 2
-    # Figs. 15-16: inactive, evading and social UAVs at the same time.
+    sizes = [np.bincount(c[c >= 0]) for c in traj.fleet_cluster]
+    assert any((s == 1).any() and len(s) > 1 for s in sizes), "no group of one UAV"
     modes = traj.fleet_mode
+
+    def some(*wanted: FleetMode) -> np.ndarray:
+        return np.isin(modes, wanted).any(axis=1)
+
     at_once = (
-        (modes == FleetMode.INACTIVE).any(axis=1)
-        & (modes == FleetMode.EVADING).any(axis=1)
-        & np.isin(modes, [FleetMode.FORAGING, FleetMode.REUNITING, FleetMode.PURSUING]).any(axis=1)
+        some(FleetMode.INACTIVE)
+        & some(FleetMode.EVADING)
+        & some(FleetMode.FORAGING, FleetMode.REUNITING)
+        & some(FleetMode.PURSUING)
     )
     assert at_once.any()
     # Once the predators are idle, the survivors are one network again.
-    idle = (traj.predator_mode[-1] == PredatorMode.IDLE).all()
-    assert idle
+    assert (traj.predator_mode[-1] == PredatorMode.IDLE).all()
     assert m["final_clusters"] == 1
-    assert m["transient_s"] is not None
+
+
+ATTACK_TRANSIENT_XFAIL = (
+    "30.2 s after the last evasion against a bound of 25.3 s: the straggler (40.7 m off) flies at "
+    "v_max but the gathering fleet drifts away from it; once within comm range (8 m) it is beyond "
+    "eq. (16)'s social range (4.5 m) and nothing pulls it in (1.1 m/s, closing at 0.3 m/s), and 3 "
+    "gathered UAVs sit at 3.4 m < r - eps until 138 s"
+)
+
+
+@pytest.mark.xfail(strict=True, reason=ATTACK_TRANSIENT_XFAIL)
+def test_attack_transient_is_bounded() -> None:
+    """Section VIII: "the distance requirement could not be satisfied during transient or
+    evasion modes ... there is a need to quantify the transient period during which distancing
+    is not satisfied". Bound: `adjustment_time` for the most isolated survivor's gap to its
+    nearest survivor at the end of the last evasion, less the spacing r."""
+    mission, result = flown("attack")
+    m = result.metrics
+    traj = result.trajectory
+    assert traj is not None
+    assert m["transient_s"] is not None, "the spacing never held again after the attack"
+    k = round(m["last_attack_end_s"] / mission.dt)
+    at_end = nearest(traj, k + 1)[k]
+    gap = float(at_end[np.isfinite(at_end)].max())
+    bound = adjustment_time(mission, max(gap - mission.spacing.r, 0.0))
+    assert m["transient_s"] <= bound
 
 
 def test_same_mission_and_seed_give_identical_runs() -> None:
+    """Not a claim of the paper: the simulator's own promise (README), on which every number
+    above rests."""
     mission = load_mission(MISSIONS / "attack.json")
     short = mission.model_copy(update={"duration": 60.0})
     a, b = simulate(short), simulate(short)
