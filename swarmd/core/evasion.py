@@ -15,6 +15,15 @@ at th_d = th_p - th_c (eq. 21). Per quadrant of phi - th_p:
 For 0 < th_c < 180 deg the escape heading always has a component away from the predator's line
 of approach, on the side the UAV is already on: the UAV never crosses the predator's course.
 A predator whose velocity is unknown (zero) is taken to approach along the line toward the UAV.
+
+The printed reading (`printed=True`, mission `guidance.evasion_side = "printed"`). Section V-A
+prints one case of Table 2: "theta_p >= theta_np - 180 => theta_d = theta_p + theta_c" (eq. 21),
+comparing the two angles as atan2 returns them, in (-180, 180]. Taken literally for every
+quadrant (theta_np -/+ 180 is phi, brought into (-180, 180]): th_d = th_p + th_c when
+th_p >= phi, else th_p - th_c. Where th_p - phi lies in (-180, 180), the common case of a
+predator heading roughly at the UAV, this is the opposite side from the rule above: the UAV
+turns across the predator's course. Where the raw difference wraps (|th_p - phi| > 180, the
+two angles on either side of the +/-180 deg cut), the two readings agree.
 """
 
 from __future__ import annotations
@@ -35,11 +44,15 @@ def approach_one(vx: float, vy: float, ox: float, oy: float) -> float:
 
 
 @njit
-def escape_one(ox: float, oy: float, vx: float, vy: float, evasion_angle: float) -> float:
-    """th_d = th_p +/- th_c (eq. 21) for one UAV, the sign from the reconstructed Table 2."""
+def escape_one(
+    ox: float, oy: float, vx: float, vy: float, evasion_angle: float, printed: bool
+) -> float:
+    """th_d = th_p +/- th_c (eq. 21) for one UAV, the sign from the reconstructed Table 2, or
+    from the printed case of Section V-A if `printed` (module docstring)."""
     phi = np.arctan2(oy, ox)
     th_p = approach_one(vx, vy, ox, oy)
-    side = sign1(np.sign(np.sin(phi - th_p)))
+    printed_side = 1.0 if th_p >= phi else -1.0
+    side = printed_side if printed else sign1(np.sign(np.sin(phi - th_p)))
     return float(wrap(th_p + side * evasion_angle))
 
 
@@ -56,14 +69,14 @@ def approach_angle(pred_vel: FloatArray, uav_minus_pred: FloatArray) -> FloatArr
 
 @njit
 def escape_heading(
-    uav_minus_pred: FloatArray, pred_vel: FloatArray, evasion_angle: float
+    uav_minus_pred: FloatArray, pred_vel: FloatArray, evasion_angle: float, printed: bool = False
 ) -> FloatArray:
     """`escape_one` per row."""
     out = np.empty(pred_vel.shape[0])
     for k in range(out.shape[0]):
         out[k] = escape_one(
             uav_minus_pred[k, 0], uav_minus_pred[k, 1], pred_vel[k, 0], pred_vel[k, 1],
-            evasion_angle,
+            evasion_angle, printed,
         )  # fmt: skip
     return out
 

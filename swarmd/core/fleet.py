@@ -246,7 +246,7 @@ def guidance_tick(
                 p = threat.index[k]
                 esc_heading[k] = escape_one(
                     threat.offset[k, 0], threat.offset[k, 1], pred_vel[p, 0], pred_vel[p, 1],
-                    f.evasion_angle,
+                    f.evasion_angle, f.printed_side,
                 )  # fmt: skip
                 esc_step[k] = 1.0
             rx, ry, v[k, 0], v[k, 1] = escape_point(

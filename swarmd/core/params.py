@@ -59,6 +59,7 @@ class FleetParams:
     line_escape: bool  # the straight line of Section V-A inside r_p (else eq. 10 inside eq. 18)
     pursuit_radius: float  # distance to the target below which a UAV is pursuing
     arrival_radius: float  # a stationary target is approached with speed tapering inside this
+    printed_side: bool = False  # eq. (21)'s side from Section V-A's printed case (evasion.py)
 
 
 @dataclass(frozen=True, slots=True)

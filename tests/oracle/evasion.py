@@ -33,13 +33,21 @@ def approach_angle(pred_vel: FloatArray, uav_minus_pred: FloatArray) -> FloatArr
 
 
 def escape_heading(
-    uav_minus_pred: FloatArray, pred_vel: FloatArray, evasion_angle: float
+    uav_minus_pred: FloatArray,
+    pred_vel: FloatArray,
+    evasion_angle: float,
+    printed: bool = False,
 ) -> FloatArray:
-    """th_d = th_p +/- th_c (eq. 21), the sign from the reconstructed Table 2 above."""
+    """th_d = th_p +/- th_c (eq. 21), the sign from the reconstructed Table 2 above, or, if
+    `printed`, from Section V-A's one printed case taken literally: + when th_p >= th_np - 180
+    (that angle brought into (-pi, pi], i.e. the predator-to-UAV bearing), else -."""
     th_p = approach_angle(pred_vel, uav_minus_pred)
     phi = np.arctan2(uav_minus_pred[:, 1], uav_minus_pred[:, 0])
-    side = np.sign(np.sin(phi - th_p))
-    side[side == 0] = 1.0
+    if printed:
+        side = np.where(th_p >= phi, 1.0, -1.0)
+    else:
+        side = np.sign(np.sin(phi - th_p))
+        side[side == 0] = 1.0
     return wrap_angle(th_p + side * evasion_angle)
 
 

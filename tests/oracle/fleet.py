@@ -186,7 +186,10 @@ def fleet_guidance(
     if start.any():
         esc_origin[start] = pos[start]
         esc_heading[start] = escape_heading(
-            threat.offset[start], pred_vel[threat.index[start]], fleet.evasion_angle
+            threat.offset[start],
+            pred_vel[threat.index[start]],
+            fleet.evasion_angle,
+            fleet.printed_side,
         )
         esc_step[start] = 1.0
 

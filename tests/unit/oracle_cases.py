@@ -89,6 +89,7 @@ def random_fleet_params(rng: np.random.Generator, **fixed: Any) -> FleetParams:
         "line_escape": bool(rng.random() < 0.6),
         "pursuit_radius": rng.uniform(1.0, 40.0),
         "arrival_radius": rng.uniform(0.5, 40.0),
+        "printed_side": bool(rng.random() < 0.5),
     }
     return FleetParams(**(values | fixed))
 

@@ -8,7 +8,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from swarmd.core.evasion import approach_angle, escape_heading, escape_reference
@@ -128,3 +128,41 @@ def test_escape_reference_moves_along_the_line_at_the_speed(
     )
     # Integrating the velocity reproduces the reference (eq. 19 and its derivative agree).
     np.testing.assert_allclose(ref[1:], ref[:-1] + dt * vel[:-1], atol=1e-9)
+
+
+def test_the_printed_case_of_section_v_a_as_printed() -> None:
+    """Section V-A, quadrant 1: "theta_p >= theta_np - 180 => theta_d = theta_p + theta_c".
+    A predator up-right of the UAV (theta_np in quadrant 1) heading down-left past it."""
+    th_c = math.pi / 4
+    uav_minus_pred = polar(5.0, math.radians(-135.0))  # theta_np = 45 deg, phi = -135 deg
+    for th_p_deg, side in ((-120.0, 1.0), (-135.0, 1.0), (-150.0, -1.0)):
+        vel = polar(2.0, math.radians(th_p_deg))[None, :]
+        got = float(escape_heading(uav_minus_pred[None, :], vel, th_c, True)[0])
+        assert got == pytest.approx(math.remainder(math.radians(th_p_deg) + side * th_c, math.tau))
+
+
+@settings(max_examples=300, deadline=None)
+@given(
+    th_p=st.floats(-math.pi, math.pi, **finite),
+    phi=st.floats(-math.pi, math.pi, **finite),
+    d=st.floats(0.1, 10.0, **finite),
+    th_c=st.floats(0.05, math.pi / 2, **finite),
+)
+def test_the_two_readings_differ_exactly_where_the_raw_angles_do_not_wrap(
+    th_p: float, phi: float, d: float, th_c: float
+) -> None:
+    """The printed reading compares th_p with phi as atan2 gives them; the reconstruction asks
+    which side of the course the UAV is on. They pick opposite sides when |th_p - phi| < 180 deg
+    (the predator heading roughly at the UAV) and the same side when the difference wraps."""
+    raw = th_p - phi
+    assume(EPS_ANGLE < abs(raw) < math.pi - EPS_ANGLE or math.pi + EPS_ANGLE < abs(raw))
+    offset = polar(d, phi)[None, :]
+    vel = polar(1.5, th_p)[None, :]
+    away = float(escape_heading(offset, vel, th_c, False)[0])
+    printed = float(escape_heading(offset, vel, th_c, True)[0])
+    side_away = math.copysign(1.0, math.remainder(away - th_p, math.tau))
+    side_printed = math.copysign(1.0, math.remainder(printed - th_p, math.tau))
+    if abs(raw) < math.pi:
+        assert side_printed == -side_away
+    else:
+        assert side_printed == side_away

@@ -262,8 +262,8 @@ def test_escape_heading_and_line_equal_the_oracle(seed: int, n: int) -> None:
     np.testing.assert_allclose(
         evasion.approach_angle(vel, offset), o_evasion.approach_angle(vel, offset), **TOL
     )
-    got = evasion.escape_heading(offset, vel, f.evasion_angle)
-    ref = o_evasion.escape_heading(offset, vel, f.evasion_angle)
+    got = evasion.escape_heading(offset, vel, f.evasion_angle, f.printed_side)
+    ref = o_evasion.escape_heading(offset, vel, f.evasion_angle, f.printed_side)
     assert not mismatches(got, ref, "esc_heading")
     origin = rng.normal(0.0, 20.0, (n, 2))
     steps = rng.integers(1, 50, n).astype(np.float64)
