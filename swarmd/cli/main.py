@@ -16,6 +16,7 @@ from swarmd.cli.run import add_run_command
 from swarmd.cli.simulate import add_simulate_command
 from swarmd.errors import LinkError, MissionError, SwarmdError
 from swarmd.mission import load_mission, mission_json_schema
+from swarmd.mission.profiles import profile_lines
 
 EXIT_OK = 0
 EXIT_FAILURE = 1  # the input was fine but the run failed (e.g. a link broke)
@@ -52,6 +53,11 @@ def _mission_validate(args: argparse.Namespace) -> int:
     uavs = _plural(mission.fleet.count, "UAV")
     predators = _plural(len(mission.predators.agents), "predator")
     print(f"ok: {mission.name} ({uavs}, {predators})")
+    lines = profile_lines(mission)
+    if lines:
+        print(f"profile {mission.profile}:")
+        for line in lines:
+            print(f"  {line}")
     return EXIT_OK
 
 

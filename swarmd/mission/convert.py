@@ -56,6 +56,7 @@ def fleet_params(m: Mission) -> FleetParams:
         line_escape=g.evasion_planner == "line",
         pursuit_radius=m.resolved_pursuit_radius,
         arrival_radius=g.arrival_radius,
+        printed_side=g.evasion_side == "printed",
     )
 
 
@@ -97,7 +98,7 @@ def control_params(m: Mission) -> ControlParams:
         eta=c.eta,
         boundary_layer=c.boundary_layer,
         cos_min=math.cos(math.radians(c.guard_deg)),
-        leash=c.leash,
+        leash=c.leash if c.leash is not None else math.inf,
     )
 
 

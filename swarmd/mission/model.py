@@ -23,6 +23,8 @@ from pydantic import (
 )
 from pydantic_core import InitErrorDetails, PydanticCustomError
 
+from swarmd.mission.profiles import Profile, profile_updates
+
 RULE_ERROR = "swarmd_rule"
 """pydantic error type of the cross-field rules; its message is the whole text after the path."""
 
@@ -303,6 +305,15 @@ class Guidance(_Model):
             "'radial': flee radially, eq. (10), inside eq. (18)."
         ),
     )
+    evasion_side: Literal["away", "printed"] = Field(
+        default="away",
+        description=(
+            "Side of the escape line, eq. (21): 'away': Table 2 reconstructed, th_p + th_c when "
+            "the UAV is left of the predator's course, so it never crosses it; 'printed': the "
+            "one case Section V-A prints, th_p + th_c when th_p >= th_np - 180 deg, taken "
+            "literally (the opposite side unless the two angles straddle +/-180 deg)."
+        ),
+    )
     pursuit_radius: PositiveOrNull = Field(
         default=None,
         description="Distance to the target below which a UAV is pursuing, m; null = target.r_ft.",
@@ -370,10 +381,12 @@ class Control(_Model):
             "projection law (turn, then go), which holds spacing far better at low speed."
         ),
     )
-    leash: float = Field(
+    leash: PositiveOrNull = Field(
         default=2.0,
-        gt=0,
-        description="The reference point of eq. (32) is kept within this distance of the UAV, m.",
+        description=(
+            "The reference point of eq. (32) is kept within this distance of the UAV, m; "
+            "null = never pulled back (eq. 32 as printed)."
+        ),
     )
 
     @model_validator(mode="after")
@@ -530,6 +543,21 @@ class Mission(_Model):
         str, StringConstraints(min_length=1, max_length=64, pattern=r"^[A-Za-z0-9._-]+$")
     ] = Field(description="Mission name, 1-64 characters of [A-Za-z0-9._-]; the file stem.")
     description: str = Field(default="", description="What the mission shows (e.g. which figure).")
+    profile: Profile = Field(
+        default="tuned",
+        description=(
+            "Which defaults fill the fields this file leaves unset. 'tuned': the schema's "
+            "defaults, chosen to reproduce the figures. 'paper': the laws as printed wherever "
+            "the paper is explicit: spacing.cohesion 1 and spacing.social_range = comm_range "
+            "(eq. 16), control.guard_deg 84 (det G >= 0.01; Section VI-B1 discards only headings "
+            "near 90 deg), control.boundary_layer 0.001 (sign(), eq. 47), control.leash null "
+            "(eq. 32), guidance.evasion_planner 'line', evasion_speed 1 (eq. 19) and "
+            "evasion_side 'printed' (eq. 21), predators.guard 0 (eq. 26), predators.territory "
+            "null (Remark 4), target.gain 1 (eq. 30), duration 200 (Section VII). A field set in "
+            "the file wins over its profile; `swarmd mission validate` lists what the profile "
+            "set and what the file kept."
+        ),
+    )
     seed: int = Field(
         default=0, ge=0, description="Seed of numpy default_rng for every random draw (jitter, Δ)."
     )
@@ -581,7 +609,12 @@ class Mission(_Model):
 
     @model_validator(mode="after")
     def _check(self) -> Self:
-        """Rules across sections; they run only once every section is valid."""
+        """The profile's defaults (swarmd.mission.profiles), then the rules across sections;
+        they run only once every section is valid."""
+        if self.profile != "tuned":
+            # Frozen: the unset fields are filled once, here, before anything reads them.
+            for name, value in profile_updates(self).items():
+                object.__setattr__(self, name, value)
         errors: list[InitErrorDetails] = []
         if self.dt > self.duration:
             text = f"must be <= duration ({self.duration!r}), got {show(self.dt)}"
