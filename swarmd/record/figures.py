@@ -94,7 +94,12 @@ def _new_figure(figsize: tuple[float, float]) -> Figure:
 def trajectories_figure(traj: Trajectory, r_ft: float, title: str) -> Figure:
     """The UAVs' paths coloured by mode, predators, target and its no-go circle (Figs. 10-16)."""
     fig = _new_figure((10.0, 8.0))
-    ax = fig.add_subplot()
+    draw_trajectories(fig.add_subplot(), traj, r_ft, title)
+    return fig
+
+
+def draw_trajectories(ax: Axes, traj: Trajectory, r_ft: float, title: str) -> None:
+    """`trajectories_figure`'s drawing on any axes (e.g. one panel of a side-by-side figure)."""
     idx = decimation(traj.t.shape[0])
     paths: dict[int, list[FloatArray]] = {}
     for i in range(traj.fleet_pose.shape[1]):
@@ -191,7 +196,6 @@ def trajectories_figure(traj: Trajectory, r_ft: float, title: str) -> Figure:
     ax.set_title(title)
     ax.grid(True, linewidth=0.4, alpha=0.5)
     ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize="small", frameon=False)
-    return fig
 
 
 def _draw_predators(ax: Axes, traj: Trajectory, idx: IntArray) -> None:
