@@ -287,7 +287,7 @@ def guidance_tick(
                 esc_origin[k, 0], esc_origin[k, 1] = x, y
                 esc_heading[k] = escape_one(
                     threat.offset[k, 0], threat.offset[k, 1], threat_vel[k, 0], threat_vel[k, 1],
-                    f.evasion_angle,
+                    f.evasion_angle, f.printed_side,
                 )  # fmt: skip
                 esc_step[k] = 1.0
             rx, ry, v[k, 0], v[k, 1] = escape_point(
