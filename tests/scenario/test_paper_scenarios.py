@@ -4,7 +4,7 @@ it checks; a threshold that is ours, not the paper's, says so. Where a claim fai
 kept and marked xfail(strict) with the measured value, so that it turns red once the claim holds.
 
 Two variants are built here, not in missions/ (the paper gives no positions for Figs. 14-16):
-- "/paper": the laws as printed (issue 10's paper-literal profile, until the mission field lands):
+- "/paper": the laws as printed, `"profile": "paper"` (swarmd/mission/profiles.py): among them
   eq. (16)'s attractive half at full weight, G of eq. (37) inverted up to near 90 deg, no chase
   abandonment (Remark 4: "we did not consider this in our work"), 200 s.
 - "attack-guarding": attack.json with its predators guarding the target's far side, 17 m from it,
@@ -23,6 +23,7 @@ import pytest
 
 from swarmd.core.modes import FleetMode, PredatorMode
 from swarmd.mission import Mission, load_mission
+from swarmd.mission.profiles import under_profile
 from swarmd.record.trajectory import Trajectory
 from swarmd.sim.runner import SimResult, simulate
 
@@ -31,22 +32,19 @@ pytestmark = pytest.mark.scenario
 MISSIONS = Path(__file__).resolve().parents[2] / "missions"
 FORMATION = ["fig10-formation", "fig11-spread", "fig12-close", "fig13-two-clusters"]
 COMPLIANCE = 0.9  # ours: the paper gives no fraction; 1 - 0.9 leaves room for transients
-PAPER_GUARD_DEG = 89.0  # the paper inverts G(th~) everywhere but at th~ = 90 deg
 GUARDING = ((96.0, 86.0), (86.0, 96.0))  # attack-guarding: 17.1 m from the target (80, 80)
 
 
 def paper_literal(data: dict[str, Any]) -> dict[str, Any]:
-    """A mission's JSON with the paper's laws as printed (see the module docstring)."""
-    data["spacing"]["cohesion"] = 1.0
-    data["control"]["guard_deg"] = PAPER_GUARD_DEG
-    data["predators"]["territory"] = None
-    data["duration"] = 200.0
-    return data
+    """A mission's JSON flown with `"profile": "paper"`: the laws as printed wherever the paper
+    is explicit (swarmd/mission/profiles.py), whatever the file sets for them."""
+    return under_profile(data, "paper")
 
 
 @cache
 def flown(key: str) -> tuple[Mission, SimResult]:
-    """Fly `name[/paper]`: a mission file, or the attack-guarding variant, as printed or not."""
+    """Fly `name[/paper|/no-abandonment]`: a mission file, or the attack-guarding variant, as
+    printed, without chase abandonment, or as the file says."""
     name, _, profile = key.partition("/")
     file = "attack" if name == "attack-guarding" else name
     data = load_mission(MISSIONS / f"{file}.json").model_dump(mode="json")
@@ -55,6 +53,8 @@ def flown(key: str) -> tuple[Mission, SimResult]:
             agent["position"] = list(position)
     if profile == "paper":
         data = paper_literal(data)
+    elif profile == "no-abandonment":  # Remark 4: a chase is never given up
+        data["predators"]["territory"] = None
     mission = Mission.model_validate(data)
     return mission, simulate(mission)
 
@@ -153,26 +153,25 @@ def test_spacing_holds_in_the_gathered_fleet(name: str) -> None:
     assert m["spacing_compliance_gathered"] >= COMPLIANCE
 
 
-ATTACK_ZONE_XFAIL = (
-    "attack.json's predators guard (30, 36) and (36, 28), far from the target (80, 80), and never "
-    "come near its zone: closest {} m (r_ft = 12 m), no tick with the zone in a chase's way; the "
-    "mission, not the law, cannot show Fig. 16's predators going around the target"
+PRINTED_ZONE_XFAIL = (
+    "as printed, eq. (26) repels only inside r_ft (predators.guard 0): in attack-guarding a "
+    "hunting predator reaches 11.0 m of the target (r_ft = 12 m); the default guard band of "
+    "1.5 m outside r_ft is what keeps the zone (README, Readings of the paper)"
 )
 
 
+# Not attack.json: its predators guard (30, 36) and (36, 28), far from the target (80, 80), and
+# never come within 52 m of its zone, so the claim cannot fail there. Not fig10/paper either:
+# as printed, the fleet is caught before any chase has the zone in its way.
 @pytest.mark.parametrize(
     "key",
     [
         "fig10-formation",
-        "fig10-formation/paper",
-        "attack-guarding/paper",
+        "attack-guarding",
+        "attack-guarding/no-abandonment",
         pytest.param(
-            "attack",
-            marks=pytest.mark.xfail(strict=True, reason=ATTACK_ZONE_XFAIL.format(52.1)),
-        ),
-        pytest.param(
-            "attack/paper",
-            marks=pytest.mark.xfail(strict=True, reason=ATTACK_ZONE_XFAIL.format(66.6)),
+            "attack-guarding/paper",
+            marks=pytest.mark.xfail(strict=True, reason=PRINTED_ZONE_XFAIL),
         ),
     ],
 )
