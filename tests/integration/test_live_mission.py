@@ -127,6 +127,12 @@ def test_live_attack_satisfies_the_offline_claims(attack: Flight) -> None:
     assert m["final_clusters"] == 1
     assert m["survivors"] >= m["fleet_size"] // 2
     assert m["inactivated"] == m["terminated"]  # every UAV out of the network was caught
+    # Section V-B live: each vehicle's own ADSB_VEHICLE reports are its measurements, and its
+    # estimates (what it acts on) stay within a few report-ages of the newest report of any.
+    assert m["estimation_samples"] > 100
+    assert m["estimation_error_p95"] <= 0.5
+    assert m["target_error_max"] <= 0.5
+    assert m["consensus_unreached"] == 0
     # Evading and social UAVs at the same time (Figs. 15-16); how many the predators catch
     # varies from flight to flight (none, some runs), so inactive ones are not required.
     modes = attack.traj["fleet_mode"]
