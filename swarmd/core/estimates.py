@@ -110,77 +110,72 @@ def diffuse(
     replaces it."""
     n, q_all = idx.shape[0], est.pos.shape[1]
     pos, age = est.pos.copy(), est.age.copy()
-    psi = np.zeros((n, q_all, 2))
-    psi_age = np.full((n, q_all), NONE, np.int64)
-    for k in range(n):  # adapt
-        a = idx[k]
-        for q in range(q_all):
+    m = graph.i.shape[0]
+    for q in range(q_all):
+        informed = False  # a contact nobody knows or measures costs nothing
+        for k in range(n):
+            if meas.seen[idx[k], q] or est.age[idx[k], q] != NONE:
+                informed = True
+                break
+        if not informed:
+            continue
+        # Adapt: psi_k and the age of what it rests on.
+        px, py = np.zeros(n), np.zeros(n)
+        p_age = np.full(n, NONE, np.int64)
+        for k in range(n):
+            a = idx[k]
             w_age = est.age[a, q]
             if meas.seen[a, q]:
                 zx, zy = meas.pos[a, q, 0], meas.pos[a, q, 1]
                 if w_age == NONE or w_age > memory_ticks:
-                    psi[k, q, 0], psi[k, q, 1] = zx, zy
+                    px[k], py[k] = zx, zy
                 else:
-                    psi[k, q, 0] = zx + (1.0 - mu) * (est.pos[a, q, 0] - zx)
-                    psi[k, q, 1] = zy + (1.0 - mu) * (est.pos[a, q, 1] - zy)
-                psi_age[k, q] = 0
+                    px[k] = zx + (1.0 - mu) * (est.pos[a, q, 0] - zx)
+                    py[k] = zy + (1.0 - mu) * (est.pos[a, q, 1] - zy)
+                p_age[k] = 0
             elif w_age != NONE:
-                psi[k, q, 0], psi[k, q, 1] = est.pos[a, q, 0], est.pos[a, q, 1]
-                psi_age[k, q] = min(w_age + 1, PRIOR)
-    # The freshest age among k and its neighbours, and a reference estimate of that age.
-    best = psi_age.copy()
-    for e in range(graph.i.shape[0]):
-        i, j = graph.i[e], graph.j[e]
-        for q in range(q_all):
-            if psi_age[j, q] != NONE and (best[i, q] == NONE or psi_age[j, q] < best[i, q]):
-                best[i, q] = psi_age[j, q]
-            if psi_age[i, q] != NONE and (best[j, q] == NONE or psi_age[i, q] < best[j, q]):
-                best[j, q] = psi_age[i, q]
-    ref = np.full((n, q_all), -1, np.int64)
-    for k in range(n):
-        for q in range(q_all):
-            if best[k, q] != NONE and psi_age[k, q] == best[k, q]:
-                ref[k, q] = k
-    for e in range(graph.i.shape[0]):
-        i, j = graph.i[e], graph.j[e]
-        for q in range(q_all):
-            if ref[i, q] < 0 and best[i, q] != NONE and psi_age[j, q] == best[i, q]:
-                ref[i, q] = j
-            if ref[j, q] < 0 and best[j, q] != NONE and psi_age[i, q] == best[j, q]:
-                ref[j, q] = i
-    # Combine: psi_ref + sum a (psi_l - psi_ref) / sum a over the freshest.
-    wsum = np.zeros((n, q_all))
-    acc = np.zeros((n, q_all, 2))
-    for k in range(n):
-        for q in range(q_all):
-            if best[k, q] != NONE and psi_age[k, q] == best[k, q]:
-                wsum[k, q] += self_w[k]
-                r = ref[k, q]
-                acc[k, q, 0] += self_w[k] * (psi[k, q, 0] - psi[r, q, 0])
-                acc[k, q, 1] += self_w[k] * (psi[k, q, 1] - psi[r, q, 1])
-    for e in range(graph.i.shape[0]):
-        i, j, w = graph.i[e], graph.j[e], edge_w[e]
-        for q in range(q_all):
-            if best[i, q] != NONE and psi_age[j, q] == best[i, q]:
-                r = ref[i, q]
-                wsum[i, q] += w
-                acc[i, q, 0] += w * (psi[j, q, 0] - psi[r, q, 0])
-                acc[i, q, 1] += w * (psi[j, q, 1] - psi[r, q, 1])
-            if best[j, q] != NONE and psi_age[i, q] == best[j, q]:
-                r = ref[j, q]
-                wsum[j, q] += w
-                acc[j, q, 0] += w * (psi[i, q, 0] - psi[r, q, 0])
-                acc[j, q, 1] += w * (psi[i, q, 1] - psi[r, q, 1])
-    for k in range(n):
-        a = idx[k]
-        for q in range(q_all):
-            if best[k, q] == NONE:
+                px[k], py[k] = est.pos[a, q, 0], est.pos[a, q, 1]
+                p_age[k] = min(w_age + 1, PRIOR)
+        # The freshest age around each UAV, and one estimate of that age (the reference).
+        best = p_age.copy()
+        ref = np.full(n, -1, np.int64)
+        for k in range(n):
+            if p_age[k] != NONE:
+                ref[k] = k
+        for e in range(m):
+            i, j = graph.i[e], graph.j[e]
+            if p_age[j] != NONE and (best[i] == NONE or p_age[j] < best[i]):
+                best[i], ref[i] = p_age[j], j
+            if p_age[i] != NONE and (best[j] == NONE or p_age[i] < best[j]):
+                best[j], ref[j] = p_age[i], i
+        # Combine: psi_ref + sum a (psi_l - psi_ref) / sum a over the freshest.
+        wsum, ax, ay = np.zeros(n), np.zeros(n), np.zeros(n)
+        for k in range(n):
+            if best[k] != NONE and p_age[k] == best[k]:
+                r = ref[k]
+                wsum[k] += self_w[k]
+                ax[k] += self_w[k] * (px[k] - px[r])
+                ay[k] += self_w[k] * (py[k] - py[r])
+        for e in range(m):
+            i, j, w = graph.i[e], graph.j[e], edge_w[e]
+            if best[i] != NONE and p_age[j] == best[i]:
+                r = ref[i]
+                wsum[i] += w
+                ax[i] += w * (px[j] - px[r])
+                ay[i] += w * (py[j] - py[r])
+            if best[j] != NONE and p_age[i] == best[j]:
+                r = ref[j]
+                wsum[j] += w
+                ax[j] += w * (px[i] - px[r])
+                ay[j] += w * (py[i] - py[r])
+        for k in range(n):
+            if best[k] == NONE:
                 continue
-            r = ref[k, q]
-            s = wsum[k, q] if wsum[k, q] > 0.0 else 1.0
-            pos[a, q, 0] = psi[r, q, 0] + acc[k, q, 0] / s
-            pos[a, q, 1] = psi[r, q, 1] + acc[k, q, 1] / s
-            age[a, q] = best[k, q]
+            a, r = idx[k], ref[k]
+            s = wsum[k] if wsum[k] > 0.0 else 1.0
+            pos[a, q, 0] = px[r] + ax[k] / s
+            pos[a, q, 1] = py[r] + ay[k] / s
+            age[a, q] = best[k]
     return Estimates(pos, age)
 
 
