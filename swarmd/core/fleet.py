@@ -3,8 +3,9 @@ Section V-A, ending in (u1, u2) from the tracking controller. Pure: the caller p
 the fleet observes (its own poses, the predators it can see, the target) and its memory.
 
 Modes (Fig. 2), in priority order for an active UAV: EVADING when a sensed predator is within
-2 r_p (zones II-IV); PURSUING when the target is within pursuit_radius; REUNITING while the
-active network is split into more than one cluster; FORAGING otherwise.
+2 r_p (zones II-IV); PURSUING when the target is within pursuit_radius or the disc of its
+cluster's gathered lattice (swarmd.core.arrival); REUNITING while the active network is split
+into more than one cluster; FORAGING otherwise.
 
 The tick is two compiled calls: `network` (the radius graph of the active UAVs and its clusters)
 and `guidance_tick` (every law of the tick, on the active UAVs gathered, scattered back to the
@@ -18,6 +19,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
+from swarmd.core.arrival import arrival
 from swarmd.core.clustering import components, dbscan_labels
 from swarmd.core.coherence import spacing_potential
 from swarmd.core.diffusion import atc_group_velocity
@@ -161,13 +163,19 @@ def _combined_velocity(
     target_vel: FloatArray, f: Any, mobile: bool,
 ) -> FloatArray:  # fmt: skip
     """Eq. (18): v = lam (alpha v^a + beta v^b) + (1 - lam) v^g + gamma delta while v^a or v^b
-    acts (else v^g carries the UAV), plus the target's velocity for a UAV pursuing a mobile
-    target, saturated at v_max."""
+    acts or the UAV is pursuing (else v^g carries the UAV), saturated at v_max.
+
+    A UAV pursuing a mobile target adds the target's velocity v^f inside the individual term,
+    lam (alpha v^a + beta v^b + v^f): the group's laws written in the target's frame, where
+    v^g is the consensus of the velocities relative to it. Added outside, as v^f, the
+    consensus feeds it back every tick and the fleet settles at v^f / lam, four times the
+    target's speed (it overran the target of fig12 and packed to 1.39 m < r/2)."""
     n = va.shape[0]
     v = np.empty((n, 2))
     for k in range(n):
         acting = (
-            np.sqrt(va[k, 0] ** 2 + va[k, 1] ** 2) > 0.0
+            pursuing[k]
+            or np.sqrt(va[k, 0] ** 2 + va[k, 1] ** 2) > 0.0
             or np.sqrt(vb[k, 0] ** 2 + vb[k, 1] ** 2) > 0.0
         )
         on = f.lam if acting else 0.0
@@ -175,7 +183,7 @@ def _combined_velocity(
             v[k, c] = on * (f.alpha * va[k, c] + f.beta * vb[k, c]) + (1.0 - on) * vg[k, c]
             v[k, c] += f.gamma * delta[k, c]
             if mobile and pursuing[k]:
-                v[k, c] += target_vel[c]
+                v[k, c] += on * target_vel[c]
         v[k, 0], v[k, 1] = saturate2(v[k, 0], v[k, 1], f.v_max)
     return v
 
@@ -208,20 +216,14 @@ def guidance_tick(
     delta = spacing_potential(graph, s.r, s.social_range, s.cohesion)
     vg = atc_group_velocity(graph, mem.vg[idx], mem.v_prev[idx], f.mu)
 
-    # Algorithm 1 by zone, then pursuit of the target; a stationary one is approached with the
-    # speed tapering to zero inside arrival_radius (pursuing or not: a radius of its own).
+    # Algorithm 1 by zone, then pursuit of the target: the pull stops inside the disc the
+    # gathered lattice of the UAV's cluster needs, and tapers outside it (swarmd.core.arrival).
     threat = nearest_threat(pos, obs.pred_pos, obs.pred_seen, f.sensing_range)
     zone = zones(threat, f.r_p)
     va = fish_velocity(pos, obs.target, threat, pred_vel, f.r_p)
-    pursuing = np.zeros(n, np.bool_)
-    for k in range(n):
-        dx, dy = obs.target[0] - pos[k, 0], obs.target[1] - pos[k, 1]
-        to_target = np.sqrt(dx * dx + dy * dy)
-        pursuing[k] = zone[k] == ZONE_I and to_target < f.pursuit_radius
-        if zone[k] == ZONE_I and not mobile and to_target < f.arrival_radius:
-            taper = min(1.0, to_target / max(f.arrival_radius, 1e-9))
-            va[k, 0] *= taper
-            va[k, 1] *= taper
+    target_rows = np.empty((n, 2))
+    target_rows[:, 0], target_rows[:, 1] = obs.target[0], obs.target[1]
+    va, pursuing = arrival(pos, target_rows, zone, labels, n_clusters, va, s.r, f)
     if n_clusters > 1:
         vb = reunion_velocity(pos, graph, labels, n_clusters, s.reunion_range)
     else:

@@ -58,7 +58,8 @@ class FleetParams:
     evasion_speed: float  # speed along the escape line, scales lambda-hat of eq. (19)
     line_escape: bool  # the straight line of Section V-A inside r_p (else eq. 10 inside eq. 18)
     pursuit_radius: float  # distance to the target below which a UAV is pursuing
-    arrival_radius: float  # a stationary target is approached with speed tapering inside this
+    arrival_radius: float  # the pull to the target tapers to zero over this, outside the disc
+    gather_area: float = 1.0  # area per UAV of the gathered lattice, in r^2 (swarmd.core.arrival)
 
 
 @dataclass(frozen=True, slots=True)

@@ -56,6 +56,7 @@ def fleet_params(m: Mission) -> FleetParams:
         line_escape=g.evasion_planner == "line",
         pursuit_radius=m.resolved_pursuit_radius,
         arrival_radius=g.arrival_radius,
+        gather_area=g.gather_area,
     )
 
 

@@ -311,8 +311,19 @@ class Guidance(_Model):
         default=20.0,
         gt=0,
         description=(
-            "Radius inside which the approach speed to a stationary target tapers linearly to "
-            "zero, m: the gathered fleet is held by eq. (16), not squeezed onto the target."
+            "Distance over which the pull to the target (eq. 8) tapers linearly to zero, m: "
+            "a cluster slows as its farthest UAV nears the disc its gathered lattice needs "
+            "(see gather_area)."
+        ),
+    )
+    gather_area: float = Field(
+        default=1.0,
+        ge=0,
+        description=(
+            "Area each UAV takes in the gathered lattice, in units of r^2 (1: the square "
+            "lattice; sqrt(3)/2: hexagonal). A cluster of N_c UAVs has arrived once its "
+            "farthest UAV is inside the disc of radius r sqrt(gather_area N_c / pi) around the "
+            "target; inside that disc (or pursuit_radius) a UAV is pursuing (Fig. 2)."
         ),
     )
 

@@ -3,7 +3,8 @@ Section V-A, ending in (u1, u2) from the tracking controller. Pure: the caller p
 the fleet observes (its own poses, the predators it can see, the target) and its memory.
 
 Modes (Fig. 2), in priority order for an active UAV: EVADING when a sensed predator is within
-2 r_p (zones II-IV); PURSUING when the target is within pursuit_radius; REUNITING while the
+2 r_p (zones II-IV); PURSUING when the target is within pursuit_radius or the
+disc of its cluster's gathered lattice (tests.oracle.arrival); REUNITING while the
 active network is split into more than one cluster; FORAGING otherwise.
 """
 
@@ -15,6 +16,7 @@ import numpy as np
 
 from swarmd.core.modes import FleetMode
 from swarmd.core.params import WorldParams
+from tests.oracle.arrival import arrival
 from tests.oracle.clustering import dbscan_labels
 from tests.oracle.coherence import spacing_potential
 from tests.oracle.diffusion import atc_group_velocity
@@ -156,12 +158,8 @@ def fleet_guidance(
     threat = nearest_threat(pos, obs.pred_pos, obs.pred_seen, fleet.sensing_range)
     zone = zones(threat, fleet.r_p)
     va = fish_velocity(pos, obs.target, threat, pred_vel, fleet.r_p)
-    to_target = norm(obs.target[None, :] - pos)
-    pursuing = (zone == ZONE_I) & (to_target < fleet.pursuit_radius)
-    if not target_mobile:
-        taper = np.minimum(1.0, to_target / max(fleet.arrival_radius, 1e-9))
-        arriving = (zone == ZONE_I) & (to_target < fleet.arrival_radius)
-        va = np.where(arriving[:, None], va * taper[:, None], va)
+    target_rows = np.broadcast_to(obs.target, pos.shape)
+    va, pursuing = arrival(pos, target_rows, zone, labels, n_clusters, va, spacing.r, fleet)
 
     vb = (
         reunion_velocity(pos, graph, labels, n_clusters, spacing.reunion_range)
@@ -170,10 +168,11 @@ def fleet_guidance(
     )
 
     # Eq. (18): the combined velocity, saturated at v_max.
-    on = ((norm(va) > 0.0) | (norm(vb) > 0.0)).astype(np.float64)[:, None] * fleet.lam
+    acting = pursuing | (norm(va) > 0.0) | (norm(vb) > 0.0)
+    on = acting.astype(np.float64)[:, None] * fleet.lam
     v = on * (fleet.alpha * va + fleet.beta * vb) + (1.0 - on) * vg + fleet.gamma * delta
-    if target_mobile:
-        v = v + pursuing[:, None] * target_vel[None, :]
+    if target_mobile:  # v^f inside the individual term: eq. (18) in the target's frame
+        v = v + on * pursuing[:, None] * target_vel[None, :]
     v = saturate(v, fleet.v_max)
 
     # Section V-A: the straight-line escape replaces eq. (18) inside r_p.

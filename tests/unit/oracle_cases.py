@@ -90,6 +90,9 @@ def random_fleet_params(rng: np.random.Generator, **fixed: Any) -> FleetParams:
         "pursuit_radius": rng.uniform(1.0, 40.0),
         "arrival_radius": rng.uniform(0.5, 40.0),
     }
+    # Derived from a draw above, not drawn: the seeded cases that follow keep their stream.
+    spread = values["arrival_radius"] * 1e3 % 1.0
+    values["gather_area"] = 0.0 if spread < 0.2 else 3.0 * spread
     return FleetParams(**(values | fixed))
 
 

@@ -9,6 +9,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from swarmd.core.arrival import gathered_radius
 from swarmd.core.estimates import finite_difference
 from swarmd.core.evasion import approach_angle
 from swarmd.core.fleet import FleetMemory, FleetObservation, fleet_guidance
@@ -364,9 +365,10 @@ def test_a_stationary_target_is_approached_tapering_inside_the_arrival_radius(
     distance: float,
 ) -> None:
     """The schema's arrival_radius (20 m by default): the approach speed to a stationary target
-    tapers linearly to zero inside it, in pursuit or not (pursuit_radius, 12 m, is another
-    radius). A bug had the taper start only inside the pursuit radius: speed 1.0 at 12.5 m,
-    then 0.6 at 11.9 m."""
+    tapers linearly to zero over it, in pursuit or not (pursuit_radius, 12 m, is another
+    radius), ending at the rim of the disc the gathered lattice needs (swarmd.core.arrival; for
+    a UAV alone r / sqrt(pi)). A bug had the taper start only inside the pursuit radius: speed
+    1.0 at 12.5 m, then 0.6 at 11.9 m."""
     p = world_params(0)
     assert p.fleet.arrival_radius == 20.0
     assert p.fleet.pursuit_radius < 15.0
@@ -375,5 +377,6 @@ def test_a_stationary_target_is_approached_tapering_inside_the_arrival_radius(
     _, _, memory, _ = fleet_guidance(obs, FleetMemory.initial(pose, 0), DT, p)
     speed = float(np.hypot(*memory.v_prev[0]))  # the combined velocity of eq. (18)
     f = p.fleet
-    expected = min(f.v_max, f.lam * f.alpha * min(1.0, distance / f.arrival_radius))
+    rim = gathered_radius(1, p.spacing.r, f.gather_area)
+    expected = min(f.v_max, f.lam * f.alpha * min(1.0, (distance - rim) / f.arrival_radius))
     assert speed == pytest.approx(expected, rel=1e-9)
