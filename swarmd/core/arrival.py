@@ -25,9 +25,10 @@ b_i = u_c inside the disc, (u_c + u(w^f - X_i)) / 2 outside,
 with d_far the distance of the cluster's farthest zone-I UAV to the target and R_c the radius
 of the disc its gathered lattice of N_c UAVs covers (area r^2 per UAV for gather_area = 1, the
 square lattice the fleets start in). A UAV is pursuing (Fig. 2) in zone I within
-max(pursuit_radius, R_c) of the target; its individual law then acts (I = 1 in eq. 18) even
-where the pull has ended, so the group velocity of an arrived fleet decays. For a fleeing
-target the same law chases it and eq. (18) adds the target's velocity (swarmd.core.fleet).
+max(pursuit_radius, R_c) of the target. In zone I this law acts (I = 1 in eq. 18) even where
+the pull has ended, so the group velocity of an arrived fleet decays; for a fleeing target
+eq. (18) adds the target's velocity to it (swarmd.core.fleet), which puts the law in the
+target's frame: it closes on a fleeing target as on a standing one.
 
 Algorithm 1 takes "active UAV positions" as data, and Section IV gives each UAV its cluster
 ("to identify these groups and their members"); N_c, d_far and u_c are a count, a maximum and

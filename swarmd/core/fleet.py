@@ -159,22 +159,26 @@ def fleet_network(obs: FleetObservation, comm_range: float, min_samples: int) ->
 
 @njit
 def _combined_velocity(
-    va: FloatArray, vb: FloatArray, vg: FloatArray, delta: FloatArray, pursuing: BoolArray,
+    va: FloatArray, vb: FloatArray, vg: FloatArray, delta: FloatArray, chasing: BoolArray,
     target_vel: FloatArray, f: Any, mobile: bool,
 ) -> FloatArray:  # fmt: skip
     """Eq. (18): v = lam (alpha v^a + beta v^b) + (1 - lam) v^g + gamma delta while v^a or v^b
-    acts or the UAV is pursuing (else v^g carries the UAV), saturated at v_max.
+    acts or the UAV is chasing the target (zone I, where the arrival law acts even when it
+    asks for no pull; else v^g carries the UAV), saturated at v_max.
 
-    A UAV pursuing a mobile target adds the target's velocity v^f inside the individual term,
-    lam (alpha v^a + beta v^b + v^f): the group's laws written in the target's frame, where
-    v^g is the consensus of the velocities relative to it. Added outside, as v^f, the
-    consensus feeds it back every tick and the fleet settles at v^f / lam, four times the
-    target's speed (it overran the target of fig12 and packed to 1.39 m < r/2)."""
+    A UAV chasing a mobile target adds its velocity v^f inside the individual term, lam (alpha
+    v^a + beta v^b + v^f) (Section III-C: "UAVs are also aware of the speed of the target and
+    therefore adapt their velocities accordingly"): the group's laws written in the target's
+    frame, where v^g is the consensus of the velocities relative to it, so the arrival law
+    closes on a fleeing target as on a standing one. Added outside, as v^f, the consensus fed
+    it back every tick and the fleet settled at v^f / lam, four times the target's speed (it
+    overran the target of fig12 and packed to 1.39 m < r/2); added for the pursuing UAVs only,
+    the others trailed a fleeing target for good (a random mission, 13 m behind)."""
     n = va.shape[0]
     v = np.empty((n, 2))
     for k in range(n):
         acting = (
-            pursuing[k]
+            chasing[k]
             or np.sqrt(va[k, 0] ** 2 + va[k, 1] ** 2) > 0.0
             or np.sqrt(vb[k, 0] ** 2 + vb[k, 1] ** 2) > 0.0
         )
@@ -182,7 +186,7 @@ def _combined_velocity(
         for c in range(2):
             v[k, c] = on * (f.alpha * va[k, c] + f.beta * vb[k, c]) + (1.0 - on) * vg[k, c]
             v[k, c] += f.gamma * delta[k, c]
-            if mobile and pursuing[k]:
+            if mobile and chasing[k]:
                 v[k, c] += on * target_vel[c]
         v[k, 0], v[k, 1] = saturate2(v[k, 0], v[k, 1], f.v_max)
     return v
@@ -228,7 +232,7 @@ def guidance_tick(
         vb = reunion_velocity(pos, graph, labels, n_clusters, s.reunion_range)
     else:
         vb = np.zeros((n, 2))
-    v = _combined_velocity(va, vb, vg, delta, pursuing, target_vel, f, mobile)
+    v = _combined_velocity(va, vb, vg, delta, zone == ZONE_I, target_vel, f, mobile)
 
     # Section V-A: the straight-line escape replaces eq. (18) inside r_p; then Theorem 1 for all.
     escaping = mem.escaping[idx]

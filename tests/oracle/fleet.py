@@ -168,11 +168,12 @@ def fleet_guidance(
     )
 
     # Eq. (18): the combined velocity, saturated at v_max.
-    acting = pursuing | (norm(va) > 0.0) | (norm(vb) > 0.0)
+    chasing = zone == ZONE_I  # the arrival law acts, even where it asks for no pull
+    acting = chasing | (norm(va) > 0.0) | (norm(vb) > 0.0)
     on = acting.astype(np.float64)[:, None] * fleet.lam
     v = on * (fleet.alpha * va + fleet.beta * vb) + (1.0 - on) * vg + fleet.gamma * delta
     if target_mobile:  # v^f inside the individual term: eq. (18) in the target's frame
-        v = v + on * pursuing[:, None] * target_vel[None, :]
+        v = v + on * chasing[:, None] * target_vel[None, :]
     v = saturate(v, fleet.v_max)
 
     # Section V-A: the straight-line escape replaces eq. (18) inside r_p.
