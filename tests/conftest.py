@@ -24,6 +24,17 @@ if os.environ.get("CI") == "true":
 cache.enable()  # the compiled laws, as every swarmd program sets them up: compiled once
 
 
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    """The long random-mission run (`random_long`) only when a -m expression names it, so that
+    the default run (and CI's) stays short whatever else -m selects."""
+    if "random_long" in (config.option.markexpr or ""):
+        return
+    long = [item for item in items if item.get_closest_marker("random_long")]
+    if long:
+        config.hook.pytest_deselected(items=long)
+        items[:] = [item for item in items if not item.get_closest_marker("random_long")]
+
+
 # docker-compose.yml as Compose reads it, shared by tests/unit/test_compose.py and
 # tests/integration/test_compose_services.py: variables interpolated as the Compose
 # Specification says, and each service's argv as Docker runs it (entrypoint + command, with the

@@ -22,14 +22,17 @@ def nearest_neighbours(pos: np.ndarray) -> np.ndarray:
 
 
 def compliance_by_mode(
-    traj: Trajectory, r: float, eps: float, ticks: slice = slice(None)
+    traj: Trajectory, r: float, eps: float, ticks: slice | np.ndarray = slice(None)
 ) -> dict[FleetMode, tuple[float, int]]:
     """Per fleet mode: (fraction of the active UAV-ticks in that mode whose nearest active
-    neighbour lies in [r - eps, r + eps], the number of those UAV-ticks)."""
+    neighbour lies in [r - eps, r + eps], the number of those UAV-ticks), over `ticks` (a
+    slice or a boolean mask of the trajectory's ticks)."""
     hits: dict[int, list[int]] = {}
-    for k in range(len(traj.t))[ticks]:
+    for k in np.arange(len(traj.t))[ticks]:
         mode = traj.fleet_mode[k]
         active = mode != INACTIVE
+        if active.sum() < 2:  # a lone survivor has no neighbour to keep eq. (15) with
+            continue
         nn = nearest_neighbours(traj.fleet_pose[k, active, :2])
         band = (nn >= r - eps) & (nn <= r + eps)
         for m in np.unique(mode[active]):
@@ -40,12 +43,15 @@ def compliance_by_mode(
     return {FleetMode(m): (a / n, n) for m, (a, n) in hits.items()}
 
 
-def min_calm_separation(traj: Trajectory) -> float:
-    """The smallest distance between two active UAVs neither of which is EVADING, any tick."""
+def min_calm_separation(traj: Trajectory, recover_ticks: int = 0) -> float:
+    """The smallest distance between two active UAVs neither of which is EVADING, nor was in
+    the last `recover_ticks` ticks, at any tick."""
     best = np.inf
+    evading = traj.fleet_mode == EVADING
     for k in range(len(traj.t)):
         mode = traj.fleet_mode[k]
-        calm = (mode != INACTIVE) & (mode != EVADING)
+        recent = evading[max(0, k - recover_ticks) : k + 1].any(axis=0)
+        calm = (mode != INACTIVE) & ~recent
         best = min(
             best, float(nearest_neighbours(traj.fleet_pose[k, calm, :2]).min(initial=np.inf))
         )
@@ -60,4 +66,18 @@ def centroid_to_target(traj: Trajectory) -> np.ndarray:
         if active.any():
             c = traj.fleet_pose[k, active, :2].mean(axis=0)
             out[k] = float(np.hypot(*(c - traj.target_pose[k, :2])))
+    return out
+
+
+def settled_ticks(traj: Trajectory, dt: float, settle_s: float) -> np.ndarray:
+    """(T,) the ticks at least `settle_s` after the start and after the last tick with a UAV
+    EVADING: where the paper claims the lattice ("the distance requirement could not be
+    satisfied during transient or evasion modes", Section VIII)."""
+    evading = (traj.fleet_mode == EVADING).any(axis=1)
+    last = -np.inf
+    out = np.zeros(len(traj.t), dtype=bool)
+    for k in range(len(traj.t)):
+        if evading[k]:
+            last = traj.t[k]
+        out[k] = traj.t[k] >= settle_s and traj.t[k] - last >= settle_s and not evading[k]
     return out
