@@ -2,11 +2,13 @@
 
 The paper's row is the execution time its implementation took for N UAVs (its machine, its
 scene). Ours is the wall time of `swarmd.sim.runner.simulate`, recording off, on one scene scaled
-with N: the fleet on a 4 m grid (the paper's r = 4) foraging north toward a target 500 m beyond
+with N: the fleet on a 4 m grid (the paper's r = 4) foraging north toward a target 120 m beyond
 its front edge, and the paper's two predators 60 m ahead of that edge, so that every fleet size
-meets them after about 40 s: foraging, evasion, splits and reunion are all exercised. The target
-is out of reach on purpose: ten thousand UAVs converging on one point would pack ever denser (see
-the closing note of issue 2), and the benchmark would then measure that packing, not the model.
+meets them after about 40 s and then gathers on the target: foraging, evasion, splits, reunion
+and the gathered lattice are all exercised. (The target used to be 500 m away, out of reach:
+with every UAV pulled to the one point the gathering fleet packed ever denser; each cluster now
+stops inside the disc its lattice needs, swarmd.core.arrival, and benchmarks/gathering.py
+measures that lattice against N.)
 Run: `.venv/bin/python benchmarks/offline.py` (`--quick` stops at N = 1000; `--ticks T` runs T
 ticks and scales the times to 2000).
 """
@@ -41,7 +43,7 @@ def scene(n: int, ticks: int) -> Mission:
                 "layout": {"kind": "grid", "center": [0, 0], "spacing": spacing, "heading_deg": 90},
             },
             "spacing": {"r": 4.0, "eps": 0.5},
-            "target": {"position": [0, front + 500], "r_ft": 12},
+            "target": {"position": [0, front + 120], "r_ft": 12},
             "predators": {
                 "agents": [
                     {"position": [-5, front + 60], "v_max": 2.2},
