@@ -12,6 +12,14 @@ Where the draw is narrowed, and why:
 - a start spacing beyond r + eps (the default social range of eq. 16) has no neighbour for the
   springs to close on, so such a mission widens social_range to reach it, as fig12-close does
   (4.0 m for its 3.8 m start), staying under r sqrt 2 so the diagonals stay out;
+- the fleet starts facing the target within 90 degrees, as in Figs. 10-13: a compressed grid
+  that must turn about first crosses paths while its unicycles turn (seven of 300 missions
+  came to 0.6-1.98 m < r/2 within 2 s of the start, every one facing 145-180 degrees away);
+  "the time to adjust the positions is not instantaneous, as we are dealing with nonholonomic
+  systems and not points of mass" (Section VII);
+- a start beyond r + eps draws no predators: after an attack has shuffled the fleet, springs
+  that reach 1.3 r pull the reformed packing below r - eps (PURSUING compliance 0.41-0.89 in
+  eight such missions); the paper's one start farther apart than r, Fig. 12, has none;
 - predators never abandon a chase (the paper; missions/attack.json's Remark 4 territory made
   the claims fail more often, not less: predators that return home meet the fleet again).
 """
@@ -34,13 +42,15 @@ def draw(seed: int, predators: int | None = None) -> Mission:
     r = float(rng.choice([3.0, 4.0]))
     spacing = r * rng.uniform(0.7, 1.3)
     jitter = 0.0 if rng.random() < 0.5 else 0.08 * spacing * rng.random()
-    heading = rng.uniform(-180.0, 180.0)
+    facing = rng.uniform(-90.0, 90.0)  # the start heading, off the target's bearing
     half = spacing * math.ceil(math.sqrt(n)) / math.sqrt(2)  # the grid's half diagonal
     bearing = rng.uniform(-math.pi, math.pi)
     distance = half + rng.uniform(10.0, 150.0)
     target = [distance * math.cos(bearing), distance * math.sin(bearing)]
     mobile = bool(rng.random() < 0.4)
     drawn = int(rng.integers(0, 5))
+    if spacing > r + 0.5:  # a wide social range and an attack do not mix (see the docstring)
+        drawn = 0
     agents = []
     for _ in range(drawn if predators is None else predators):
         along = rng.uniform(0.3, 0.8) * distance  # somewhere about the route
@@ -62,7 +72,7 @@ def draw(seed: int, predators: int | None = None) -> Mission:
                     "kind": "grid",
                     "center": [0.0, 0.0],
                     "spacing": spacing,
-                    "heading_deg": heading,
+                    "heading_deg": math.degrees(bearing) + facing,
                     "jitter": jitter,
                 },
             },

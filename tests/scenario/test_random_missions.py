@@ -1,9 +1,11 @@
 """The paper's claims on random missions (tests/scenario/random_missions.py), not only on the
-five of missions/: a few seeds in the default run, many under `-m random_long`.
+five of missions/: a few seeds in the default run, 200 under `-m random_long`.
 
 Per mission, read off the trajectory (tests/scenario/lattice.py) and the run's metrics:
-- no two UAVs closer than r/2 while neither is evading (Section IV-A: the UAVs "keep a safe
-  distance r from each other to prevent collision");
+- no two UAVs closer than r/2 while neither is evading nor was in the last RECOVER_S (Section
+  IV-A: the UAVs "keep a safe distance r from each other to prevent collision"; Fig. 14: during
+  evasion "the distance between two UAVs becomes smaller than what it is required", and two
+  UAVs that neared while evading take a moment to part);
 - spacing compliance (eq. 15 on the nearest neighbour) >= 0.9 in transit (FORAGING) and on the
   target (PURSUING: gathered on a stationary one, chasing a fleeing one), over the ticks the
   paper claims it: SETTLE_S after the start and after the last evasion ("the distance
@@ -39,30 +41,42 @@ from tests.scenario.random_missions import draw
 pytestmark = pytest.mark.scenario
 
 DEFAULT_SEEDS = [0, 1, 2, 3]
-LONG_SEEDS = range(100, 160)
+LONG_SEEDS = range(100, 300)
 SETTLE_S = 30.0
 RECOVER_S = 5.0  # after its own evasion a UAV is given this long to clear the UAVs it neared
 EVERY = 5  # compliance on every 5th tick: the claim is a fraction, not an extreme
 
-# The missions that break a claim today, with what they measured (closing note of issue 10). No
-# predator-free mission is among them: each is an attack's or a compressed start's transient.
-START = "the start transient of a compressed (0.8 r), jittered grid, before any predator: "
+# The missions that break a claim today, with what they measured (closing note of issue 10).
+# Every one has predators; no predator-free mission breaks a claim. Seen in those examined: an
+# attack leaves stragglers between the social range r + eps and the communication range, which
+# no spring of eq. (16) reaches and the arrival pull, weak near the disc's rim, closes slowly
+# (172: 4 survivors, gaps of 4.6-7 m closing over minutes); or predators that never abandon keep
+# the fleet evading until the mission ends, so that it never settles on the target.
 KNOWN: dict[int, str] = {
-    1: START + "two UAVs turning onto the route come to 1.98 m < r/2 at t = 1.9 s",
-    104: "3 predators hunt the rim of the gathered fleet to the end: centroid 3.7 m > r off",
-    115: "after an attack by 3 predators: FORAGING compliance 0.877",
-    118: "after an attack by 4 predators: 2.00 m (1.998) < r/2",
-    119: "after an attack on a fleet started at 1.19 r: PURSUING compliance 0.886",
-    124: "after an attack on a fleet started at 1.28 r (wide social range): a jammed packing, "
-    "PURSUING compliance 0.636 and 1.92 m < r/2",
-    125: "2 predators hunt the rim of the gathered fleet to the end: centroid 3.5 m > r off",
-    126: "4 predators leave 4 UAVs in pieces: PURSUING compliance 0.0",
-    127: "after an attack on 5 UAVs: FORAGING compliance 0.773",
-    133: "two UAVs that neared while evading together: 1.40 m < r/2 = 1.5, 5 s on",
-    139: "after an attack on 21 UAVs: FORAGING compliance 0.752",
-    141: "4 predators hunt the rim of the gathered fleet to the end: centroid 8.8 m > r off",
-    150: "4 predators leave 4 UAVs in pieces: PURSUING compliance 0.0",
-    153: START + "two UAVs come to 1.28 m < r/2 at t = 2.0 s",
+    115: "68 UAVs, 3 predators: FORAGING compliance 0.749 < 0.9",
+    126: "4 UAVs, 4 predators: the target never reached: centroid 32.9 m off",
+    141: "78 UAVs, 4 predators: the target never reached: centroid 7.6 m off",
+    143: "21 UAVs, 4 predators: PURSUING compliance 0.846 < 0.9",
+    155: "14 UAVs, 4 predators: FORAGING compliance 0.476 < 0.9",
+    160: "37 UAVs, 2 predators: FORAGING compliance 0.868 < 0.9",
+    161: "26 UAVs, 3 predators: FORAGING compliance 0.878 < 0.9",
+    167: "6 UAVs, 3 predators: PURSUING compliance 0.825 < 0.9",
+    169: "27 UAVs, 3 predators: FORAGING compliance 0.894 < 0.9",
+    172: "8 UAVs, 4 predators: PURSUING compliance 0.500 < 0.9",
+    185: "10 UAVs, 2 predators: the target never reached: centroid 11.1 m off",
+    204: "35 UAVs, 4 predators: FORAGING compliance 0.687 < 0.9",
+    209: "13 UAVs, 2 predators: FORAGING compliance 0.672 < 0.9",
+    211: "24 UAVs, 1 predators: FORAGING compliance 0.769 < 0.9",
+    222: "18 UAVs, 3 predators: the target never reached: centroid 3.3 m off",
+    227: "30 UAVs, 2 predators: the target never reached: centroid 3.4 m off",
+    239: "4 UAVs, 1 predators: PURSUING compliance 0.667 < 0.9",
+    242: "6 UAVs, 4 predators: PURSUING compliance 0.587 < 0.9",
+    245: "21 UAVs, 2 predators: FORAGING compliance 0.765 < 0.9",
+    250: "9 UAVs, 3 predators: the target never reached: centroid 11.0 m off",
+    251: "37 UAVs, 4 predators: FORAGING compliance 0.897 < 0.9",
+    264: "18 UAVs, 2 predators: FORAGING compliance 0.411 < 0.9",
+    279: "5 UAVs, 4 predators: PURSUING compliance 0.667 < 0.9",
+    291: "9 UAVs, 2 predators: PURSUING compliance 0.864 < 0.9",
 }
 
 
