@@ -58,6 +58,7 @@ def fleet_params(m: Mission) -> FleetParams:
         pursuit_radius=m.resolved_pursuit_radius,
         arrival_radius=g.arrival_radius,
         printed_side=g.evasion_side == "printed",
+        gather_area=g.gather_area,
     )
 
 

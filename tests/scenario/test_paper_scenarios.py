@@ -127,17 +127,11 @@ def test_spacing_holds_while_foraging(name: str) -> None:
     assert m["foraging_uav_ticks"] > 100 * mission.fleet.count / 4
 
 
-GATHERED_XFAIL = (
-    "the arrival law squeezes the gathered fleet: 0.82 of fig13's PURSUING UAV-ticks in the band "
-    "(nearest neighbours down to 2.1 m < r - eps = 2.5 m); issue 10's gathering law"
-)
-
-
 @pytest.mark.parametrize(
     "name",
     [
         *FORMATION[:3],
-        pytest.param(FORMATION[3], marks=pytest.mark.xfail(strict=True, reason=GATHERED_XFAIL)),
+        FORMATION[3],  # 0.82 under the old arrival law, which squeezed the gathered fleet
     ],
 )
 def test_spacing_holds_in_the_gathered_fleet(name: str) -> None:
@@ -311,10 +305,10 @@ def test_attack_splits_the_network_mixes_modes_and_reunites() -> None:
 
 
 ATTACK_TRANSIENT_XFAIL = (
-    "30.2 s after the last evasion against a bound of 25.3 s: the straggler (40.7 m off) flies at "
-    "v_max but the gathering fleet drifts away from it; once within comm range (8 m) it is beyond "
-    "eq. (16)'s social range (4.5 m) and nothing pulls it in (1.1 m/s, closing at 0.3 m/s), and 3 "
-    "gathered UAVs sit at 3.4 m < r - eps until 138 s"
+    "23.2 s after the last evasion against a bound of 12.5 s: survivors regroup with gaps beyond "
+    "eq. (16)'s social range (r + eps) but within communication range, where no spring reaches "
+    "them and the arrival pull near the gathered disc's rim is weak, so the gaps close slowly "
+    "(30.2 s against 25.3 s under the old arrival law)"
 )
 
 
