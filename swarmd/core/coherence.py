@@ -18,9 +18,12 @@ def spacing_potential(
     delta_i = 1/(|N_i| - 1) sum_{l in N_i \\ i} (1 - r/||x_l - x_i||)(x_l - x_i): a unit spring
     toward distance r with each social neighbour (the edges no longer than `social_range`;
     |N_i| counts i itself, so the divisor is the number of neighbours). The term equals
-    (d - r) u(x_l - x_i), bounded as d -> 0. A UAV without social neighbours gets zero. The
-    attractive half (d > r) is weighted by `cohesion` (1 in the paper). The social range should
-    be close to r + eps (NOTES.md): a wider one also ties each UAV to its lattice diagonals
+    (d - r) u(x_l - x_i), bounded as d -> 0. The attractive half (d > r) is weighted by
+    `cohesion` (1 in the paper). A UAV with no social neighbour but some in the graph (its
+    communication neighbours: the paper's N_i) takes the springs to those instead, all of them
+    attractive: without them a UAV that regroups just beyond the social range, within
+    communication range, is pulled by nothing and the gap closes over minutes. The social range
+    should be close to r + eps (NOTES.md): a wider one also ties each UAV to its lattice diagonals
     (r sqrt 2) with springs of rest length r, and the lattice settles compressed below r - eps.
     """
     n = graph.n
@@ -40,8 +43,23 @@ def spacing_potential(
         total[j, 1] -= gain * graph.offset[e, 1]
         count[i] += 1.0
         count[j] += 1.0
+    far = np.zeros(n)
+    for e in range(graph.i.shape[0]):
+        d = graph.dist[e]
+        if d <= social_range:
+            continue
+        i, j = graph.i[e], graph.j[e]
+        gain = cohesion * (1.0 - r / d)
+        if count[i] == 0.0:
+            total[i, 0] += gain * graph.offset[e, 0]
+            total[i, 1] += gain * graph.offset[e, 1]
+            far[i] += 1.0
+        if count[j] == 0.0:
+            total[j, 0] -= gain * graph.offset[e, 0]
+            total[j, 1] -= gain * graph.offset[e, 1]
+            far[j] += 1.0
     for k in range(n):
-        c = max(count[k], 1.0)
+        c = max(count[k] + far[k], 1.0)
         total[k, 0] /= c
         total[k, 1] /= c
     return total

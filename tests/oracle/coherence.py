@@ -31,7 +31,18 @@ def spacing_potential(
     gain = np.where(gain > 0.0, cohesion * gain, gain)
     total = scatter_sum(sub, gain[:, None] * sub.offset)
     count = sub.degree()
-    return total / np.maximum(count, 1)[:, None]
+    # A UAV with no social neighbour takes the (attractive) springs to its other neighbours.
+    alone = count == 0
+    far = graph.restrict(~social)
+    far_gain = cohesion * (1.0 - r / np.maximum(far.dist, 1e-9))
+    spring = far_gain[:, None] * far.offset
+    alone_i, alone_j = alone[far.i], alone[far.j]
+    np.add.at(total, far.i[alone_i], spring[alone_i])
+    np.subtract.at(total, far.j[alone_j], spring[alone_j])
+    far_count = np.bincount(far.i[alone_i], minlength=graph.n) + np.bincount(
+        far.j[alone_j], minlength=graph.n
+    )
+    return total / np.maximum(count + far_count, 1)[:, None]
 
 
 def in_spacing_band(nearest: FloatArray, r: float, eps: float) -> BoolArray:

@@ -304,15 +304,6 @@ def test_attack_splits_the_network_mixes_modes_and_reunites() -> None:
     assert m["final_clusters"] == 1
 
 
-ATTACK_TRANSIENT_XFAIL = (
-    "23.2 s after the last evasion against a bound of 12.5 s: survivors regroup with gaps beyond "
-    "eq. (16)'s social range (r + eps) but within communication range, where no spring reaches "
-    "them and the arrival pull near the gathered disc's rim is weak, so the gaps close slowly "
-    "(30.2 s against 25.3 s under the old arrival law)"
-)
-
-
-@pytest.mark.xfail(strict=True, reason=ATTACK_TRANSIENT_XFAIL)
 def test_attack_transient_is_bounded() -> None:
     """Section VIII: "the distance requirement could not be satisfied during transient or
     evasion modes ... there is a need to quantify the transient period during which distancing

@@ -47,36 +47,17 @@ RECOVER_S = 5.0  # after its own evasion a UAV is given this long to clear the U
 EVERY = 5  # compliance on every 5th tick: the claim is a fraction, not an extreme
 
 # The missions that break a claim today, with what they measured (closing note of issue 10).
-# Every one has predators; no predator-free mission breaks a claim. Seen in those examined: an
-# attack leaves stragglers between the social range r + eps and the communication range, which
-# no spring of eq. (16) reaches and the arrival pull, weak near the disc's rim, closes slowly
-# (172: 4 survivors, gaps of 4.6-7 m closing over minutes); or predators that never abandon keep
-# the fleet evading until the mission ends, so that it never settles on the target.
+# Every one has predators; no predator-free mission breaks a claim. Of the 24 that broke one
+# before eq. (16) took the communication neighbours of a UAV with no social one, 21 now hold:
+# an attack left stragglers between the social range r + eps and the communication range, which
+# no spring reached. Those left: predators that never abandon keep the fleet evading until the
+# mission ends, so that it never settles on the target; and one large fleet chasing a fleeing
+# target whose rim UAVs, now pulled in, come under r/2 once.
 KNOWN: dict[int, str] = {
-    115: "68 UAVs, 3 predators: FORAGING compliance 0.749 < 0.9",
-    126: "4 UAVs, 4 predators: the target never reached: centroid 32.9 m off",
-    141: "78 UAVs, 4 predators: the target never reached: centroid 7.6 m off",
-    143: "21 UAVs, 4 predators: PURSUING compliance 0.846 < 0.9",
-    155: "14 UAVs, 4 predators: FORAGING compliance 0.476 < 0.9",
-    160: "37 UAVs, 2 predators: FORAGING compliance 0.868 < 0.9",
-    161: "26 UAVs, 3 predators: FORAGING compliance 0.878 < 0.9",
-    167: "6 UAVs, 3 predators: PURSUING compliance 0.825 < 0.9",
-    169: "27 UAVs, 3 predators: FORAGING compliance 0.894 < 0.9",
-    172: "8 UAVs, 4 predators: PURSUING compliance 0.500 < 0.9",
+    137: "127 UAVs, 1 predator, fleeing target: min separation 1.44 < r/2 = 1.5, 5.8 m off",
     185: "10 UAVs, 2 predators: the target never reached: centroid 11.1 m off",
-    204: "35 UAVs, 4 predators: FORAGING compliance 0.687 < 0.9",
-    209: "13 UAVs, 2 predators: FORAGING compliance 0.672 < 0.9",
-    211: "24 UAVs, 1 predators: FORAGING compliance 0.769 < 0.9",
     222: "18 UAVs, 3 predators: the target never reached: centroid 3.3 m off",
     227: "30 UAVs, 2 predators: the target never reached: centroid 3.4 m off",
-    239: "4 UAVs, 1 predators: PURSUING compliance 0.667 < 0.9",
-    242: "6 UAVs, 4 predators: PURSUING compliance 0.587 < 0.9",
-    245: "21 UAVs, 2 predators: FORAGING compliance 0.765 < 0.9",
-    250: "9 UAVs, 3 predators: the target never reached: centroid 11.0 m off",
-    251: "37 UAVs, 4 predators: FORAGING compliance 0.897 < 0.9",
-    264: "18 UAVs, 2 predators: FORAGING compliance 0.411 < 0.9",
-    279: "5 UAVs, 4 predators: PURSUING compliance 0.667 < 0.9",
-    291: "9 UAVs, 2 predators: PURSUING compliance 0.864 < 0.9",
 }
 
 

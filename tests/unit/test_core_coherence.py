@@ -113,8 +113,13 @@ def test_delta_is_bounded_and_finite(n: int, seed: int, c: float) -> None:
     dist = np.linalg.norm(pos[:, None, :] - pos[None, :, :], axis=2)
     for k in range(n):
         nb = [d for m, d in enumerate(dist[k]) if m != k and d <= social]
-        if not nb:
+        far = [d for m, d in enumerate(dist[k]) if m != k and social < d <= 15.0]
+        if not nb and not far:
             np.testing.assert_array_equal(out[k], 0.0)
+        elif not nb:
+            # Alone in its social range: the springs to its communication neighbours, each
+            # attractive (d > social > r) and of length d - r.
+            assert 0.0 < np.linalg.norm(out[k]) <= max(d - r for d in far) + 1e-9
         else:
             # An average of springs each of length at most |d - r|.
             assert np.linalg.norm(out[k]) <= max(abs(d - r) for d in nb) + 1e-9
