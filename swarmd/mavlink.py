@@ -36,6 +36,7 @@ __all__ = [
     "integer",
     "mavutil",
     "msg_id",
+    "signed",
     "text",
     "velocity_setpoint",
 ]
@@ -92,6 +93,12 @@ def enum_name(enum: str, value: int) -> str:
 def frame_bytes(msg: Message) -> bytes:
     """The wire bytes of a parsed message (its whole frame, signature included)."""
     return bytes(cast(Any, msg).get_msgbuf())
+
+
+def signed(msg: Message) -> bool:
+    """Whether the frame of a parsed message carried a signature that verified (always False
+    on a codec without a key, which checks none)."""
+    return bool(cast(Any, msg).get_signed())
 
 
 def has(msg: Message, name: str) -> bool:

@@ -102,6 +102,13 @@ class ScriptedFleet:
     def vehicle(self, sysid: int) -> Vehicle:
         return self.vehicles[sysid - 1]
 
+    def move(self, sysid: int, addr: Addr) -> None:
+        """Vehicle `sysid` sends from, and is answered at, `addr` from now on."""
+        v = self.vehicle(sysid)
+        del self._by_addr[v.addr]
+        v.addr = addr
+        self._by_addr[addr] = v
+
     # What swarmd sends --------------------------------------------------------------------
 
     def receive(self, d: Datagram) -> None:

@@ -12,6 +12,15 @@ reported velocity for the report's age. The guidance runs each vehicle's estimat
 from any vehicle makes the fleet's picture, for the flight log and the metrics; a predator no
 vehicle has reported for `timeout` is not seen there. The target's position is known a priori
 (Section II): the mission's until reported, then the last report's.
+
+ADSB_VEHICLE is accepted unsigned (as PX4 does for traffic), so a report must be plausible
+to count: its reported speed at most `speed` (the mission's fastest contact, with slack), and
+its position within what a contact at that speed covers since the previous report counted
+(the same vehicle's, for its own measurements; any vehicle's, for the fleet's picture), plus
+the reception jitter and the report's own error. A target does not jump 70 m between reports:
+with the attack mission's fastest predator (2.2 m/s) the bound is 4 m a report at 10 Hz, and
+a report 70 m off counts only after some 20 s without any. Implausible reports are counted
+(`implausible`) and change nothing.
 """
 
 from __future__ import annotations
@@ -29,6 +38,15 @@ ICAO_TARGET = 0xFB0000
 VALID_COORDS = 1  # ADSB_FLAGS_VALID_COORDS
 VALID_VELOCITY = 8  # ADSB_FLAGS_VALID_VELOCITY
 VALID_HEADING = 4  # ADSB_FLAGS_VALID_HEADING
+SPEED_SLACK = 1.5  # a contact may be reported this much faster than the mission flies it
+JITTER_S = 0.5  # s of reception jitter between reports (bunched datagrams, a late tick)
+REPORT_ERROR_M = 2.0  # m a report may be off (the reporter's own position error, rounding)
+_M_PER_DEG = 111_320.0  # on the sphere: the gate needs metres, not geodesy
+
+
+def speed_bound(fastest: float) -> float:
+    """The fastest a contact may be reported to move, given the mission's fastest (m/s)."""
+    return SPEED_SLACK * fastest
 
 
 @dataclass(frozen=True, slots=True)
@@ -90,9 +108,17 @@ class Contacts:
     vehicle and from each."""
 
     def __init__(
-        self, n_predators: int, target: FloatArray, geodesy: Geodesy, timeout: float = 2.0
+        self,
+        n_predators: int,
+        target: FloatArray,
+        geodesy: Geodesy,
+        timeout: float = 2.0,
+        speed: float = math.inf,
     ) -> None:
+        if not speed >= 0.0:
+            raise ValueError(f"The 'speed' of Contacts must be >= 0. Got {speed!r} instead.")
         rows = n_predators + 1
+        self.speed = speed  # m/s: the plausibility bound (see the module's docstring)
         self.n_predators = n_predators
         self.geodesy = geodesy
         self.timeout = timeout
@@ -102,6 +128,7 @@ class Contacts:
         self.reports = 0
         self.unknown = 0  # traffic that is neither a predator nor the target
         self.invalid = 0  # reports without valid coordinates
+        self.implausible = 0  # reports too fast or too far from the previous one counted
 
     def row(self, icao: int) -> int | None:
         """The row of an ICAO address, or None for traffic that is not part of the mission."""
@@ -133,19 +160,41 @@ class Contacts:
         if not flags & VALID_COORDS or not (-90.0 <= lat <= 90.0 and -180.0 <= lon <= 180.0):
             self.invalid += 1
             return False
-        self.reports += 1
         vel = (0.0, 0.0)
         if flags & VALID_VELOCITY and flags & VALID_HEADING:
             track = math.radians(heading_cdeg * 0.01)  # clockwise from north
             speed = speed_cms * 0.01
+            if speed > self.speed:
+                self.implausible += 1
+                return False
             vel = (speed * math.sin(track), speed * math.cos(track))
+        if vehicle >= 0 and vehicle >= self.own.t.shape[0]:
+            self.own = self.own.grown(vehicle + 1)
+        own = (vehicle, row)
+        if not self._plausible(self.own if vehicle >= 0 else self.newest,
+                               own if vehicle >= 0 else (row,), lat, lon, now):  # fmt: skip
+            self.implausible += 1
+            return False
+        self.reports += 1
         amsl = alt_mm * 1e-3
-        self.newest.put((row,), lat, lon, amsl, vel, now)
+        if self._plausible(self.newest, (row,), lat, lon, now):
+            self.newest.put((row,), lat, lon, amsl, vel, now)
         if vehicle >= 0:
-            if vehicle >= self.own.t.shape[0]:
-                self.own = self.own.grown(vehicle + 1)
-            self.own.put((vehicle, row), lat, lon, amsl, vel, now)
+            self.own.put(own, lat, lon, amsl, vel, now)
         return True
+
+    def _plausible(
+        self, held: _Reports, at: tuple[int, ...], lat: float, lon: float, now: float
+    ) -> bool:
+        """Whether a contact reported at (lat, lon) at `now` can be the one `held` last put
+        there: no farther than the bound speed covers in between, plus jitter and error."""
+        t = float(held.t[at])
+        if not math.isfinite(t):
+            return True  # the first report: nothing to hold it to
+        north = (lat - float(held.lat[at])) * _M_PER_DEG
+        east = (lon - float(held.lon[at])) * _M_PER_DEG * math.cos(math.radians(lat))
+        reach = self.speed * (abs(now - t) + JITTER_S) + REPORT_ERROR_M
+        return math.hypot(north, east) <= reach
 
     def picture(self, now: float, vehicles: int = 0) -> Picture:
         """Every contact brought to `now` (one vectorised conversion for all of them): the

@@ -90,7 +90,14 @@ class Daemon:
         self.s = settings
         self.clock = clock = Clock(settings.time_scale)
         geodesy = Geodesy.of(settings.mission)  # until the first Sortie: each has its own
-        self.roster = roster = Roster(geodesy, Contacts(0, np.zeros(2), geodesy), SYSID, COMPID)
+        self.roster = roster = Roster(
+            geodesy,
+            Contacts(0, np.zeros(2), geodesy),
+            SYSID,
+            COMPID,
+            signing=settings.signing_key is not None,
+            rebind_after=settings.link_timeout,
+        )
         self.router = Router(settings.gcs, settings.networks)
         self.link = link = MavlinkLink(
             transport or UdpTransport(settings.listen),
@@ -115,6 +122,7 @@ class Daemon:
         self.commander = Commander(self._send_to, self._sysid)
         roster.on_ack = self.commander.on_ack
         roster.on_text = journal.vehicle_text
+        roster.on_moved = journal.moved
         self.pilot = pilot = Pilot(roster, self.commander, clock, self._start_stream)
         self.muster = Muster(settings, roster, pilot, link, journal, lambda: self.bridge)
         self.supervisor = Supervisor(

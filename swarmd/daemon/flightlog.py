@@ -156,6 +156,8 @@ def telemetry(link: LinkCounts, counts: Counts, contacts: Contacts) -> dict[str,
         "other_component": counts.other_component,
         "out_of_order": counts.out_of_order,
         "bad_values": counts.bad_values,
+        "wrong_address": counts.wrong_address,
         "adsb_reports": contacts.reports,
         "adsb_unknown": contacts.unknown,
+        "adsb_implausible": contacts.implausible,
     }

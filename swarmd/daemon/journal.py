@@ -14,6 +14,7 @@ from swarmd.daemon.flight import FlightError
 from swarmd.daemon.link import MavlinkLink
 from swarmd.daemon.roster import Roster
 from swarmd.daemon.sortie import Sortie
+from swarmd.daemon.transport import Addr
 from swarmd.mqtt.payloads import EventKind, MissionPhase
 
 # The daemon's one logger, shared by the modules it was split into: its lines keep their name.
@@ -51,6 +52,17 @@ class Journal:
         if s.reporter is not None:
             network, frame = s.reporter.vehicle(i, gcs.statustext(severity, text))
             self.link.send_gcs(network, frame)
+
+    def moved(self, key: tuple[int, int], old: Addr, new: Addr) -> None:
+        """A vehicle is heard from a new address (after silence at the old one): an event, as
+        it is what an attacker who had taken the address over would cause."""
+        text = f"moved from {old[0]}:{old[1]} to {new[0]}:{new[1]}"
+        i = self.roster.index.get(key)
+        if i is None:
+            network, sysid = key
+            self.event(f"sysid {sysid} (network {network}, not flying) {text}")
+        else:
+            self.vehicle_event(i, text, gcs.WARNING, "address_changed")
 
     def phase(self, phase: MissionPhase) -> None:
         """The mission's phase, published; its final state to the mission's status too."""

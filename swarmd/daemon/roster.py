@@ -1,7 +1,17 @@
 """The fleet as swarmd hears it: discovery by heartbeat, then the newest state of each vehicle,
 kept in arrays indexed by fleet index so a tick reads the whole fleet at once.
 
-Inbound messages go through a dispatch table (`Roster.handle`). What is done with odd input:
+Inbound messages go through a dispatch table (`Roster.handle`). Only a vehicle's own link
+changes what swarmd believes about it: a vehicle's address is learned from an authentic frame
+(one whose signature verifies with signing on; the vehicle's own HEARTBEAT without), and
+everything its autopilot's system id sends from another address is discarded
+(`wrong_address`): a spoofed heartbeat neither latches termination nor changes a mode, and
+unsigned traffic (ADSB_VEHICLE, accepted unsigned as PX4 does) counts only from the known
+address. The address moves only when an authentic frame comes from elsewhere after the known
+one has been silent for `rebind_after` (the vehicle has left the network there anyway, as a
+vehicle that rebooted onto a new port has), and the move is reported (`on_moved`).
+
+What is done with odd input:
 - from a system id that is not in the fleet (another ground station, a vehicle that appeared
   after discovery, a component other than the autopilot): not used, counted (`unknown_system`,
   `other_component`); a vehicle's heartbeat still makes it a candidate for the next mission's
@@ -34,6 +44,7 @@ from swarmd.daemon.geo import Geodesy, heading_of_yaw
 Addr = tuple[str, int]
 Key = tuple[int, int]  # (MAVLink network, system id): a system id is unique per network only
 AckHook = Callable[[int, int, int], None]  # (fleet index, command, result)
+MoveHook = Callable[[Key, Addr, Addr], None]  # (vehicle, old address, new address)
 TextHook = Callable[[int, int, str], None]  # (fleet index, severity, text)
 
 REBOOT_JUMP_MS = 10_000
@@ -63,6 +74,7 @@ class Counts:
     other_component: int = 0
     out_of_order: int = 0
     bad_values: int = 0
+    wrong_address: int = 0  # a vehicle's system id heard from an address not its own
     unused_types: Counter[str] = field(default_factory=Counter)
 
 
@@ -72,17 +84,27 @@ class Candidate:
 
     addr: Addr
     first: float
-    last: float
+    last: float  # its newest heartbeat
+    heard: float = -math.inf  # its newest authentic frame from `addr`
 
 
 class Roster:
     """Discovered vehicles and their newest telemetry (arrays of length N once assigned)."""
 
     def __init__(
-        self, geodesy: Geodesy, contacts: Contacts, own_sysid: int = 255, own_compid: int = 191
+        self,
+        geodesy: Geodesy,
+        contacts: Contacts,
+        own_sysid: int = 255,
+        own_compid: int = 191,
+        *,
+        signing: bool = False,
+        rebind_after: float = 1.5,
     ) -> None:
         self.own_sysid = own_sysid  # swarmd's system and component ids, that acks are
         self.own_compid = own_compid  # addressed to
+        self.signing = signing  # the link checks signatures: only signed frames are authentic
+        self.rebind_after = rebind_after  # silence at the known address before it may move
         self.geodesy = geodesy
         self.contacts = contacts
         self.candidates: dict[Key, Candidate] = {}
@@ -91,6 +113,7 @@ class Roster:
         self.counts = Counts()
         self.on_ack: AckHook | None = None
         self.on_text: TextHook | None = None
+        self.on_moved: MoveHook | None = None
         self._alloc(0)
 
     def _alloc(self, n: int) -> None:
@@ -155,12 +178,9 @@ class Roster:
         """Fold one parsed message from `addr` on `network` into the roster."""
         kind = msg.get_type()
         key = (network, msg.get_srcSystem())
-        if kind == "HEARTBEAT" and _is_vehicle(msg):  # discovery never ends: see assign()
-            c = self.candidates.get(key)
-            if c is None:
-                self.candidates[key] = Candidate(addr, now, now)
-            else:
-                c.addr, c.last = addr, now
+        if msg.get_srcComponent() == protocol.AUTOPILOT and not self._from_own(key, addr, msg, now):
+            self.counts.wrong_address += 1
+            return
         if not self.keys:  # discovering
             return
         i = self.index.get(key)
@@ -174,8 +194,33 @@ class Roster:
         if handler is None:
             self.counts.unused_types[kind] += 1
             return
-        self.addr[i] = addr
         handler(self, i, msg, now)
+
+    def _from_own(self, key: Key, addr: Addr, msg: mav.Message, now: float) -> bool:
+        """Whether an autopilot's message comes from its vehicle's own address, learning the
+        address from the first authentic heartbeat (discovery never ends: see assign()) and
+        moving it on an authentic frame from elsewhere once the known one has gone silent."""
+        beat = msg.get_type() == "HEARTBEAT" and _is_vehicle(msg)
+        authentic = mav.signed(msg) if self.signing else beat
+        c = self.candidates.get(key)
+        if c is None:
+            if beat and authentic:
+                self.candidates[key] = Candidate(addr, now, now, now)
+            return True  # a system id not heard of: no one's belief to protect
+        if addr != c.addr:
+            if not authentic or now - c.heard <= self.rebind_after:
+                return False
+            old, c.addr = c.addr, addr
+            i = self.index.get(key)
+            if i is not None:
+                self.addr[i] = addr
+            if self.on_moved is not None:
+                self.on_moved(key, old, addr)
+        if authentic:
+            c.heard = now
+            if beat:
+                c.last = now
+        return True
 
     def _heartbeat(self, i: int, msg: mav.Message, now: float) -> None:
         if not _is_vehicle(msg):

@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from swarmd.core.geometry import BoolArray, IntArray
-from swarmd.daemon.contacts import Contacts
+from swarmd.daemon.contacts import Contacts, speed_bound
 from swarmd.daemon.flightlog import Recorder, Timing
 from swarmd.daemon.gcs import GcsReporter
 from swarmd.daemon.geo import Geodesy
@@ -81,12 +81,15 @@ class Sortie:
         p = world_params(mission)
         geodesy = Geodesy.of(mission)
         n_pred = len(mission.predators.agents)
+        fastest = max([mission.target.v_max, *(a.v_max for a in mission.predators.agents)])
         return Sortie(
             mission=mission,
             mission_id=mission_id,
             tick=Tick(p, mission.fleet.altitude, mission.duration, mission.dt),
             geodesy=geodesy,
-            contacts=Contacts(n_pred, target_pose(mission)[:2], geodesy),
+            contacts=Contacts(
+                n_pred, target_pose(mission)[:2], geodesy, speed=speed_bound(fastest)
+            ),
             n_pred=n_pred,
         )
 

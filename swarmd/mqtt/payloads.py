@@ -33,6 +33,7 @@ EventKind = Literal[
     "inactivated",
     "left_network",
     "rejoined_network",
+    "address_changed",
     "cluster_split",
     "cluster_merge",
     "mission_state",

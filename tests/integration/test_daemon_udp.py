@@ -1,14 +1,12 @@
 """The daemon against a simulated fleet in one process, over real UDP on 127.0.0.1: a vehicle
 that refuses to arm is reported by system id while the others fly the mission; garbage,
-strangers and out-of-order telemetry sent to swarmd's port change nothing; a stop holds every
+strangers and impostors sent to swarmd's port change nothing; a stop holds every
 vehicle in the air."""
 
 from __future__ import annotations
 
 import asyncio
-import contextlib
 import socket
-from typing import Any
 
 import pytest
 
@@ -16,51 +14,15 @@ from sim_autopilot.fleet import FleetHost
 from sim_autopilot.px4 import Mode
 from swarmd import mavlink as mav
 from swarmd.daemon.daemon import Daemon
-from swarmd.daemon.demo import free_ports
-from swarmd.daemon.settings import LiveResult, Settings
 from swarmd.mission import Mission
+from tests.integration.live import fly
 from tests.integration.small import small_mission
 
 pytestmark = pytest.mark.integration
 
-SCALE = 5.0
-
 
 def udp_mission(duration: float = 8.0) -> Mission:
     return small_mission("udp-daemon", duration)
-
-
-async def fly(
-    mission: Mission,
-    before: Any = None,
-    during: Any = None,
-    stop_after: float | None = None,
-) -> tuple[LiveResult, FleetHost, Daemon]:
-    """Serve `mission` with a FleetHost and fly it with a Daemon; `before(host)` runs once the
-    vehicles exist, `during(port, daemon)` once the mission has started."""
-    port = free_ports(1, 17540)
-    host = FleetHost(mission, ("127.0.0.1", port), time_scale=SCALE)
-    ready = asyncio.Event()
-    serving = asyncio.create_task(host.run(ready))
-    await ready.wait()
-    if before is not None:
-        before(host)
-    daemon = Daemon(Settings(mission, listen=("127.0.0.1", port), time_scale=SCALE))
-    flying = asyncio.create_task(daemon.run())
-    try:
-        while daemon.sortie.mission_t0 is None and not flying.done():
-            await asyncio.sleep(0.02)
-        if during is not None and not flying.done():
-            await during(port, daemon)
-        if stop_after is not None and not flying.done():
-            await daemon.clock.sleep(stop_after)
-            daemon.stop("test stop", land=False)
-        result = await asyncio.wait_for(flying, 120)
-    finally:
-        serving.cancel()
-        with contextlib.suppress(asyncio.CancelledError):
-            await serving
-    return result, host, daemon
 
 
 def test_a_vehicle_that_refuses_to_arm_is_reported_and_the_others_fly() -> None:
@@ -90,7 +52,7 @@ def test_garbage_and_strangers_on_the_link_change_nothing() -> None:
         "HEARTBEAT", type=2, autopilot=12, base_mode=0, custom_mode=0, system_status=4,
         mavlink_version=3,
     )  # fmt: skip
-    impostor = mav.Codec(1)  # claims to be sysid 1, with attitudes older than its last
+    impostor = mav.Codec(1)  # claims sysid 1 from another port: not its link, discarded
 
     async def pester(port: int, daemon: Daemon) -> None:
         with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
@@ -112,7 +74,7 @@ def test_garbage_and_strangers_on_the_link_change_nothing() -> None:
     assert m["vehicles_flown"] == 4
     assert tel["parse_errors"] >= 100
     assert tel["unknown_system"] >= 50
-    assert tel["out_of_order"] >= 50
+    assert tel["wrong_address"] >= 50
     assert m["survivors"] == 4
 
 

@@ -15,7 +15,14 @@ from hypothesis import strategies as st
 from sim_autopilot import perception
 from sim_autopilot.frames import Origin, geodetic, heading_of
 from swarmd import mavlink as mav
-from swarmd.daemon.contacts import ICAO_PREDATOR, ICAO_TARGET, Contacts
+from swarmd.daemon.contacts import (
+    ICAO_PREDATOR,
+    ICAO_TARGET,
+    JITTER_S,
+    REPORT_ERROR_M,
+    Contacts,
+    speed_bound,
+)
 from swarmd.daemon.geo import Geodesy
 from swarmd.daemon.roster import Roster
 
@@ -288,3 +295,78 @@ def test_adsb_from_sim_autopilot_through_the_roster(
     assert list(pic.pred_seen) == [False, True, False]
     # cm/s and centidegree quantisation of the track: under a centimetre over the timeout
     assert pic.pred_pos[1] == pytest.approx([x + vx * tau, y + vy * tau], abs=0.03)
+
+
+# Plausibility (issue 11: ADSB_VEHICLE comes unsigned) ---------------------------------------
+
+SPEED = 3.3  # m/s: speed_bound of a 2.2 m/s predator
+
+
+def gated() -> Contacts:
+    return Contacts(N_PRED, PRIOR, GEO, timeout=TIMEOUT, speed=SPEED)
+
+
+def test_the_bound_is_the_fastest_contact_with_slack() -> None:
+    assert speed_bound(2.2) == pytest.approx(SPEED)
+
+
+def test_a_target_does_not_jump_70_m_between_reports() -> None:
+    """A report 70 m from the previous one 0.1 s later is implausible: counted, and neither
+    the vehicle's measurement nor the fleet's picture moves."""
+    c = gated()
+    assert report(c, ICAO_TARGET, 80.0, 80.0, 1.0, vehicle=0)
+    assert not report(c, ICAO_TARGET, 30.0, 31.0, 1.1, vehicle=0)
+    assert c.implausible == 1
+    p = c.picture(1.1, 1)
+    assert np.allclose(p.target, (80.0, 80.0), atol=0.05)
+    assert p.meas_pos is not None
+    assert np.allclose(p.meas_pos[0, N_PRED], (80.0, 80.0), atol=0.05)
+
+
+@settings(max_examples=50, deadline=None)
+@given(
+    st.floats(0.05, 30.0),
+    st.floats(0.0, 2 * math.pi),
+    st.floats(0.0, 0.95),
+)
+def test_a_contact_moving_within_the_bound_is_always_believed(
+    dt: float, bearing: float, fraction: float
+) -> None:
+    """Anything the bound speed covers in the time between reports counts; 1.2 times as far
+    plus the allowances never does."""
+    c = gated()
+    assert report(c, ICAO_PREDATOR, 10.0, 10.0, 1.0, vehicle=2)
+    d = fraction * SPEED * dt
+    assert report(c, ICAO_PREDATOR, 10.0 + d * math.cos(bearing), 10.0 + d * math.sin(bearing),
+                  1.0 + dt, vehicle=2)  # fmt: skip
+    far = 1.2 * (SPEED * (2 * dt + JITTER_S) + REPORT_ERROR_M)
+    assert not report(c, ICAO_PREDATOR, 10.0 + far * math.cos(bearing),
+                      10.0 + far * math.sin(bearing), 1.0 + 2 * dt, vehicle=2)  # fmt: skip
+
+
+def test_a_report_faster_than_the_bound_is_implausible() -> None:
+    c = gated()
+    assert not report(c, ICAO_TARGET, 0.0, 0.0, 1.0, heading_cdeg=9000,
+                      speed_cms=round(SPEED * 100) + 50)  # fmt: skip
+    assert c.implausible == 1
+    assert report(c, ICAO_TARGET, 0.0, 0.0, 1.0, heading_cdeg=9000, speed_cms=300)
+
+
+def test_a_contact_lost_for_long_enough_is_believed_anywhere_it_could_be() -> None:
+    c = gated()
+    assert report(c, ICAO_PREDATOR + 1, 0.0, 0.0, 1.0, vehicle=0)
+    assert report(c, ICAO_PREDATOR + 1, 66.0, 0.0, 21.0, vehicle=0)  # 20 s at 3.3 m/s
+
+
+def test_each_vehicle_is_held_to_its_own_previous_report() -> None:
+    """A vehicle's first report of a contact counts for its measurement, even far from what
+    another reported (its own sensing), while the fleet's picture keeps the plausible one."""
+    c = gated()
+    assert report(c, ICAO_TARGET, 80.0, 80.0, 1.0, vehicle=0)
+    assert report(c, ICAO_TARGET, 20.0, 20.0, 1.1, vehicle=1)
+    assert np.allclose(c.picture(1.1, 2).target, (80.0, 80.0), atol=0.05)
+
+
+def test_a_negative_speed_bound_is_refused() -> None:
+    with pytest.raises(ValueError, match=r"'speed' of Contacts must be >= 0\. Got -1"):
+        Contacts(N_PRED, PRIOR, GEO, speed=-1.0)

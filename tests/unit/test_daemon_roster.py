@@ -125,11 +125,29 @@ def assert_same(a: dict[str, object], b: dict[str, object]) -> None:
 def test_discovery_hears_a_px4_autopilot_heartbeat() -> None:
     r = new_roster()
     r.handle(0, ADDR, wire(heartbeat(), 7), 1.0)
-    r.handle(0, ("127.0.0.1", 14581), wire(heartbeat(), 7), 2.5)
+    r.handle(0, ADDR, wire(heartbeat(), 7), 2.5)
     assert list(r.candidates) == [(0, 7)]
     c = r.candidates[(0, 7)]
     assert (c.first, c.last) == (1.0, 2.5)
-    assert c.addr == ("127.0.0.1", 14581)  # the newest address the vehicle was heard from
+    assert c.addr == ADDR
+
+
+def test_a_vehicle_moves_only_after_silence_at_its_address_and_the_move_is_told() -> None:
+    """Without signing, a vehicle's heartbeat from another address is refused while its own
+    is live (a spoofer's), and taken once the old one has been silent for rebind_after (a
+    vehicle that rebooted onto a new port); the move goes to on_moved."""
+    r = new_roster()
+    moves: list[object] = []
+    r.on_moved = lambda key, old, new: moves.append((key, old, new))
+    other = ("127.0.0.1", 14581)
+    r.handle(0, ADDR, wire(heartbeat(), 7), 1.0)
+    r.handle(0, other, wire(heartbeat(), 7), 1.0 + r.rebind_after)
+    assert r.candidates[(0, 7)].addr == ADDR
+    assert r.counts.wrong_address == 1
+    assert moves == []
+    r.handle(0, other, wire(heartbeat(), 7), 1.1 + r.rebind_after)
+    assert r.candidates[(0, 7)].addr == other
+    assert moves == [((0, 7), ADDR, other)]
 
 
 @pytest.mark.parametrize(
@@ -311,6 +329,73 @@ def test_flight_termination_is_sticky() -> None:
         r.handle(0, ADDR, wire(heartbeat(status=status, base_mode=128), 2), 3.0 + t)
     assert list(r.terminated) == [False, True]  # a terminated vehicle never flies again
     assert r.heartbeat_t[1] == 5.0  # still linked: it is heard, just never used again
+
+
+def test_a_spoofed_termination_or_mode_from_another_address_changes_nothing() -> None:
+    """Only a vehicle's own link: a heartbeat of its system id from elsewhere, while its own
+    address is live, neither latches termination nor changes its mode, armed flag or link."""
+    r = fleet(1, 2)
+    r.handle(0, ADDR, wire(heartbeat(custom_mode=393216, base_mode=128), 2), 1.0)
+    before = snapshot(r)
+    terminated = mav.const("MAV_STATE_FLIGHT_TERMINATION")
+    spoofer = ("10.6.6.6", 14550)
+    r.handle(0, spoofer, wire(heartbeat(status=terminated), 2), 1.5)
+    r.handle(0, spoofer, wire(heartbeat(custom_mode=196608), 2), 1.6)
+    r.handle(0, spoofer, wire(attitude(5000, yaw=2.0), 2), 1.7)
+    assert_same(snapshot(r), before)
+    assert r.counts.wrong_address == 3
+
+
+KEY = mav.signing_key("roster")
+
+
+def signed_wire(msg: mav.Message, sysid: int, key: bytes | None = KEY) -> mav.Message:
+    """`msg` from system `sysid` (component 1), signed with `key` (None: unsigned), parsed
+    by a signing daemon end: unsigned frames come through only if PX4 takes them unsigned."""
+    rx = _SIGNED_RX
+    parsed = rx.parse(mav.Codec(sysid, 1, key=key, now=_SIGNED_NOW[0]).encode(msg))
+    _SIGNED_NOW[0] += 1.0  # each sender a newer timestamp than the last
+    (out,) = parsed.messages
+    return out
+
+
+_SIGNED_RX = mav.Codec(255, 190, key=KEY)
+_SIGNED_NOW = [2.0e9]
+
+
+def adsb(lat_e7: int = 473977420) -> mav.Message:
+    return mav.build(
+        "ADSB_VEHICLE", ICAO_address=0xFB0000, lat=lat_e7, lon=85455940, altitude_type=1,
+        altitude=500_000, heading=0, hor_velocity=0, ver_velocity=0, callsign="TARGET",
+        emitter_type=14, tslc=0, flags=1 | 2 | 4 | 8 | 16, squawk=0,
+    )  # fmt: skip
+
+
+def test_with_signing_only_a_signed_frame_moves_a_vehicle() -> None:
+    """With signing on, unsigned traffic (ADSB_VEHICLE passes unsigned) with a fleet system id
+    from another address is discarded, however long the vehicle has been silent; a signed
+    frame from there moves it once its address has been silent for rebind_after."""
+    r = Roster(GEO, Contacts(2, np.zeros(2), GEO), signing=True)
+    r.handle(0, ADDR, signed_wire(heartbeat(), 1), 0.0)
+    r.assign(1)
+    other = ("10.6.6.6", 14550)
+    unsigned = signed_wire(adsb(), 1, key=None)
+    assert not mav.signed(unsigned)
+    for t in (0.5, 10.0):
+        r.handle(0, other, unsigned, t)
+    assert r.addr == [ADDR]
+    assert r.counts.wrong_address == 2
+    assert r.contacts.reports == 0
+    r.handle(0, ADDR, unsigned, 10.1)  # unsigned traffic counts from the known address
+    assert r.contacts.reports == 1
+    r.handle(0, other, signed_wire(heartbeat(), 1), 10.2)
+    assert r.addr == [other]
+
+
+def test_with_signing_an_unsigned_heartbeat_discovers_nothing() -> None:
+    r = Roster(GEO, Contacts(2, np.zeros(2), GEO), signing=True)
+    r.handle(0, ADDR, wire(heartbeat(), 3), 0.0)  # parsed by a codec without a key
+    assert r.candidates == {}
 
 
 # Position and attitude order --------------------------------------------------------------

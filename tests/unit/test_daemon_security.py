@@ -1,0 +1,81 @@
+"""Only a vehicle's own link may change what swarmd believes about it (issue 11), through the
+whole daemon on the in-memory transport (tests/fakes.py): a report from a vehicle's own address
+that puts the target 70 m from where it just was is not believed, and a vehicle heard from a
+new address after silence at its old one is moved there, which is an event."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import pymap3d  # type: ignore[import-untyped]
+
+from swarmd import mavlink as mav
+from tests.fakes import Harness
+from tests.integration.small import small_mission
+
+TARGET = (200.0, 200.0)  # small_mission's
+
+
+def target_report(h: Harness, x: float, y: float) -> mav.Message:
+    o = h.fleet.origin
+    lat, lon, _ = pymap3d.ned2geodetic(y, x, 0.0, o.lat, o.lon, o.alt)
+    return mav.build(
+        "ADSB_VEHICLE", ICAO_address=0xFB0000, lat=round(float(lat) * 1e7),
+        lon=round(float(lon) * 1e7), altitude_type=1, altitude=488_000, heading=0,
+        hor_velocity=0, ver_velocity=0, callsign="TARGET", emitter_type=14, tslc=0,
+        flags=1 | 2 | 4 | 8 | 16, squawk=0,
+    )  # fmt: skip
+
+
+def test_a_target_jumping_onto_the_fleet_from_a_vehicles_own_address_is_not_believed(
+    daemon_harness: type[Harness],
+) -> None:
+    """Every vehicle reports the target where it is; then reports from their own addresses
+    (a spoofer that forges the source address, or a faulty receiver) put it on the fleet, 280
+    m off, at 50 Hz: the mission does not end 'gathered on the target'."""
+    seen: dict[str, Any] = {}
+
+    async def script(h: Harness) -> None:
+        for v in h.fleet.vehicles:
+            h.fleet.send(v.sysid, target_report(h, *TARGET))
+        for _ in range(100):
+            for v in h.fleet.vehicles:
+                h.fleet.send(v.sysid, target_report(h, 0.0, 0.0))
+            await h.sleep(0.1)
+        now = h.daemon.clock.now()
+        picture = h.daemon.sortie.contacts.picture(now, h.daemon.roster.size)
+        seen["target"] = picture.target
+        assert picture.meas_pos is not None
+        seen["measured"] = picture.meas_pos[:, -1]
+        seen["ended"] = h.daemon.sortie.ended
+
+    h = daemon_harness(small_mission("spoofed-target", 60.0)).fly(script)
+    assert seen["ended"] == ""  # still flying: not "gathered on the target"
+    assert np.allclose(seen["target"], TARGET, atol=0.5)
+    assert np.allclose(seen["measured"], TARGET, atol=0.5)
+    ((_, result),) = h.done
+    assert result.metrics["telemetry"]["adsb_implausible"] >= 100
+
+
+def test_a_vehicle_heard_from_a_new_address_after_silence_is_moved_and_it_is_an_event(
+    daemon_harness: type[Harness],
+) -> None:
+    """A vehicle whose link comes back from a new port (its companion restarted, say) is
+    refused there while its old address might still be live, then moved: the move is in the
+    mission's events and on MQTT, and it flies on from the new address."""
+    seen: dict[str, Any] = {}
+    new = ("10.0.0.1", 15600)
+
+    async def script(h: Harness) -> None:
+        fleet = h.fleet
+        fleet.move(1, new)
+        mark = len(fleet.log)
+        await h.until(lambda: h.daemon.roster.addr[0] == new, "moved", timeout=20.0)
+        await h.until(lambda: fleet.setpoints(mark, 1) != [], "flown at the new address")
+        seen["events"] = list(h.daemon.sortie.events)
+
+    h = daemon_harness(small_mission("moved", 60.0)).fly(script)
+    assert any("sysid 1 moved from 10.0.0.1:14600 to 10.0.0.1:15600" in e for e in seen["events"])
+    moves = h.mqtt.events("address_changed")
+    assert [e.vehicle for e in moves] == [0]
