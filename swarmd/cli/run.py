@@ -18,6 +18,7 @@ from typing import Any
 from swarmd.cli.types import IDS_PER_NETWORK, ids_per_network, number_in, udp_address
 from swarmd.clock import MAX_SCALE
 from swarmd.daemon.daemon import Daemon
+from swarmd.daemon.router import LEARNED_LIMIT, LEARNED_TIMEOUT
 from swarmd.daemon.settings import LiveResult, OnMissionDone, Settings, Status
 from swarmd.daemon.tlog import Tlog
 from swarmd.errors import ConfigError
@@ -172,6 +173,7 @@ def live(args: argparse.Namespace, mission: Mission, listen: tuple[str, int]) ->
             signing_key=_key(args.signing_passphrase),
             tlog=tlog,
             gcs=gcs_endpoints(args),
+            learn_gcs=args.learn_gcs,
             mqtt=mqtt_settings(args),
             serve=serve,
         )
@@ -227,7 +229,15 @@ def add_live_options(parser: argparse.ArgumentParser, time_scale: float) -> None
     parser.add_argument(
         "--no-gcs",
         action="store_true",
-        help="forward to no ground station (it may still connect to swarmd's port itself)",
+        help="forward to no ground station (with --learn-gcs one may still connect to swarmd's "
+        "port itself)",
+    )
+    parser.add_argument(
+        "--learn-gcs",
+        action="store_true",
+        help="take any host whose ground-station heartbeat reaches swarmd's port as a ground "
+        f"station (at most {LEARNED_LIMIT} per network, forgotten after {LEARNED_TIMEOUT:g} s "
+        "of silence); without signing, anyone who reaches the port then commands the fleet",
     )
     parser.add_argument(
         "--time-scale",

@@ -98,7 +98,13 @@ class Daemon:
             signing=settings.signing_key is not None,
             rebind_after=settings.link_timeout,
         )
-        self.router = Router(settings.gcs, settings.networks)
+        self.router = Router(
+            settings.gcs,
+            settings.networks,
+            learn=settings.learn_gcs,
+            limit=settings.gcs_limit,
+            timeout=settings.gcs_timeout,
+        )
         self.link = link = MavlinkLink(
             transport or UdpTransport(settings.listen),
             settings.networks,
@@ -276,4 +282,6 @@ class Daemon:
                 self.link.send(network, addr, beat)
             for network in range(self.s.networks):  # swarmd is a component of its own
                 self.link.send_gcs_message(network, beat)
+            for _, (host, port) in self.router.expire():
+                self.journal.event(f"ground station {host}:{port} silent: forgotten")
             await self.clock.sleep(HEARTBEAT_PERIOD)

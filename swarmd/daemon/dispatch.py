@@ -43,9 +43,15 @@ class Dispatch:
             and mav.integer(msg, "type") == protocol.GCS_TYPE
             and not self.router.is_gcs(network, addr)
         ):
-            self.router.learn(network, addr)  # a ground station given a link to swarmd
             sysid = msg.get_srcSystem()
-            self.journal.event(f"ground station {addr[0]}:{addr[1]} (sysid {sysid}) joined")
+            if self.router.learn(network, addr):  # a ground station given a link to swarmd
+                self.journal.event(f"ground station {addr[0]}:{addr[1]} (sysid {sysid}) joined")
+            elif self.router.refused == 1:
+                why = "the bound reached" if self.router.allow_learning else "see --learn-gcs"
+                log.warning(
+                    "ground station %s:%d (sysid %d) not taken: %s (refusals counted)",
+                    addr[0], addr[1], sysid, why,
+                )  # fmt: skip
             return
         self.roster.handle(network, addr, msg, self.clock.now())
         for kind in self.roster.counts.unused_types.keys() - self.unused_logged:
@@ -55,7 +61,7 @@ class Dispatch:
     def from_gcs(self, network: int, addr: Addr, msg: mav.Message) -> None:
         """Route a ground station's message to the vehicle it addresses (to every vehicle of
         the network for a broadcast), as it came; note an operator's takeover."""
-        del addr
+        self.router.heard(network, addr)
         frame = mav.frame_bytes(msg)
         target = target_of(msg)
         if target == 0:

@@ -1,9 +1,17 @@
 """Ground-station endpoints, as a MAVLink router keeps them: the configured ones (`--gcs`, network
-k on the port + k, since a system id is unique within one network only) and the ones learned
-from a GCS heartbeat arriving at swarmd's own port (QGroundControl given a UDP link to swarmd).
-The fleet's traffic goes to all of them; their messages go to the vehicles they address."""
+k on the port + k, since a system id is unique within one network only) and, only when allowed
+(`--learn-gcs`), the ones learned from a GCS heartbeat arriving at swarmd's own port
+(QGroundControl given a UDP link to swarmd). The fleet's traffic goes to all of them; their
+messages go to the vehicles they address. A ground station commands the fleet, so learning is
+off by default (issue 11: without signing, one heartbeat made anyone a trusted station), at
+most `limit` are learned per network (3,000 fake ones had swarmd forward 103,000 datagrams a
+second) and one silent for `timeout` wall seconds is forgotten (QGroundControl beats at 1 Hz)."""
 
 from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
 
 from swarmd import mavlink as mav
 from swarmd.cli.types import resolve
@@ -21,25 +29,78 @@ TAKEOVER_COMMANDS = frozenset(
 )  # fmt: skip
 
 
+LEARNED_LIMIT = 4  # per network: QGroundControl, a MAVProxy, a logger and one spare
+LEARNED_TIMEOUT = 10.0  # wall seconds: ten missed heartbeats
+
+
 class Router:
     """Where ground stations are, per network."""
 
-    def __init__(self, gcs: tuple[Addr, ...], networks: int) -> None:
+    def __init__(
+        self,
+        gcs: tuple[Addr, ...],
+        networks: int,
+        *,
+        learn: bool = False,
+        limit: int = LEARNED_LIMIT,
+        timeout: float = LEARNED_TIMEOUT,
+        wall: Callable[[], float] = time.monotonic,
+    ) -> None:
+        if limit < 0:
+            raise ValueError(f"The 'limit' of a Router must be >= 0. Got {limit!r} instead.")
+        if not (math.isfinite(timeout) and timeout > 0):
+            raise ValueError(f"The 'timeout' of a Router must be > 0. Got {timeout!r} instead.")
         resolved = [(resolve(h, "--gcs"), p) for h, p in gcs]  # once: datagrams come from addresses
         self.configured = [{(h, p + k) for h, p in resolved} for k in range(networks)]
-        self.learned: list[set[Addr]] = [set() for _ in range(networks)]
-        # Read for every datagram from a vehicle: kept, rebuilt only when a station is learned.
+        self.allow_learning = learn
+        self.limit = limit
+        self.timeout = timeout
+        self._wall = wall
+        self.learned: list[dict[Addr, float]] = [{} for _ in range(networks)]  # -> last heard
+        # Read for every datagram from a vehicle: kept, rebuilt only when the stations change.
         self._endpoints = [sorted(c) for c in self.configured]
         self.frames_to_gcs = 0
         self.frames_to_vehicles = 0
         self.unroutable = 0  # GCS frames for a system id the fleet does not have
+        self.refused = 0  # GCS heartbeats not learned: learning off, or the bound reached
 
     def is_gcs(self, network: int, addr: Addr) -> bool:
         return addr in self.configured[network] or addr in self.learned[network]
 
-    def learn(self, network: int, addr: Addr) -> None:
-        self.learned[network].add(addr)
-        self._endpoints[network] = sorted(self.configured[network] | self.learned[network])
+    def learn(self, network: int, addr: Addr) -> bool:
+        """Take `addr` as a ground station of `network`, if learning is allowed and there is
+        room (silent stations expired first); whether it was."""
+        self.expire()
+        learned = self.learned[network]
+        if not self.allow_learning or len(learned) >= self.limit:
+            self.refused += 1
+            return False
+        learned[addr] = self._wall()
+        self._rebuild(network)
+        return True
+
+    def heard(self, network: int, addr: Addr) -> None:
+        """A learned station spoke: it is not silent."""
+        if addr in self.learned[network]:
+            self.learned[network][addr] = self._wall()
+
+    def expire(self) -> list[tuple[int, Addr]]:
+        """Forget the learned stations silent for the timeout; which were forgotten."""
+        now = self._wall()
+        gone = [
+            (k, a)
+            for k, learned in enumerate(self.learned)
+            for a, t in learned.items()
+            if now - t > self.timeout
+        ]
+        for k, a in gone:
+            del self.learned[k][a]
+        for k in {k for k, _ in gone}:
+            self._rebuild(k)
+        return gone
+
+    def _rebuild(self, network: int) -> None:
+        self._endpoints[network] = sorted(self.configured[network] | self.learned[network].keys())
 
     def endpoints(self, network: int) -> list[Addr]:
         return self._endpoints[network]

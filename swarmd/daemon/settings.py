@@ -10,6 +10,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from swarmd.cli.types import IDS_PER_NETWORK
+from swarmd.daemon.router import LEARNED_LIMIT, LEARNED_TIMEOUT
 from swarmd.daemon.tlog import Tlog
 from swarmd.daemon.transport import Addr
 from swarmd.mission import Mission
@@ -33,6 +34,9 @@ class Settings:
     hold_s: float = 2.0  # mission seconds of hold before landing at the end
     tlog: Tlog | None = None
     gcs: tuple[Addr, ...] = ()  # ground stations to forward the fleet to (network k: port + k)
+    learn_gcs: bool = False  # take a GCS heartbeat at swarmd's port as a new ground station
+    gcs_limit: int = LEARNED_LIMIT  # learned ground stations per network, at most
+    gcs_timeout: float = LEARNED_TIMEOUT  # wall seconds of silence before one is forgotten
     serve: bool = False  # after the mission, fly MQTT uploads as they come, until a signal
 
     @property

@@ -51,7 +51,7 @@ async def connect_while_flying() -> tuple[list[Vehicle], Daemon, list[str]]:
     ready = asyncio.Event()
     serving = asyncio.create_task(host.run(ready))
     await ready.wait()
-    daemon = Daemon(Settings(m, listen=("127.0.0.1", port), gcs=()))
+    daemon = Daemon(Settings(m, listen=("127.0.0.1", port), gcs=(), learn_gcs=True))
     flying = asyncio.create_task(daemon.run())
     try:
         while daemon.sortie.mission_t0 is None:
