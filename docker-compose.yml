@@ -1,7 +1,7 @@
 # The whole service on one machine: an MQTT broker, a simulated fleet and swarmd flying the
 # default mission (missions/attack.json, 25 UAVs), outputs kept in the `swarmd-out` volume.
 #
-#   cp .env.example .env       # then set the two MQTT passwords in .env
+#   cp .env.example .env       # then set the two MQTT passwords and the signing passphrase
 #   docker compose up          # builds the image from the Dockerfile on first use
 #
 # Every setting comes from the environment or .env, each one listed with its default in
@@ -9,6 +9,9 @@
 # - QGroundControl: swarmd forwards every vehicle's traffic to UDP 14550 of the host, where
 #   QGroundControl listens by default (GCS_HOST, GCS_PORT), and routes its commands back. Or
 #   add a UDP link in QGroundControl to 127.0.0.1:14540, swarmd's port published to the host.
+#   Every frame is signed (MAVLINK_SIGNING_PASSPHRASE): a ground station's frames count only
+#   if signed with the same key, so only a station holding it is learned (--learn-gcs) or
+#   commands a vehicle.
 # - MQTT: the broker on 127.0.0.1:1883, e.g.
 #   mosquitto_sub -h 127.0.0.1 -u operator -P "$MQTT_OPERATOR_PASSWORD" -t 'swarmd/#' -v
 # - Missions: swarmd flies the default mission, then every mission uploaded over MQTT, one
@@ -60,6 +63,8 @@ services:
       - udp:0.0.0.0:14540
       - --gcs
       - udp:${GCS_HOST:-host.docker.internal}:${GCS_PORT:-14550}
+      # Ground stations that send their (signed) heartbeat to swarmd's port, at most 4.
+      - --learn-gcs
       - --mqtt
       - mqtt://mosquitto:1883
       - --mqtt-username
@@ -77,15 +82,16 @@ services:
       - --serve
     environment:
       SWARMD_MQTT_PASSWORD: ${MQTT_SWARMD_PASSWORD:?set MQTT_SWARMD_PASSWORD (see .env.example)}
-      # MAVLink 2 signing, off unless set (in the shell or .env); the fleet needs the same.
-      SWARMD_SIGNING_PASSPHRASE:
+      # MAVLink 2 signing, always on here: without it anyone who reaches UDP 14540 commands
+      # the fleet through swarmd. The fleet signs with the same key.
+      SWARMD_SIGNING_PASSPHRASE: ${MAVLINK_SIGNING_PASSPHRASE:?set MAVLINK_SIGNING_PASSPHRASE (see .env.example)}
     extra_hosts:
       # The host, where QGroundControl listens (Docker Desktop knows the name; Linux needs this).
       - host.docker.internal:host-gateway
     expose:
       - 14540/udp
     ports:
-      # A ground station on the host may also connect to swarmd's own port.
+      # A ground station on the host may also connect to swarmd's own port (signed).
       - "${MAVLINK_BIND_ADDRESS:-127.0.0.1}:${MAVLINK_HOST_PORT:-14540}:14540/udp"
     volumes:
       - swarmd-out:/data
@@ -115,7 +121,7 @@ services:
       - --time-scale
       - ${SWARMD_TIME_SCALE:-1}
     environment:
-      SIM_AUTOPILOT_SIGNING_PASSPHRASE:
+      SIM_AUTOPILOT_SIGNING_PASSPHRASE: ${MAVLINK_SIGNING_PASSPHRASE:?set MAVLINK_SIGNING_PASSPHRASE (see .env.example)}
     depends_on:
       swarmd:
         condition: service_healthy

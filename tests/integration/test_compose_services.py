@@ -281,6 +281,11 @@ class Station:
             if msg.get_type() == "HEARTBEAT" and msg.get_srcComponent() == 1
         }
 
+    def signed(self) -> bool:
+        """Whether every frame that arrived carried a MAVLink 2 signature (incompat flag 1)."""
+        frames = [msg for data in self.datagrams for msg in mav.Codec(0, 0).parse(data).messages]
+        return bool(frames) and all(mav.frame_bytes(m)[2] & 1 for m in frames)
+
 
 UPLOAD_ID = "again-1"
 
@@ -379,6 +384,8 @@ def test_compose_services_fly_the_mission_and_report_over_mqtt(
     assert (out / "flight.tlog").stat().st_size > 0
     # swarmd forwarded every vehicle to the ground station of --gcs.
     assert station.heartbeats() == {1, 2, 3, 4}
+    assert station.signed()  # signing is on in compose: every frame of the fleet is signed
+    assert metrics["telemetry"]["bad_signatures"] == 0
     # The operator, logged in on the broker's port, heard the swarm's summary while it flew.
     summaries = [
         Summary.model_validate_json(payload)

@@ -188,6 +188,7 @@ def test_every_variable_has_a_default_or_is_required(compose: Compose) -> None:
     assert {v.name for v in compose.variables() if v.op == ":?"} == {
         "MQTT_SWARMD_PASSWORD",
         "MQTT_OPERATOR_PASSWORD",
+        "MAVLINK_SIGNING_PASSPHRASE",
     }
     with pytest.raises(KeyError, match="MQTT_SWARMD_PASSWORD"):
         compose.resolved({})
@@ -253,6 +254,23 @@ def test_swarmd_runs_the_mission_with_mqtt_and_a_ground_station(
     assert settings.swarm_id == "swarm1"
     assert args.gcs == [("host.docker.internal", 14550)]
     assert not args.no_gcs
+
+
+def test_swarmd_and_the_fleet_sign_every_frame_with_one_key_from_env(
+    compose: Compose, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """Issue 11: signing is on in compose, its passphrase a required variable of .env, the
+    same for swarmd and the fleet; so learning ground stations is safe to allow there (only
+    a signed heartbeat is heard)."""
+    resolved = compose.resolved()
+    services = resolved["services"]
+    key = services["swarmd"]["environment"]["SWARMD_SIGNING_PASSPHRASE"]
+    assert key == compose.placeholders()["MAVLINK_SIGNING_PASSPHRASE"]
+    assert services["fleet"]["environment"]["SIM_AUTOPILOT_SIGNING_PASSPHRASE"] == key
+    assert "SWARMD_SIGNING_PASSPHRASE" not in compose.passed_through()
+    args = _parse(compose.argv(resolved, "swarmd"), capsys)
+    assert args.learn_gcs
+    assert "--signing-passphrase" not in compose.argv(resolved, "swarmd")  # never in argv
 
 
 def test_the_fleet_and_swarmd_fly_the_same_mission_at_the_same_scale(
