@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import hashlib
 import logging
 from collections import deque
 from collections.abc import Callable, Iterable
@@ -24,7 +25,14 @@ from swarmd.errors import LinkError, MissionError
 from swarmd.mission import Mission
 from swarmd.mqtt.connection import Connection, Inbound, Will, client_id, connect
 from swarmd.mqtt.inbound import Rejection, read_command, read_upload
-from swarmd.mqtt.payloads import CommandName, MissionState, MissionStatus, Outbound, SwarmStatus
+from swarmd.mqtt.payloads import (
+    CommandName,
+    CommandStatus,
+    MissionState,
+    MissionStatus,
+    Outbound,
+    SwarmStatus,
+)
 from swarmd.mqtt.settings import MqttSettings
 from swarmd.mqtt.topics import COMMAND, MISSION, STATUS, route, topic_name
 
@@ -34,6 +42,8 @@ QUEUE_SIZE = 1000
 BACKOFF_S = (0.5, 10.0)  # first delay before reconnecting, doubled up to the second
 CLOSE_TIMEOUT_S = 5.0  # to send what is queued and "offline" when closing
 ACCEPTED_STATES = ("queued", "flying")  # what on_upload may answer
+RETAINED = "sent retained: a replay of the broker's store never acts; send it without retain"
+MAX_REPLAYS_ANSWERED = 1000  # distinct retained messages answered, at most (memory bound)
 
 OnUpload = Callable[[str, Mission], str]
 """(upload id, mission) -> "queued" or "flying"; raise ``MissionError`` to reject it."""
@@ -96,6 +106,7 @@ class MqttBridge:
         self._retained: dict[str, _Out] = {}  # topic -> its newest retained message
         self._accepted: set[str] = set()  # upload ids passed on, each flown once
         self._logged: set[str] = set()
+        self._replays: set[tuple[str, bytes]] = set()  # retained messages answered, by digest
         self._wake = asyncio.Event()
         self._connected = asyncio.Event()
         self._closing = asyncio.Event()
@@ -236,16 +247,29 @@ class MqttBridge:
             self.handle(message)
 
     def handle(self, message: Inbound) -> None:
-        """One message from the broker: an upload or a command."""
+        """One message from the broker: an upload or a command, each answered."""
+        if message.topic == self.topic(MISSION.suffix):
+            answer, reject = self._upload, self._upload_rejected
+        elif message.topic == self.topic(COMMAND.suffix):
+            answer = self._command
+            reject = self._command_rejected
+        else:
+            return
         if message.retained:
             self.counts.ignored_retained += 1
             self._once("retained", "ignored a retained message on %s: uploads and commands act "
                        "only when sent", message.topic)  # fmt: skip
+            digest = (message.topic, hashlib.sha256(message.payload).digest())
+            if digest not in self._replays and len(self._replays) < MAX_REPLAYS_ANSWERED:
+                self._replays.add(digest)  # answered once, not at every reconnect's replay
+                reject(RETAINED)
             return
-        if message.topic == self.topic(MISSION.suffix):
-            self._upload(message.payload)
-        elif message.topic == self.topic(COMMAND.suffix):
-            self._command(message.payload)
+        try:
+            answer(message.payload)
+        except Exception:  # a trust boundary: no payload may end the session unanswered
+            self.counts.callback_errors += 1
+            log.exception("handling a message on %s failed", message.topic)
+            reject("swarmd could not read it (see its log)")
 
     def _status(self, mission_id: str | None, state: MissionState, errors: Iterable[str]) -> None:
         self.publish(MissionStatus(id=mission_id, state=state, errors=tuple(errors)))
@@ -280,6 +304,9 @@ class MqttBridge:
         log.info("upload %s: %s", upload.id, state)
         self._status(upload.id, "flying" if state == "flying" else "queued", ())
 
+    def _upload_rejected(self, why: str) -> None:
+        self._reject(None, [f"upload: {why}"])
+
     def _reject(self, mission_id: str | None, problems: Iterable[str]) -> None:
         problems = list(problems)
         self.counts.rejected += 1
@@ -293,6 +320,7 @@ class MqttBridge:
             self.counts.bad_commands[command] = seen + 1
             self._once(f"command {command}", "bad command on %s: %s (counted, logged once)",
                        self.topic(COMMAND.suffix), command)  # fmt: skip
+            self._command_rejected(command)
             return
         self.counts.commands += 1
         log.info("command: %s", command.command)
@@ -301,6 +329,12 @@ class MqttBridge:
         except Exception:
             self.counts.callback_errors += 1
             log.exception("command %s: on_command failed", command.command)
+            self._command_rejected("swarmd could not carry it out (see its log)", command.command)
+            return
+        self.publish(CommandStatus(command=command.command, state="accepted"))
+
+    def _command_rejected(self, why: str, command: CommandName | None = None) -> None:
+        self.publish(CommandStatus(command=command, state="rejected", error=f"command: {why}"))
 
     def _once(self, key: str, msg: str, *args: Any) -> None:
         if key not in self._logged:

@@ -16,6 +16,8 @@ from swarmd.mission.model import show
 from swarmd.mqtt.payloads import MISSION_ID_RULE, Command, MissionUpload, is_mission_id
 
 MAX_UPLOAD_BYTES = 1 << 20
+MAX_DEPTH = 64  # levels of nesting: a mission file has 6, and nothing deeper is walked
+TOO_DEEP = f"nested deeper than {MAX_DEPTH} levels"
 UPLOAD = "upload"  # how the envelope's root is named in problem lines
 UPLOAD_KEYS = ("id", "mission")
 
@@ -39,11 +41,30 @@ def _json(payload: bytes) -> tuple[Any, str | None]:
     except UnicodeDecodeError as exc:
         return None, f"not UTF-8 text: {exc.reason} at byte {exc.start}"
     try:
-        return json.loads(text, parse_constant=_reject_constant), None
+        data = json.loads(text, parse_constant=_reject_constant)
+    except RecursionError:  # the parser's own limit: a 100,000-deep array, say
+        return None, TOO_DEEP
     except json.JSONDecodeError as exc:
         return None, f"not valid JSON: {exc.msg} (line {exc.lineno}, column {exc.colno})"
     except ValueError as exc:
         return None, f"not valid JSON: {exc}"
+    if _deeper_than(data, MAX_DEPTH):  # validation and error messages recurse: not past this
+        return None, TOO_DEEP
+    return data, None
+
+
+def _deeper_than(data: Any, limit: int) -> bool:
+    """Whether JSON data nests more than `limit` arrays and objects, walked without recursion
+    (and only as deep as the limit)."""
+    stack: list[tuple[Any, int]] = [(data, 0)]
+    while stack:
+        value, depth = stack.pop()
+        if isinstance(value, dict | list):
+            if depth >= limit:
+                return True
+            children = value.values() if isinstance(value, dict) else value
+            stack.extend((child, depth + 1) for child in children)
+    return False
 
 
 def _read_id(data: dict[str, Any]) -> tuple[str | None, list[str]]:

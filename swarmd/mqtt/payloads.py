@@ -229,5 +229,22 @@ class Command(_Payload):
     command: CommandName = Field(description="The order.")
 
 
-Outbound = SwarmStatus | Summary | VehicleState | Event | MissionStatus
+class CommandStatus(_Payload):
+    """A command's verdict, on ``command/status``: every message on ``command`` gets one."""
+
+    model_config = ConfigDict(
+        json_schema_extra={
+            "examples": [
+                {"command": "hold", "state": "accepted", "error": ""},
+                {"command": None, "state": "rejected", "error": "command: not valid JSON"},
+            ]
+        }
+    )
+
+    command: CommandName | None = Field(description="The order (null: none could be read).")
+    state: Literal["accepted", "rejected"] = Field(description="Taken, or not.")
+    error: str = Field(default="", description="Why not, led by 'command:'.")
+
+
+Outbound = SwarmStatus | Summary | VehicleState | Event | MissionStatus | CommandStatus
 """The payloads swarmd publishes."""

@@ -10,9 +10,11 @@ and the JSON Schema of each topic's payload (``swarmd topics schema``).
 | ``mission`` | in | no | ``MissionUpload`` |
 | ``mission/status`` | out | yes | ``MissionStatus`` |
 | ``command`` | in | no | ``Command`` |
+| ``command/status`` | out | no | ``CommandStatus`` |
 
-Inbound messages replayed from the broker's retained store are ignored: an upload or a command
-acts only when it is sent.
+Every message on ``mission`` and ``command`` gets a verdict (on ``mission/status``,
+``command/status``). Inbound messages replayed from the broker's retained store never act: an
+upload or a command acts only when it is sent; each is answered rejected once.
 """
 
 from __future__ import annotations
@@ -24,6 +26,7 @@ from pydantic import BaseModel
 
 from swarmd.mqtt.payloads import (
     Command,
+    CommandStatus,
     Event,
     MissionStatus,
     MissionUpload,
@@ -61,8 +64,9 @@ EVENTS = Topic("events", Event, "out", retained=False, qos=1)
 MISSION = Topic("mission", MissionUpload, "in", retained=False, qos=1)
 MISSION_STATUS = Topic("mission/status", MissionStatus, "out", retained=True, qos=1)
 COMMAND = Topic("command", Command, "in", retained=False, qos=1)
+COMMAND_STATUS = Topic("command/status", CommandStatus, "out", retained=False, qos=1)
 
-TOPICS = (STATUS, SUMMARY, VEHICLE, EVENTS, MISSION, MISSION_STATUS, COMMAND)
+TOPICS = (STATUS, SUMMARY, VEHICLE, EVENTS, MISSION, MISSION_STATUS, COMMAND, COMMAND_STATUS)
 
 _OUT_BY_TYPE: dict[type[BaseModel], Topic] = {t.payload: t for t in TOPICS if t.way == "out"}
 

@@ -340,12 +340,17 @@ def local_problems(mission: object) -> list[str]:
 
 
 def test_commands_good_bad_and_retained(mosquitto: Broker) -> None:
+    """Every message on command gets an answer on command/status (issue 11): the retained
+    abort (which never acts), the good ones and the malformed ones, in order."""
     daemon = Daemon()
 
     async def scenario() -> None:
         # A command left retained on the broker must not act when swarmd (re)connects.
         await publish(mosquitto, "swarmd/cmd/command", b'{"command": "abort"}', retain=True)
-        async with bridge(mosquitto.url, "cmd", daemon) as b:
+        async with (
+            Watcher(mosquitto, "swarmd/cmd/command/status") as w,
+            bridge(mosquitto.url, "cmd", daemon) as b,
+        ):
             await asyncio.wait_for(b.wait_connected(), WAIT_S)
             await eventually(lambda: b.counts.ignored_retained == 1, "retained abort ignored")
             for payload in (b'{"command": "hold"}', b"hold", b'{"command": "land"}',
@@ -353,7 +358,39 @@ def test_commands_good_bad_and_retained(mosquitto: Broker) -> None:
                 await publish(mosquitto, "swarmd/cmd/command", payload)
             await eventually(lambda: b.counts.commands == 2, "two good commands")
             await eventually(lambda: sum(b.counts.bad_commands.values()) == 2, "two bad")
+            await eventually(lambda: len(w.seen) == 5, "five answers")
         assert daemon.commands == ["hold", "resume"]
+        answers = [(m.json()["command"], m.json()["state"]) for m in w.seen]
+        assert answers == [(None, "rejected"), ("hold", "accepted"), (None, "rejected"),
+                           (None, "rejected"), ("resume", "accepted")]  # fmt: skip
+        assert w.seen[0].json()["error"].startswith("command: sent retained")
+
+    run(scenario())
+
+
+def test_a_100000_deep_upload_is_rejected_and_the_session_goes_on(mosquitto: Broker) -> None:
+    """Issue 11: a 100,000-deep JSON upload raised RecursionError in the bridge, which
+    reconnected, and the upload got no verdict. Now it is rejected, the session stays up, and
+    the next upload is taken."""
+    daemon = Daemon()
+
+    async def scenario() -> None:
+        async with (
+            Watcher(mosquitto, "swarmd/deep/mission/status") as w,
+            bridge(mosquitto.url, "deep", daemon) as b,
+        ):
+            await asyncio.wait_for(b.wait_connected(), WAIT_S)
+            deep = b'{"id": "deep", "mission": ' + b"[" * 100_000 + b"]" * 100_000 + b"}"
+            await publish(mosquitto, "swarmd/deep/mission", deep)
+            await eventually(lambda: len(w.seen) == 1, "a verdict")
+            good = json.dumps({"id": "tiny-1", "mission": TINY}).encode()
+            await publish(mosquitto, "swarmd/deep/mission", good)
+            await eventually(lambda: len(w.seen) == 2, "the next verdict")
+            assert b.counts.connects == 1  # no reconnect
+        assert w.seen[0].json() == {
+            "id": None, "state": "rejected", "errors": ["upload: nested deeper than 64 levels"],
+        }  # fmt: skip
+        assert w.seen[1].json()["state"] == "queued"
 
     run(scenario())
 

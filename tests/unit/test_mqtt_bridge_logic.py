@@ -165,14 +165,81 @@ def test_a_daemon_failing_an_upload_rejects_it(answer: str) -> None:
     assert b.counts.callback_errors == 1
 
 
-def test_retained_uploads_and_commands_are_ignored() -> None:
+def test_retained_uploads_and_commands_act_not_but_are_answered_once() -> None:
+    """A retained message is the broker replaying its store (at every reconnect): it never
+    acts, and is answered rejected once, so that its sender learns why (issue 11: every
+    message on mission and command gets a verdict)."""
     d = Daemon()
     b = bridge(d)
-    upload(b, {"id": "old", "mission": TINY}, retained=True)
-    b.handle(Inbound("swarmd/s/command", b'{"command": "abort"}', True))
+    for _ in range(2):  # the replay after a reconnect: not answered again
+        upload(b, {"id": "old", "mission": TINY}, retained=True)
+        b.handle(Inbound("swarmd/s/command", b'{"command": "abort"}', True))
     assert d.uploads == []
     assert d.commands == []
-    assert b.counts.ignored_retained == 2
+    assert b.counts.ignored_retained == 4
+    retained = "sent retained: a replay of the broker's store never acts; send it without retain"
+    assert status(b) == {"id": None, "state": "rejected", "errors": [f"upload: {retained}"]}
+    assert command_answers(b) == [
+        {"command": None, "state": "rejected", "error": f"command: {retained}"}
+    ]
+
+
+def command_answers(b: MqttBridge) -> list[dict[str, Any]]:
+    """Every command/status queued, oldest first."""
+    return [json.loads(p) for t, p in b.queued() if t == "swarmd/s/command/status"]
+
+
+def test_every_command_gets_an_answer() -> None:
+    """Issue 11: a malformed command got no answer at all; now each gets one on
+    command/status, naming what was wrong."""
+    d = Daemon()
+    b = bridge(d)
+    for payload in [b'{"command": "hold"}', b"hold", b'{"command": "land"}', b"[1]",
+                    b'{"command": "abort"}']:  # fmt: skip
+        b.handle(Inbound("swarmd/s/command", payload, False))
+    unknown = "command: unknown command (expected start, hold, resume or abort)"
+    assert command_answers(b) == [
+        {"command": "hold", "state": "accepted", "error": ""},
+        {"command": None, "state": "rejected", "error": "command: not valid JSON"},
+        {"command": None, "state": "rejected", "error": unknown},
+        {"command": None, "state": "rejected", "error": "command: not a JSON object"},
+        {"command": "abort", "state": "rejected",
+         "error": "command: swarmd could not carry it out (see its log)"},
+    ]  # fmt: skip
+
+
+@pytest.mark.parametrize(
+    "payload",
+    [
+        b"[" * 100_000 + b"]" * 100_000,
+        b'{"id": "deep", "mission": ' + b'{"a": ' * 100_000 + b"1" + b"}" * 100_001,
+        b'{"command": ' + b"[" * 100_000 + b"]" * 100_000 + b"}",
+    ],
+    ids=["array", "in-envelope", "in-command"],
+)
+def test_a_100000_deep_payload_gets_a_verdict_and_the_bridge_goes_on(payload: bytes) -> None:
+    """Issue 11: a 100,000-deep JSON upload raised RecursionError in the bridge, which
+    reconnected, and the upload got no verdict. On either inbound topic it is rejected,
+    saying it is nested too deep, and the next message is handled as ever."""
+    d = Daemon()
+    b = bridge(d)
+    deep = "nested deeper than 64 levels"
+    upload(b, payload)
+    assert status(b) == {"id": None, "state": "rejected", "errors": [f"upload: {deep}"]}
+    b.handle(Inbound("swarmd/s/command", payload, False))
+    assert command_answers(b)[-1] == {"command": None, "state": "rejected",
+                                      "error": f"command: {deep}"}  # fmt: skip
+    upload(b, {"id": "next", "mission": TINY})
+    assert status(b)["state"] == "queued"
+
+
+def test_a_deep_but_parsable_upload_is_rejected_by_its_depth() -> None:
+    """Below the parser's own limit, a mission nested deeper than any mission file is still
+    refused before validation walks it."""
+    b = bridge()
+    upload(b, b'{"id": "deep", "mission": {"name": ' + b"[" * 500 + b"]" * 500 + b"}}")
+    deep = "upload: nested deeper than 64 levels"
+    assert status(b) == {"id": None, "state": "rejected", "errors": [deep]}
 
 
 def test_commands(caplog: pytest.LogCaptureFixture) -> None:

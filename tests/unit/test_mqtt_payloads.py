@@ -55,6 +55,7 @@ def test_the_tree() -> None:
         "swarmd/<swarm-id>/mission",
         "swarmd/<swarm-id>/mission/status",
         "swarmd/<swarm-id>/command",
+        "swarmd/<swarm-id>/command/status",
     ]
     retained = {t.suffix for t in TOPICS if t.retained}
     assert retained == {"status", "summary", "mission/status"}
