@@ -24,6 +24,17 @@ if os.environ.get("CI") == "true":
 cache.enable()  # the compiled laws, as every swarmd program sets them up: compiled once
 
 
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    """The long fuzz runs only when asked for (`-m fuzz`): each has a short twin in the
+    default run."""
+    if "fuzz" in (config.option.markexpr or ""):
+        return
+    skip = pytest.mark.skip(reason="a long fuzz run: select it with -m fuzz")
+    for item in items:
+        if "fuzz" in item.keywords:
+            item.add_marker(skip)
+
+
 # docker-compose.yml as Compose reads it, shared by tests/unit/test_compose.py and
 # tests/integration/test_compose_services.py: variables interpolated as the Compose
 # Specification says, and each service's argv as Docker runs it (entrypoint + command, with the
