@@ -94,7 +94,7 @@ class GuidanceLoop:
             pose=r.poses(),
             rel_alt=r.rel_alt.copy(),
             fresh=r.fresh(now, self.link_timeout, self.pose_timeout),
-            offboard=offboard,
+            offboard=offboard & r.armed,  # a disarmed vehicle is not flying, whatever its mode
             terminated=r.terminated.copy(),
             free=s.takeovers.free,
             flying=s.flying.copy(),

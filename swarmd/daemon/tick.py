@@ -1,6 +1,6 @@
 """One guidance tick of the live daemon, with no I/O: a snapshot of the fleet and the threats
 in, the setpoints of every vehicle and what changed out. Which vehicles fly in the network
-(fresh telemetry, brought up, in OFFBOARD, no operator's, not terminated); the fleet guidance
+(fresh telemetry, brought up, armed in OFFBOARD, no operator's, not terminated); the fleet guidance
 on them (the core's compiled laws, those the offline simulator flies) with each rejoining
 vehicle's memory restarted at its pose; (u1, u2) as body-frame setpoints, zero velocity
 outside the network, the altitude held by the vertical speed; who left or rejoined; whether
@@ -60,7 +60,7 @@ class Snapshot:
     pose: FloatArray  # (N, 3) world x, y, heading
     rel_alt: FloatArray  # (N,) m above home
     fresh: BoolArray  # heartbeat and pose recent enough
-    offboard: BoolArray
+    offboard: BoolArray  # armed, in OFFBOARD
     terminated: BoolArray
     free: BoolArray  # no operator holds it
     flying: BoolArray  # brought up at least once
@@ -223,7 +223,7 @@ def changes(
         elif not s.free[i]:
             why = "operator"
         else:
-            why = "link or OFFBOARD lost"
+            why = "link, OFFBOARD or arming lost"
         kind: EventKind = "inactivated" if s.terminated[i] else "left_network"
         out.append(Change(i, f"left the network ({why})", kind, gcs.WARNING))
     joined = np.flatnonzero(active & ~was_active & ever_active).tolist()

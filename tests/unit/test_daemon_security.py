@@ -79,3 +79,24 @@ def test_a_vehicle_heard_from_a_new_address_after_silence_is_moved_and_it_is_an_
     assert any("sysid 1 moved from 10.0.0.1:14600 to 10.0.0.1:15600" in e for e in seen["events"])
     moves = h.mqtt.events("address_changed")
     assert [e.vehicle for e in moves] == [0]
+
+
+def test_a_vehicle_disarmed_in_offboard_leaves_the_network_and_does_not_rejoin(
+    daemon_harness: type[Harness],
+) -> None:
+    """Issue 11: after a routed force-disarm the vehicle fell, and swarmd said it 'rejoined
+    the network' while disarmed. A disarmed vehicle is not flying, whatever its mode says."""
+    seen: dict[str, Any] = {}
+
+    async def script(h: Harness) -> None:
+        await h.sleep(1.0)
+        h.fleet.vehicle(2).armed = False  # still reports OFFBOARD
+        await h.sleep(3.0)
+        seen["events"] = list(h.daemon.sortie.events)
+        seen["active"] = bool(h.daemon.sortie.carry.was_active[1])  # type: ignore[union-attr]
+
+    daemon_harness(small_mission("disarmed", 60.0)).fly(script)
+    events = [e for e in seen["events"] if "sysid 2" in e]
+    assert any("left the network" in e for e in events), events
+    assert not any("rejoined the network" in e for e in events), events
+    assert not seen["active"]
