@@ -1,12 +1,15 @@
-"""Fuzzing swarmd's inbound path with valid frames carrying hostile values (issue 11): NaN,
-infinities and the extremes of every field type, wrong targets, foreign system ids and
-components, from the vehicles' own addresses, from strangers and from a ground station.
+"""Fuzzing the inbound paths of swarmd and of the vehicle with valid frames carrying hostile
+values (issue 11): NaN, infinities and the extremes of every field type, wrong targets, foreign
+system ids and components, from the vehicles' own addresses, from strangers and from a ground
+station (random bytes are tests/unit/test_vehicle_fuzz.py's).
 
-Two levels. The roster with an explicit clock: whatever arrives, only a vehicle's own address
-changes what is believed of it, and what is believed stays in range. The whole inbound path
-of a Daemon (link, dispatch, roster, contacts, router) on the in-memory transport: no frame
-makes a handler raise, and none from a stranger changes a vehicle's address or latches its
-termination. A short run is part of the default suite; `-m fuzz` runs each for minutes."""
+swarmd's roster on an explicit clock: whatever arrives, only a vehicle's own address changes
+what is believed of it, and what is believed stays in range. The whole inbound path of a
+Daemon (link, dispatch, roster, contacts, router) on the in-memory transport: no frame makes a
+handler raise, and none from a stranger moves a vehicle's address or latches its termination.
+The vehicle (sim_autopilot): no order addressed to another system changes it, and no value
+makes it keep a non-finite or out-of-bounds parameter or setpoint. A short run of each is part
+of the default suite; `-m fuzz` runs each for minutes."""
 
 from __future__ import annotations
 
@@ -19,6 +22,9 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from sim_autopilot.frames import Origin, Pose
+from sim_autopilot.params import SPECS
+from sim_autopilot.vehicle import handle, initial, tick
 from swarmd import mavlink as mav
 from swarmd.daemon import protocol
 from swarmd.daemon.contacts import Contacts, speed_bound
@@ -218,3 +224,79 @@ def test_no_hostile_frame_from_a_stranger_makes_the_daemon_raise_or_believe_long
     traffic: Any,
 ) -> None:
     daemon_invariants(traffic)
+
+
+# The vehicle's inbound path ----------------------------------------------------------------
+
+VEHICLE_FIELDS: dict[str, dict[str, st.SearchStrategy[Any]]] = {
+    "COMMAND_LONG": FIELDS["COMMAND_LONG"],
+    "COMMAND_INT": {
+        "target_system": U8, "target_component": U8, "frame": U8, "command": U16,
+        "current": U8, "autocontinue": U8, "param1": FLOATS, "param2": FLOATS,
+        "param3": FLOATS, "param4": FLOATS, "x": I32, "y": I32, "z": FLOATS,
+    },
+    "SET_MODE": FIELDS["SET_MODE"],
+    "SET_POSITION_TARGET_LOCAL_NED": {
+        "time_boot_ms": U32, "target_system": U8, "target_component": U8,
+        "coordinate_frame": st.sampled_from([1, 8, 0, 255]),
+        "type_mask": st.sampled_from([0x05C7, 0, 0xFFFF]), "x": FLOATS, "y": FLOATS,
+        "z": FLOATS, "vx": FLOATS, "vy": FLOATS, "vz": FLOATS, "afx": FLOATS, "afy": FLOATS,
+        "afz": FLOATS, "yaw": FLOATS, "yaw_rate": FLOATS,
+    },
+    "PARAM_SET": {
+        "target_system": U8, "target_component": U8,
+        "param_id": st.sampled_from(["COM_OF_LOSS_T", "MPC_XY_VEL_MAX", "MC_YAWRATE_MAX", "X"]),
+        "param_value": FLOATS, "param_type": st.sampled_from([6, 9, 0]),
+    },
+    "PING": {"time_usec": ints(64), "seq": U32, "target_system": U8, "target_component": U8},
+    "TIMESYNC": {"tc1": ints(64, True), "ts1": ints(64, True)},
+}  # fmt: skip
+
+
+@st.composite
+def hostile_to_vehicle(draw: st.DrawFn) -> mav.Message:
+    kind = draw(st.sampled_from(sorted(VEHICLE_FIELDS)))
+    return mav.build(kind, **{name: draw(value) for name, value in VEHICLE_FIELDS[kind].items()})
+
+
+def vehicle_invariants(msgs: list[mav.Message]) -> None:
+    rx = mav.Codec(1)
+    gcs = mav.Codec(255, 190)
+    pose = Pose(0.0, 0.0, 0.0, 10.0)  # in the air, where a bad setpoint would hurt
+    state = initial(1, Origin(47.0, 8.0, 400.0), pose, 0.0)
+    now = 0.0
+    for msg in msgs:
+        now += 0.01
+        (parsed,) = rx.parse(gcs.encode(msg)).messages
+        before = state
+        state, _ = handle(state, parsed, now, pose)
+        state, _ = tick(state, now, pose)
+        if mav.has(msg, "target_system") and mav.integer(msg, "target_system") not in (0, 1):
+            assert (state.armed, state.mode, state.setpoint, state.params) == (
+                before.armed, before.mode, before.setpoint, before.params,
+            )  # fmt: skip
+        assert all(math.isfinite(v) for v in state.params)
+        assert all(spec.lo <= v <= spec.hi for spec, v in zip(SPECS, state.params, strict=True))
+        if state.setpoint is not None:
+            sp = state.setpoint
+            assert all(math.isfinite(v) for v in (sp.u1, sp.u2, sp.climb))
+
+
+MESSAGES = st.lists(hostile_to_vehicle(), min_size=1, max_size=30)
+
+
+@settings(max_examples=SHORT, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(MESSAGES)
+def test_hostile_values_never_make_the_vehicle_fly_nan_or_obey_another_systems_orders(
+    msgs: Any,
+) -> None:
+    vehicle_invariants(msgs)
+
+
+@pytest.mark.fuzz
+@settings(max_examples=LONG, deadline=None, suppress_health_check=list(HealthCheck))
+@given(MESSAGES)
+def test_hostile_values_never_make_the_vehicle_fly_nan_or_obey_another_systems_orders_long(
+    msgs: Any,
+) -> None:
+    vehicle_invariants(msgs)
