@@ -7,7 +7,9 @@ changes what swarmd believes about it: a vehicle's address is learned from an au
 everything its autopilot's system id sends from another address is discarded
 (`wrong_address`): a spoofed heartbeat neither latches termination nor changes a mode, and
 unsigned traffic (ADSB_VEHICLE, accepted unsigned as PX4 does) counts only from the known
-address. The address moves only when an authentic frame comes from elsewhere after the known
+address, and not at all from a vehicle once it has been heard signing it (with signing on,
+sim_autopilot and PX4 sign every frame they send: an unsigned one is a forged source address,
+`unsigned`). The address moves only when an authentic frame comes from elsewhere after the known
 one has been silent for `rebind_after` (the vehicle has left the network there anyway, as a
 vehicle that rebooted onto a new port has), and the move is reported (`on_moved`).
 
@@ -75,6 +77,7 @@ class Counts:
     out_of_order: int = 0
     bad_values: int = 0
     wrong_address: int = 0  # a vehicle's system id heard from an address not its own
+    unsigned: int = 0  # unsigned traffic from a vehicle that signs its own
     unused_types: Counter[str] = field(default_factory=Counter)
 
 
@@ -123,6 +126,7 @@ class Roster:
         self.custom_mode = np.zeros(n, dtype=np.int64)
         self.armed = np.zeros(n, dtype=bool)
         self.terminated = np.zeros(n, dtype=bool)
+        self.signs_traffic = np.zeros(n, dtype=bool)  # heard sending ADSB_VEHICLE signed
         self.landed = np.full(n, -1, dtype=np.int64)  # MAV_LANDED_STATE, -1 unknown
         self.lat = np.zeros(n)
         self.lon = np.zeros(n)
@@ -283,6 +287,12 @@ class Roster:
             self.on_text(i, mav.integer(msg, "severity"), mav.text(msg, "text"))
 
     def _adsb(self, i: int, msg: mav.Message, now: float) -> None:
+        if self.signing:
+            if mav.signed(msg):
+                self.signs_traffic[i] = True
+            elif self.signs_traffic[i]:
+                self.counts.unsigned += 1
+                return
         self.contacts.report(
             mav.integer(msg, "ICAO_address"),
             mav.integer(msg, "flags"),
@@ -346,6 +356,7 @@ _STATE = (
     "custom_mode",
     "armed",
     "terminated",
+    "signs_traffic",
     "landed",
     "lat",
     "lon",

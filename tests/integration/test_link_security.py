@@ -143,7 +143,10 @@ def test_unsigned_traffic_with_a_fleet_sysid_moves_no_signed_vehicle() -> None:
     assert attacker.heard["HEARTBEAT"] == 0
     assert watch.believed == watch.addrs
     assert math.dist(watch.target, TARGET) < 1.0
-    assert result.metrics["telemetry"]["wrong_address"] >= 100
+    tel = result.metrics["telemetry"]
+    assert tel["wrong_address"] >= 100
+    assert tel["adsb_reports"] > 0  # the fleet's own traffic, signed, counts
+    assert tel["unsigned_traffic"] == 0
     assert not [e for e in result.events if "left the network" in e]
     assert result.metrics["survivors"] == 4
 

@@ -610,3 +610,17 @@ def test_an_ack_is_taken_only_if_addressed_to_swarmd(
     )
     r.handle(0, ADDR, wire(ack, 1), 1.0)
     assert acks == ([(0, 400, 0)] if taken else [])
+
+
+def test_with_signing_a_vehicle_that_signs_its_traffic_is_not_spoofed_unsigned() -> None:
+    """Once a vehicle's ADSB_VEHICLE came signed (sim_autopilot and PX4 with signing on sign
+    every frame), an unsigned one with its system id, even from its own address (a forged
+    source address), is not its own and is discarded."""
+    r = Roster(GEO, Contacts(2, np.zeros(2), GEO), signing=True)
+    r.handle(0, ADDR, signed_wire(heartbeat(), 1), 0.0)
+    r.assign(1)
+    r.handle(0, ADDR, signed_wire(adsb(), 1, key=None), 0.1)  # unsigned: counted until ...
+    r.handle(0, ADDR, signed_wire(adsb(), 1), 0.2)  # ... it is heard signing
+    r.handle(0, ADDR, signed_wire(adsb(), 1, key=None), 0.3)
+    assert r.contacts.reports == 2
+    assert r.counts.unsigned == 1
