@@ -42,6 +42,7 @@ class Dispatch:
             msg.get_type() == "HEARTBEAT"
             and mav.integer(msg, "type") == protocol.GCS_TYPE
             and not self.router.is_gcs(network, addr)
+            and not self._a_vehicles(network, addr)  # its link stays the vehicle's
         ):
             sysid = msg.get_srcSystem()
             if self.router.learn(network, addr):  # a ground station given a link to swarmd
@@ -57,6 +58,11 @@ class Dispatch:
         for kind in self.roster.counts.unused_types.keys() - self.unused_logged:
             self.unused_logged.add(kind)
             log.info("not used by the guidance: %s (counted)", kind)
+
+    def _a_vehicles(self, network: int, addr: Addr) -> bool:
+        """Whether `addr` is where a vehicle of `network` (in the fleet or not) is heard."""
+        candidates = self.roster.candidates.items()  # every vehicle heard, the fleet's too
+        return any(net == network and c.addr == addr for (net, _), c in candidates)
 
     def from_gcs(self, network: int, addr: Addr, msg: mav.Message) -> None:
         """Route a ground station's message to the vehicle it addresses (to every vehicle of

@@ -5,12 +5,17 @@ new address after silence at its old one is moved there, which is an event."""
 
 from __future__ import annotations
 
+import asyncio
 from typing import Any
 
 import numpy as np
 import pymap3d  # type: ignore[import-untyped]
 
 from swarmd import mavlink as mav
+from swarmd.daemon import protocol
+from swarmd.daemon.daemon import Daemon
+from swarmd.daemon.settings import Settings
+from swarmd.daemon.transport import MemoryTransport
 from tests.fakes import Harness
 from tests.integration.small import small_mission
 
@@ -100,3 +105,33 @@ def test_a_vehicle_disarmed_in_offboard_leaves_the_network_and_does_not_rejoin(
     assert any("left the network" in e for e in events), events
     assert not any("rejoined the network" in e for e in events), events
     assert not seen["active"]
+
+
+def test_a_vehicles_address_is_never_learned_as_a_ground_station() -> None:
+    """With --learn-gcs, a ground station's heartbeat from a fleet vehicle's address (a
+    forged source, or a companion sharing its port) must not turn the vehicle's link into a
+    ground station's: its telemetry would stop reaching the roster."""
+    transport = MemoryTransport()
+    d = Daemon(Settings(small_mission("gcs-at-vehicle", 60.0), learn_gcs=True),
+               transport=transport)  # fmt: skip
+    vehicle, gcs = mav.Codec(1, 1), mav.Codec(1, 1)
+    addr = ("10.0.0.1", 14601)
+    beat = mav.build("HEARTBEAT", type=2, autopilot=12, base_mode=0, custom_mode=0,
+                     system_status=4, mavlink_version=3)  # fmt: skip
+    gcs_beat = mav.build("HEARTBEAT", type=6, autopilot=8, base_mode=0, custom_mode=0,
+                         system_status=4, mavlink_version=3)  # fmt: skip
+
+    async def feed() -> None:
+        async with d.link:
+            transport.inject(0, addr, vehicle.encode(beat))
+            d.roster.assign(1)
+            transport.inject(0, addr, gcs.encode(gcs_beat))
+            transport.inject(0, ("10.0.0.7", 14550), gcs.encode(gcs_beat))  # a real one
+            offboard = mav.build("HEARTBEAT", type=2, autopilot=12, base_mode=0,
+                                 custom_mode=protocol.OFFBOARD, system_status=4,
+                                 mavlink_version=3)  # fmt: skip
+            transport.inject(0, addr, vehicle.encode(offboard))
+            assert d.roster.custom_mode[0] == protocol.OFFBOARD  # still the vehicle's link
+
+    asyncio.run(feed())
+    assert d.router.learned == [{("10.0.0.7", 14550): d.router.learned[0][("10.0.0.7", 14550)]}]
