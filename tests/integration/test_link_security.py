@@ -231,3 +231,37 @@ def test_a_ground_station_heartbeat_from_an_unlisted_host_commands_nothing() -> 
     assert watch.armed == [True] * 4
     assert result.metrics["survivors"] == 4
     assert not [e for e in result.events if "left the network" in e]
+
+
+def test_a_flood_of_fake_ground_stations_is_bounded_when_learning_is_allowed() -> None:
+    """--learn-gcs, no signing: 300 hosts each sending a ground station's heartbeat (3,000
+    made swarmd forward 103,000 datagrams a second): at most 4 are learned, the rest refused
+    and sent nothing, and the fleet flies on."""
+    stations = [Attacker() for _ in range(300)]
+    gcs_beat = mav.build(
+        "HEARTBEAT", type=6, autopilot=8, base_mode=0, custom_mode=0, system_status=4,
+        mavlink_version=3,
+    )  # fmt: skip
+    seen: dict[str, int] = {}
+
+    async def attack(port: int, daemon: Daemon) -> None:
+        def burst() -> None:
+            for s in stations:
+                s.send(port, gcs_beat, 255, 190)
+
+        await stations[0].repeat(daemon, 2.0, burst)
+        for s in stations:
+            s.pump()
+        seen["learned"] = len(daemon.router.learned[0])
+        seen["refused"] = daemon.router.refused
+
+    try:
+        result, _, _ = asyncio.run(fly(mission(), during=attack, learn_gcs=True))
+    finally:
+        for s in stations:
+            s.sock.close()
+    assert seen["learned"] == 4
+    assert seen["refused"] >= 296
+    assert sum(1 for s in stations if s.heard) == 4  # only the learned ones hear the fleet
+    assert result.metrics["survivors"] == 4
+    assert result.metrics["ended"] == "duration"
