@@ -40,15 +40,18 @@ class Parts:
     dispatch: Dispatch
 
 
-def with_dispatch(test: Callable[[Parts], None], gcs: tuple[Addr, ...] = ()) -> None:
-    """`test` on a Dispatch whose fleet has been heard and assigned, the link open."""
+def with_dispatch(
+    test: Callable[[Parts], None], gcs: tuple[Addr, ...] = (), learn: bool = False
+) -> None:
+    """`test` on a Dispatch whose fleet has been heard and assigned, the link open; the
+    router learns ground stations if `learn`."""
     mission = small_mission("dispatch", 60.0)
     transport = MemoryTransport()
     fleet = ScriptedFleet(mission, transport, 1.0)
     sortie = Sortie.of(mission, "dispatch")
     clock = Clock()
     roster = Roster(sortie.geodesy, sortie.contacts, SYSID, COMPID)
-    router = Router(gcs, 1)
+    router = Router(gcs, 1, learn=learn)
     link = MavlinkLink(transport, 1, clock, router=router)
     journal = Journal(clock, roster, link, lambda: sortie)
     dispatch = Dispatch(clock, roster, router, link, journal, lambda: sortie)
@@ -95,14 +98,16 @@ def test_vehicles_reach_the_roster_and_an_unused_type_is_logged_once(
     with_dispatch(test)
 
 
-def test_a_ground_station_heartbeat_makes_it_an_endpoint() -> None:
+GCS_HEARTBEAT = mav.build(
+    "HEARTBEAT", type=protocol.GCS_TYPE, autopilot=protocol.NO_AUTOPILOT, base_mode=0,
+    custom_mode=0, system_status=0, mavlink_version=3,
+)  # fmt: skip
+
+
+def test_a_ground_station_heartbeat_makes_it_an_endpoint_when_learning() -> None:
     def test(p: Parts) -> None:
         assert not p.router.is_gcs(0, GCS_ADDR)
-        heartbeat = mav.build(
-            "HEARTBEAT", type=protocol.GCS_TYPE, autopilot=protocol.NO_AUTOPILOT, base_mode=0,
-            custom_mode=0, system_status=0, mavlink_version=3,
-        )  # fmt: skip
-        p.fleet.from_gcs(heartbeat)
+        p.fleet.from_gcs(GCS_HEARTBEAT)
         assert p.router.is_gcs(0, GCS_ADDR)
         assert p.roster.size == FLEET  # not taken for a vehicle
         (event,) = p.sortie.events
@@ -110,6 +115,29 @@ def test_a_ground_station_heartbeat_makes_it_an_endpoint() -> None:
         mark = len(p.fleet.log)
         p.fleet.from_gcs(set_mode(3, protocol.POSCTL))  # from now on, its frames are routed
         assert routed(p.fleet, mark) == [3]
+
+    with_dispatch(test, learn=True)
+
+
+def test_without_learning_a_ground_station_heartbeat_makes_it_nothing(
+    caplog: pytest.LogCaptureFixture,
+) -> None:
+    """Issue 11: one heartbeat made any host a trusted ground station. Not learned, not
+    routed, refused (said once, counted), and the vehicles hear nothing of it."""
+
+    def test(p: Parts) -> None:
+        with caplog.at_level(logging.WARNING):
+            for _ in range(3):
+                p.fleet.from_gcs(GCS_HEARTBEAT)
+        mark = len(p.fleet.log)
+        p.fleet.from_gcs(set_mode(3, protocol.POSCTL))
+        assert routed(p.fleet, mark) == []
+        assert not p.router.is_gcs(0, GCS_ADDR)
+        assert p.router.refused == 3
+        assert p.sortie.events == []
+        lines = [r.message for r in caplog.records if "ground station" in r.message]
+        assert lines == [f"ground station 127.0.0.9:14550 (sysid {GCS_SYSID}) not taken: see "
+                         "--learn-gcs (refusals counted)"]  # fmt: skip
 
     with_dispatch(test)
 
