@@ -129,6 +129,7 @@ class Daemon:
         roster.on_ack = self.commander.on_ack
         roster.on_text = journal.vehicle_text
         roster.on_moved = journal.moved
+        roster.on_refused = journal.refused
         self.pilot = pilot = Pilot(roster, self.commander, clock, self._start_stream)
         self.muster = Muster(settings, roster, pilot, link, journal, lambda: self.bridge)
         self.supervisor = Supervisor(

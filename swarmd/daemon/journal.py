@@ -64,6 +64,16 @@ class Journal:
         else:
             self.vehicle_event(i, text, gcs.WARNING, "address_changed")
 
+    def refused(self, key: tuple[int, int], known: Addr, addr: Addr) -> None:
+        """A vehicle's system id heard from an address not its own: a spoofer, most likely
+        (said once per vehicle; every such frame is counted as wrong_address)."""
+        network, sysid = key
+        where = f"sysid {sysid}" if network == 0 else f"sysid {sysid} (network {network})"
+        log.warning(
+            "%s heard from %s:%d, not from its own address %s:%d: discarded (counted as "
+            "wrong_address, said once)", where, addr[0], addr[1], known[0], known[1],
+        )  # fmt: skip
+
     def phase(self, phase: MissionPhase) -> None:
         """The mission's phase, published; its final state to the mission's status too."""
         s = self.current()

@@ -47,6 +47,7 @@ Addr = tuple[str, int]
 Key = tuple[int, int]  # (MAVLink network, system id): a system id is unique per network only
 AckHook = Callable[[int, int, int], None]  # (fleet index, command, result)
 MoveHook = Callable[[Key, Addr, Addr], None]  # (vehicle, old address, new address)
+RefusedHook = Callable[[Key, Addr, Addr], None]  # (vehicle, its address, the one refused)
 TextHook = Callable[[int, int, str], None]  # (fleet index, severity, text)
 
 REBOOT_JUMP_MS = 10_000
@@ -117,6 +118,8 @@ class Roster:
         self.on_ack: AckHook | None = None
         self.on_text: TextHook | None = None
         self.on_moved: MoveHook | None = None
+        self.on_refused: RefusedHook | None = None  # once per vehicle: see _from_own
+        self._refused: set[Key] = set()
         self._alloc(0)
 
     def _alloc(self, n: int) -> None:
@@ -213,6 +216,9 @@ class Roster:
             return True  # a system id not heard of: no one's belief to protect
         if addr != c.addr:
             if not authentic or now - c.heard <= self.rebind_after:
+                if key not in self._refused and self.on_refused is not None:
+                    self._refused.add(key)  # the first is told, the rest counted
+                    self.on_refused(key, c.addr, addr)
                 return False
             old, c.addr = c.addr, addr
             i = self.index.get(key)

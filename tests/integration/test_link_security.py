@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import asyncio
 import hashlib
+import logging
 import math
 import socket
 from collections import Counter
@@ -151,7 +152,9 @@ def test_unsigned_traffic_with_a_fleet_sysid_moves_no_signed_vehicle() -> None:
     assert result.metrics["survivors"] == 4
 
 
-def test_a_spoofed_heartbeat_from_another_port_changes_no_belief() -> None:
+def test_a_spoofed_heartbeat_from_another_port_changes_no_belief(
+    caplog: pytest.LogCaptureFixture,
+) -> None:
     """No signing: heartbeats of fleet system ids from the attacker's port, one claiming flight
     termination, one POSCTL, one OFFBOARD (to steal the setpoints), change nothing: no vehicle
     is latched terminated, none leaves the network, no setpoint goes to the attacker, and
@@ -167,8 +170,13 @@ def test_a_spoofed_heartbeat_from_another_port_changes_no_belief() -> None:
         await attacker.repeat(daemon, 3.0, burst)
         watch.after(daemon)
 
-    with attacker.sock:
+    port = attacker.sock.getsockname()[1]
+    with attacker.sock, caplog.at_level(logging.WARNING):
         result, host, _ = asyncio.run(fly(mission(), before=watch.before, during=attack))
+    for sysid in (1, 2, 3):  # the spoofer is told, once per vehicle
+        said = [r for r in caplog.records if f"sysid {sysid} heard from 127.0.0.1:{port}," in
+                r.getMessage()]  # fmt: skip
+        assert len(said) == 1
     m = result.metrics
     assert attacker.heard["SET_POSITION_TARGET_LOCAL_NED"] == 0
     assert watch.believed == watch.addrs

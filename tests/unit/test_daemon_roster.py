@@ -624,3 +624,17 @@ def test_with_signing_a_vehicle_that_signs_its_traffic_is_not_spoofed_unsigned()
     r.handle(0, ADDR, signed_wire(adsb(), 1, key=None), 0.3)
     assert r.contacts.reports == 2
     assert r.counts.unsigned == 1
+
+
+def test_a_refused_address_is_told_once_per_vehicle() -> None:
+    """A spoofer is visible: the first frame of a vehicle's id from an address not its own
+    goes to on_refused (the daemon logs it), later ones are only counted."""
+    r = fleet(1, 2)
+    told: list[object] = []
+    r.on_refused = lambda key, known, addr: told.append((key, known, addr))
+    spoofer = ("10.6.6.6", 14550)
+    for t in range(3):
+        r.handle(0, spoofer, wire(heartbeat(), 2), 0.1 * t)
+        r.handle(0, ("10.6.6.7", 1), wire(heartbeat(), 2), 0.1 * t)
+    assert told == [((0, 2), ADDR, spoofer)]
+    assert r.counts.wrong_address == 6
