@@ -49,6 +49,9 @@ class SimVehicle:
         """Handle one datagram from `sender`."""
         parsed = self.codec.parse(data)
         self.state = vehicle.count_parse_errors(self.state, parsed.errors, parsed.bad_signatures)
+        signed = self.codec.signed  # then only a signed frame (not RADIO_STATUS, say) counts
+        if any(mav.signed(m) or not signed for m in parsed.messages):
+            self.transport.heard(sender)  # a frame it accepts from `sender`: a peer
         for msg in parsed.messages:
             known = self.state.unknown_types
             self.state, outs = vehicle.handle(self.state, msg, now, self.pose)

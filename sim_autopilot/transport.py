@@ -1,7 +1,11 @@
 """Where bytes go. `Transport` is the interface the runner talks to; `MemoryTransport` keeps
 what was sent (tests); `UdpEndpoint` is one vehicle's UDP socket, answering whoever talks to it
-plus a fixed remote (where swarmd or a ground station listens). A silent endpoint (a link
-fault) drops and counts every datagram either way, as a radio out of range would."""
+plus a fixed remote (where swarmd or a ground station listens). Talking is sending a frame the
+vehicle accepts (`heard`, told by the runner once parsed; signed, with signing on): garbage or
+a frame refused makes no peer, so no stranger is streamed the vehicle's telemetry by sending
+it one datagram, nor can a forged source address aim the stream at a victim. A silent
+endpoint (a link fault) drops and counts every datagram either way, as a radio out of range
+would."""
 
 from __future__ import annotations
 
@@ -20,6 +24,7 @@ class Transport(Protocol):
 
     def send(self, data: bytes, addr: Addr) -> None: ...
     def broadcast(self, data: bytes) -> None: ...
+    def heard(self, addr: Addr) -> None: ...
 
 
 class MemoryTransport:
@@ -27,6 +32,10 @@ class MemoryTransport:
 
     def __init__(self) -> None:
         self.sent: list[tuple[bytes, Addr | None]] = []
+        self.peers: list[Addr] = []  # who was heard, in order
+
+    def heard(self, addr: Addr) -> None:
+        self.peers.append(addr)
 
     def send(self, data: bytes, addr: Addr) -> None:
         self.sent.append((data, addr))
@@ -100,14 +109,17 @@ class UdpEndpoint:
         if self.silent:  # never arrived: nor is its sender heard from
             self.fault_dropped_in += 1
             return
-        self._peers.pop(addr, None)
-        self._peers[addr] = None
-        if len(self._peers) > MAX_PEERS:
-            del self._peers[next(iter(self._peers))]
         try:
             self._queue.put_nowait((data, addr))
         except asyncio.QueueFull:
             self.dropped += 1
+
+    def heard(self, addr: Addr) -> None:
+        """`addr` sent a frame the vehicle accepted: a peer, streamed to from now on."""
+        self._peers.pop(addr, None)
+        self._peers[addr] = None
+        if len(self._peers) > MAX_PEERS:
+            del self._peers[next(iter(self._peers))]
 
     async def recv(self) -> tuple[bytes, Addr]:
         """The next datagram and who sent it."""

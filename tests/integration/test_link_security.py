@@ -8,6 +8,7 @@ not listed makes it no ground station."""
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import hashlib
 import logging
 import math
@@ -273,3 +274,50 @@ def test_a_flood_of_fake_ground_stations_is_bounded_when_learning_is_allowed() -
     assert sum(1 for s in stations if s.heard) == 4  # only the learned ones hear the fleet
     assert result.metrics["survivors"] == 4
     assert result.metrics["ended"] == "duration"
+
+
+async def _at_a_vehicles_port(signing_key: bytes | None) -> tuple[Counter[str], Counter[str]]:
+    """What two hosts hear from a simulated vehicle after sending to its port: one only
+    garbage and unsigned frames, the other one good frame (signed if `signing_key`)."""
+    host = FleetHost(mission(60.0), ("127.0.0.1", 9), time_scale=5.0, signing_key=signing_key)
+    ready = asyncio.Event()
+    serving = asyncio.create_task(host.run(ready))
+    stranger, station = Attacker(), Attacker()
+    try:
+        await ready.wait()
+        port = host.endpoints[0].address[1]
+        good = mav.Codec(255, 190, key=signing_key)
+        beat = mav.build("HEARTBEAT", type=6, autopilot=8, base_mode=0, custom_mode=0,
+                         system_status=4, mavlink_version=3)  # fmt: skip
+        radio = mav.build("RADIO_STATUS", rssi=1, remrssi=1, txbuf=1, noise=1, remnoise=1,
+                          rxerrors=0, fixed=0)  # fmt: skip
+        for _ in range(20):
+            stranger.sock.sendto(b"\xfd\x09garbage", ("127.0.0.1", port))
+            if signing_key is not None:
+                stranger.send(port, beat, 255, 190)  # unsigned: refused by a signing vehicle
+                stranger.send(port, radio, 255, 190)  # taken unsigned, but no one's link
+            await asyncio.sleep(0.02)
+        station.sock.sendto(good.encode(beat), ("127.0.0.1", port))
+        await asyncio.sleep(0.5)
+        stranger.pump()
+        station.pump()
+    finally:
+        serving.cancel()
+        with contextlib.suppress(asyncio.CancelledError):
+            await serving
+        stranger.sock.close()
+        station.sock.close()
+    return stranger.heard, station.heard
+
+
+@pytest.mark.parametrize("signing_key", [None, KEY], ids=["unsigned", "signed"])
+def test_a_vehicle_streams_to_no_one_who_sent_it_nothing_it_accepts(
+    signing_key: bytes | None,
+) -> None:
+    """A vehicle answers whoever talks to it, as PX4 does on UDP; but a datagram of garbage,
+    or (with signing) an unsigned frame, even one it takes unsigned (RADIO_STATUS), is no
+    talk: the sender is not sent the vehicle's telemetry (an eavesdropper's way in, and a
+    reflector for a forged source address)."""
+    stranger, station = asyncio.run(_at_a_vehicles_port(signing_key))
+    assert sum(stranger.values()) == 0
+    assert station["HEARTBEAT"] > 0  # one good frame: a peer, streamed to
