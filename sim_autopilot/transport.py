@@ -2,8 +2,8 @@
 what was sent (tests); `UdpEndpoint` is one vehicle's UDP socket, answering whoever talks to it
 plus a fixed remote (where swarmd or a ground station listens). Talking is sending a frame the
 vehicle accepts (`heard`, told by the runner once parsed; signed, with signing on): garbage or
-a frame refused makes no peer, so no stranger is streamed the vehicle's telemetry by sending
-it one datagram, nor can a forged source address aim the stream at a victim. A silent
+a frame refused makes no peer, so no stranger is streamed the vehicle's telemetry for one
+datagram of garbage, nor (with signing) for anything it could forge. A silent
 endpoint (a link fault) drops and counts every datagram either way, as a radio out of range
 would."""
 
