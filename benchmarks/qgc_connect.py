@@ -105,7 +105,7 @@ def direct(path: Path, n: int) -> dict[str, Any]:
 async def _via(data: dict[str, Any], port: int, n: int) -> dict[str, Any]:
     daemon = Daemon(
         Settings(mission_from_data(data), listen=("127.0.0.1", port), gcs=(),
-                 discovery_timeout=60.0)
+                 learn_gcs=True, discovery_timeout=60.0)
     )  # fmt: skip
     task = asyncio.create_task(daemon.run())
     while daemon.sortie.mission_t0 is None:
