@@ -221,6 +221,7 @@ class Roster:
                     self.on_refused(key, c.addr, addr)
                 return False
             old, c.addr = c.addr, addr
+            self._refused.discard(key)  # a spoofer of the new address is told again
             i = self.index.get(key)
             if i is not None:
                 self.addr[i] = addr
