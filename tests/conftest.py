@@ -24,15 +24,20 @@ if os.environ.get("CI") == "true":
 cache.enable()  # the compiled laws, as every swarmd program sets them up: compiled once
 
 
+LONG_MARKERS = ("random_long", "fuzz")
+
+
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
-    """The long random-mission run (`random_long`) only when a -m expression names it, so that
-    the default run (and CI's) stays short whatever else -m selects."""
-    if "random_long" in (config.option.markexpr or ""):
-        return
-    long = [item for item in items if item.get_closest_marker("random_long")]
+    """The long runs (`random_long`: many random missions; `fuzz`: long hypothesis runs of the
+    inbound paths, each with a short twin in the default run) only when a -m expression names
+    them, so that the default run (and CI's) stays short whatever else -m selects."""
+    named = config.option.markexpr or ""
+    unnamed = [m for m in LONG_MARKERS if m not in named]
+    long = [item for item in items if any(item.get_closest_marker(m) for m in unnamed)]
     if long:
         config.hook.pytest_deselected(items=long)
-        items[:] = [item for item in items if not item.get_closest_marker("random_long")]
+        drop = {id(item) for item in long}
+        items[:] = [item for item in items if id(item) not in drop]
 
 
 # docker-compose.yml as Compose reads it, shared by tests/unit/test_compose.py and

@@ -90,8 +90,21 @@ class Daemon:
         self.s = settings
         self.clock = clock = Clock(settings.time_scale)
         geodesy = Geodesy.of(settings.mission)  # until the first Sortie: each has its own
-        self.roster = roster = Roster(geodesy, Contacts(0, np.zeros(2), geodesy), SYSID, COMPID)
-        self.router = Router(settings.gcs, settings.networks)
+        self.roster = roster = Roster(
+            geodesy,
+            Contacts(0, np.zeros(2), geodesy),
+            SYSID,
+            COMPID,
+            signing=settings.signing_key is not None,
+            rebind_after=settings.link_timeout,
+        )
+        self.router = Router(
+            settings.gcs,
+            settings.networks,
+            learn=settings.learn_gcs,
+            limit=settings.gcs_limit,
+            timeout=settings.gcs_timeout,
+        )
         self.link = link = MavlinkLink(
             transport or UdpTransport(settings.listen),
             settings.networks,
@@ -115,6 +128,8 @@ class Daemon:
         self.commander = Commander(self._send_to, self._sysid)
         roster.on_ack = self.commander.on_ack
         roster.on_text = journal.vehicle_text
+        roster.on_moved = journal.moved
+        roster.on_refused = journal.refused
         self.pilot = pilot = Pilot(roster, self.commander, clock, self._start_stream)
         self.muster = Muster(settings, roster, pilot, link, journal, lambda: self.bridge)
         self.supervisor = Supervisor(
@@ -268,4 +283,6 @@ class Daemon:
                 self.link.send(network, addr, beat)
             for network in range(self.s.networks):  # swarmd is a component of its own
                 self.link.send_gcs_message(network, beat)
+            for _, (host, port) in self.router.expire():
+                self.journal.event(f"ground station {host}:{port} silent: forgotten")
             await self.clock.sleep(HEARTBEAT_PERIOD)
