@@ -13,24 +13,25 @@ Beside each row, "1 sensor" is the 95 % radius of one measurement at the edge of
 Result (`nice .venv/bin/python benchmarks/estimation.py`, 4 seeds):
 
     mission            rng   brg   mu    p50    p95    max 1 sensor  agree  un  surv.   to target s
-    attack             0.0   0.0  1.0   0.00   0.00   0.00    0.00    0.3   0  24.25    181.6 (4/4)
-    attack             0.5   2.0  1.0   0.29   0.83   2.24    1.65    0.3   0  23.75    216.3 (3/4)
-    attack             0.5   2.0  0.3   0.49   0.71   2.28    1.65    0.3   0  23.25    182.5 (4/4)
-    attack             2.0   5.0  1.0   1.02   2.99   8.88    5.63    2.8   0  23.50    221.4 (4/4)
-    attack             2.0   5.0  0.3   0.61   1.36   5.36    5.63    0.4   0  24.00    206.6 (4/4)
-    fig10-formation    0.0   0.0  1.0   0.00   0.00   0.00    0.00    0.3   0  22.25     61.6 (4/4)
-    fig10-formation    0.5   2.0  1.0   0.27   0.73   1.92    1.65    0.4   0  23.25     69.9 (4/4)
-    fig10-formation    0.5   2.0  0.3   0.16   0.57   1.42    1.65    0.3   0  22.25     65.9 (4/4)
-    fig10-formation    2.0   5.0  1.0   0.94   2.66   8.39    5.63    1.7   0  23.25     73.8 (4/4)
-    fig10-formation    2.0   5.0  0.3   0.37   0.96   3.16    5.63    0.4   0  23.50     68.0 (4/4)
+    attack             0.0   0.0  1.0   0.00   0.00   0.00    0.00    0.3   0  22.75    204.5 (4/4)
+    attack             0.5   2.0  1.0   0.29   0.80   2.28    1.65    0.3   0  23.25    237.3 (4/4)
+    attack             0.5   2.0  0.3   0.50   0.70   1.42    1.65    0.3   0  22.75    159.2 (2/4)
+    attack             2.0   5.0  1.0   0.99   2.87   8.18    5.63    2.6   0  23.50    200.8 (3/4)
+    attack             2.0   5.0  0.3   0.61   1.33   4.97    5.63    0.4   0  23.00    256.9 (4/4)
+    fig10-formation    0.0   0.0  1.0   0.00   0.00   0.00    0.00    0.4   0  23.25     70.5 (4/4)
+    fig10-formation    0.5   2.0  1.0   0.28   0.75   2.32    1.65    0.5   0  23.50     69.9 (4/4)
+    fig10-formation    0.5   2.0  0.3   0.13   0.53   1.30    1.65    0.3   0  23.50     72.3 (4/4)
+    fig10-formation    2.0   5.0  1.0   1.00   2.79   8.34    5.63    3.1   0  22.25     77.6 (4/4)
+    fig10-formation    2.0   5.0  0.3   0.39   1.01   5.09    5.63    0.6   0  23.50     74.2 (4/4)
 
 Exact sensors give exact estimates (the scenarios fly as with perfect knowledge). With noise,
-the combine step halves one sensor's p95 (0.73-0.83 m against 1.65 m; 2.66-2.99 against 5.63),
+the combine step halves one sensor's p95 (0.75-0.80 m against 1.65 m; 2.79-2.87 against 5.63),
 and a smaller LMS step mu = 0.3 halves it again at the larger noise, at the price of lag on a
-moving predator (p50 0.49 against 0.29 m on the attack at the smaller noise). The fleet agrees
-on a predator within 0.3-0.4 s of its first sighting except at the larger noise with mu = 1
-(1.7-2.8 s). Noise costs the attack time to the target (182 s exact, 206-221 s noisy) more
-than UAVs (24.25 exact, 23.25-24.00 noisy).
+moving predator (p50 0.50 against 0.29 m on the attack at the smaller noise). The fleet agrees
+on a predator within 0.3-0.6 s of its first sighting except at the larger noise with mu = 1
+(2.6-3.1 s). Noise costs the attack time to the target and its spread over seeds (205 s
+exact; 159-257 s noisy, 2 to 4 seeds of 4 reaching it) more than UAVs (22.75 exact, 22.75-23.50
+noisy).
 """
 
 from __future__ import annotations
