@@ -583,6 +583,11 @@ class LinkSilence(_Model):
         return self
 
 
+MIN_DT = 0.01  # s: the fastest tick the live daemon keeps
+MAX_DT = 0.5  # s: PX4's OFFBOARD needs setpoints at 2 Hz or more
+MAX_TICKS = 1_000_000  # duration / dt: a day and more at the paper's dt, within memory to record
+
+
 class Mission(_Model):
     """A swarmd mission: the fleet, its target, the predators and every gain of the paper."""
 
@@ -609,7 +614,14 @@ class Mission(_Model):
         default=0, ge=0, description="Seed of numpy default_rng for every random draw (jitter, Δ)."
     )
     dt: float = Field(
-        default=0.1, gt=0, le=1, description="Time step Δt, s, in (0, 1]; the paper uses 0.1 s."
+        default=0.1,
+        ge=MIN_DT,
+        le=MAX_DT,
+        description=(
+            f"Time step Δt, s, in [{MIN_DT}, {MAX_DT}]; the paper uses 0.1 s. Live, swarmd flies a "
+            "tick every dt: below 10 ms the tick's own work and the OS timer cannot keep up, and "
+            "above 0.5 s PX4 leaves OFFBOARD (it needs setpoints at 2 Hz at least)."
+        ),
     )
     duration: float = Field(
         default=200.0, gt=0, description="Simulated time, s; the paper's runs last 200 s."
@@ -680,6 +692,13 @@ class Mission(_Model):
         if self.dt > self.duration:
             text = f"must be <= duration ({self.duration!r}), got {show(self.dt)}"
             errors.append(_rule(("dt",), text, self.dt))
+        elif self.duration / self.dt > MAX_TICKS:
+            text = (
+                f"must be at most {MAX_TICKS} ticks of dt ({self.dt!r} s: <= "
+                f"{MAX_TICKS * self.dt:g} s), got {show(self.duration)} "
+                f"({self.duration / self.dt:.3g} ticks)"
+            )
+            errors.append(_rule(("duration",), text, self.duration))
         # A null evasion_speed is fleet.v_max, already held to speed_max by the fleet's own rule.
         speed = self.guidance.evasion_speed
         if speed is not None and speed > self.fleet.speed_max:

@@ -141,7 +141,7 @@ def test_a_bad_file_is_never_sent(
     with swarmd_bridge(MqttSettings.of(mosquitto.url), swarmd) as bridge:
         assert main(["upload", str(path), "--mqtt", mosquitto.url]) == 2
         assert bridge.counts.rejected == 0  # refused here, before the broker
-    assert capsys.readouterr().err.startswith("dt: must be <= 1")
+    assert capsys.readouterr().err.startswith("dt: must be <= 0.5")
 
 
 def test_no_answer_within_the_timeout(

@@ -276,7 +276,12 @@ RULES = [
         "control.A_c: must be Hurwitz (eigenvalues with negative real part), "
         "got eigenvalues [0+1j, 0-1j]",
     ),
-    ({"dt": 1, "duration": 0.5}, "dt: must be <= duration (0.5), got 1.0"),
+    ({"dt": 0.5, "duration": 0.25}, "dt: must be <= duration (0.25), got 0.5"),
+    (
+        {"duration": 1e9},
+        "duration: must be at most 1000000 ticks of dt (0.1 s: <= 100000 s), got 1000000000.0 "
+        "(1e+10 ticks)",
+    ),
     (
         {
             "fleet": {
@@ -308,8 +313,8 @@ def test_valid_boundaries_of_the_rules() -> None:
             guidance={"sensing_range": 6, "evasion_speed": 2.5},
             predators={"r_down": 5.99},
             control={"eta": 0.051, "A_c": [[-1e-6, 5], [0, -2]]},
-            dt=1,
-            duration=1,
+            dt=0.5,
+            duration=0.5,
         )
     )
 
@@ -326,14 +331,14 @@ def test_predators_may_start_inside_the_no_go_zone() -> None:
 
 def test_every_broken_rule_is_reported() -> None:
     data = base(
-        dt=1,
-        duration=0.5,
+        dt=0.5,
+        duration=0.25,
         guidance={"evasion_speed": 3},
         control={"eta": 0.01},
         predators={"r_down": 7},
     )
     assert problems(data) == [
-        "dt: must be <= duration (0.5), got 1.0",
+        "dt: must be <= duration (0.25), got 0.5",
         "guidance.evasion_speed: must be <= fleet.speed_max (2.5), got 3.0",
         "control.eta: must be > disturbance.bound (0.05) for Theorem 1, got 0.01",
         "predators.r_down: must be < guidance.r_p (6.0), got 7.0",
@@ -393,7 +398,8 @@ STRUCTURE = [
     ),
     ({"origin.lat": 91}, "origin.lat: must be <= 90.0, got 91"),
     ({"seed": -1}, "seed: must be >= 0, got -1"),
-    ({"dt": 2}, "dt: must be <= 1.0, got 2"),
+    ({"dt": 2}, "dt: must be <= 0.5, got 2"),
+    ({"dt": 1e-9}, "dt: must be >= 0.01, got 1e-09"),
     ({"name": ""}, "name: must have at least 1 character, got ''"),
     ({"name": "a b"}, "name: must match the pattern '^[A-Za-z0-9._-]+$', got 'a b'"),
     ({"description": 3}, "description: must be a string, got 3"),
