@@ -11,9 +11,23 @@ from swarmd.errors import ConfigError
 Addr = tuple[str, int]
 
 
+UDP_SCHEMES = ("udp", "udpin")  # pymavlink names a listening UDP socket 'udpin:'
+
+
 def udp_address(text: str) -> Addr:
-    """argparse type: 'udp:HOST:PORT' (or 'HOST:PORT') -> (host, port)."""
-    body = text.removeprefix("udp:")
+    """argparse type: 'udp:HOST:PORT', 'udpin:HOST:PORT' or 'HOST:PORT' -> (host, port). Any
+    other scheme (tcp:, serial ports, udpout:) is a usage error naming the accepted forms:
+    swarmd and sim-autopilot speak MAVLink over UDP only."""
+    scheme, sep, rest = text.partition(":")
+    if sep and scheme.isalpha() and not rest.isdigit():  # a scheme, not HOST:PORT
+        if scheme not in UDP_SCHEMES:
+            raise argparse.ArgumentTypeError(
+                f"expected udp:HOST:PORT, udpin:HOST:PORT or HOST:PORT (MAVLink over UDP "
+                f"only), got {text!r}"
+            )
+        body = rest
+    else:
+        body = text
     host, sep, port = body.rpartition(":")
     if not sep or not host or not port.isdigit() or not 0 < int(port) < 65536:
         raise argparse.ArgumentTypeError(

@@ -117,6 +117,7 @@ def test_run_without_vehicles_says_where_it_listened(tmp_path: Path) -> None:
         ("--time-scale", "0", "--time-scale: must be in (0, 50]"),
         ("--time-scale", "fast", "--time-scale: must be a number"),
         ("--listen", "localhost", "--listen: expected udp:HOST:PORT"),
+        ("--listen", "tcp:127.0.0.1:5760", "--listen: expected udp:HOST:PORT, udpin:HOST:PORT"),
         ("--ids-per-network", "255", "--ids-per-network: must be an integer in 1..254"),
         ("--discovery-timeout", "-1", "--discovery-timeout: must be in (0, 3600]"),
     ],

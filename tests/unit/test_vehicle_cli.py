@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import argparse
 from pathlib import Path
 
 import pytest
@@ -41,6 +42,18 @@ def test_a_bad_mission_is_reported_line_by_line(
 def test_udp_addresses() -> None:
     assert udp_address("udp:127.0.0.1:14540") == ("127.0.0.1", 14540)
     assert udp_address("localhost:14550") == ("localhost", 14550)
+    assert udp_address("udpin:0.0.0.0:14540") == ("0.0.0.0", 14540)
+
+
+@pytest.mark.parametrize(
+    "text", ["tcp:127.0.0.1:5760", "udpout:10.0.0.2:14550", "serial:/dev/ttyACM0:57600"]
+)
+def test_other_link_kinds_are_a_usage_error_naming_the_accepted_forms(text: str) -> None:
+    """Issue 12: `--listen tcp:...` reported 'cannot bind udp:tcp:...' and exited 1 at bind."""
+    with pytest.raises(
+        argparse.ArgumentTypeError, match=r"expected udp:HOST:PORT, udpin:HOST:PORT or HOST:PORT"
+    ):
+        udp_address(text)
 
 
 def test_system_ids_fill_networks_in_order_and_each_network_has_its_port() -> None:
