@@ -22,9 +22,29 @@ VALUES_PERIOD = 1.0  # mission seconds between a vehicle's NAMED_VALUE_INTs
 MODE_TEXT_PERIOD = 1.0  # at most one mode STATUSTEXT per vehicle per this
 
 
-def statustext(severity: int, text: str) -> mav.Message:
-    """A STATUSTEXT of at most 50 characters (longer text is cut, not chunked)."""
-    return mav.build("STATUSTEXT", severity=severity, text=text[:50], id=0, chunk_seq=0)
+TEXT_CHUNK = 50  # characters in one STATUSTEXT
+
+
+class Texts:
+    """STATUSTEXTs of any length, as MAVLink 2 chunks them: a text of at most 50 characters is
+    one message with id 0; a longer one is split into chunks sharing an id of their own (1 ..
+    65535, then around again), numbered by chunk_seq, and ended by a chunk shorter than 50 (an
+    empty one when the text fills its last), which is how QGroundControl puts them together."""
+
+    def __init__(self) -> None:
+        self.last_id = 0
+
+    def __call__(self, severity: int, text: str) -> list[mav.Message]:
+        if len(text) <= TEXT_CHUNK:
+            return [mav.build("STATUSTEXT", severity=severity, text=text, id=0, chunk_seq=0)]
+        self.last_id = self.last_id % 0xFFFF + 1
+        chunks = [text[k : k + TEXT_CHUNK] for k in range(0, len(text), TEXT_CHUNK)]
+        if len(chunks[-1]) == TEXT_CHUNK:
+            chunks.append("")
+        return [
+            mav.build("STATUSTEXT", severity=severity, text=c, id=self.last_id, chunk_seq=k)
+            for k, c in enumerate(chunks)
+        ]
 
 
 def named_int(time_boot_ms: int, name: str, value: int) -> mav.Message:
@@ -42,6 +62,7 @@ class GcsReporter:
         self.mode_at = np.full(n, -math.inf)
         self.values_at = -math.inf
         self.clusters_said = -1
+        self.texts = Texts()  # one id sequence for everything swarmd says
 
     def vehicle(self, index: int, msg: mav.Message) -> tuple[int, bytes]:
         """(network, frame) of `msg` from vehicle `index`'s companion component."""
@@ -56,7 +77,7 @@ class GcsReporter:
         changed = np.flatnonzero((mode != self.mode_said) & (t - self.mode_at >= MODE_TEXT_PERIOD))
         for i in changed.tolist():
             name = FleetMode(int(mode[i])).name
-            out.append(self.vehicle(i, statustext(INFO, f"swarm: {name}")))
+            out.extend(self.vehicle(i, m) for m in self.texts(INFO, f"swarm: {name}"))
             self.mode_said[i], self.mode_at[i] = mode[i], t
         if t - self.values_at >= VALUES_PERIOD:
             self.values_at = t
@@ -68,6 +89,6 @@ class GcsReporter:
             if self.clusters_said >= 0:
                 verb = "split into" if n_clusters > self.clusters_said else "merged into"
                 noun = "cluster" if n_clusters == 1 else "clusters"
-                swarm.append(statustext(NOTICE, f"swarm network {verb} {n_clusters} {noun}"))
+                swarm.extend(self.texts(NOTICE, f"swarm network {verb} {n_clusters} {noun}"))
             self.clusters_said = n_clusters
         return out, swarm

@@ -50,8 +50,9 @@ class Journal:
         if kind is not None and s.publisher is not None:
             s.publisher.event(kind, s.t, text, i)
         if s.reporter is not None:
-            network, frame = s.reporter.vehicle(i, gcs.statustext(severity, text))
-            self.link.send_gcs(network, frame)
+            for msg in s.reporter.texts(severity, text):
+                network, frame = s.reporter.vehicle(i, msg)
+                self.link.send_gcs(network, frame)
 
     def moved(self, key: tuple[int, int], old: Addr, new: Addr) -> None:
         """A vehicle is heard from a new address (after silence at the old one): an event, as
