@@ -5,7 +5,9 @@ QGroundControl files the values and messages under the vehicle): NAMED_VALUE_INT
 (the swarm mode code, swarmd.core.modes.FleetMode) and `swm_clus` (the cluster label, -1 out of
 the network) once a second, and a STATUSTEXT when its swarm mode changes (at most one a second
 per vehicle, the newest) or it leaves, rejoins, is taken over or handed back. For the swarm, as
-swarmd (255/191): a STATUSTEXT when the network splits or merges, and swarmd's heartbeat."""
+swarmd (255/191): a STATUSTEXT when the network splits or merges (at most one a second, the
+newest count: a network flickering at its edge said it 7 times a second), and swarmd's
+heartbeat."""
 
 from __future__ import annotations
 
@@ -20,6 +22,7 @@ from swarmd.daemon.link import COMPID
 INFO, NOTICE, WARNING = 6, 5, 4  # MAV_SEVERITY
 VALUES_PERIOD = 1.0  # mission seconds between a vehicle's NAMED_VALUE_INTs
 MODE_TEXT_PERIOD = 1.0  # at most one mode STATUSTEXT per vehicle per this
+CLUSTER_TEXT_PERIOD = 1.0  # at most one split/merge STATUSTEXT per this, saying the newest count
 
 
 TEXT_CHUNK = 50  # characters in one STATUSTEXT
@@ -62,6 +65,7 @@ class GcsReporter:
         self.mode_at = np.full(n, -math.inf)
         self.values_at = -math.inf
         self.clusters_said = -1
+        self.clusters_at = -math.inf
         self.texts = Texts()  # one id sequence for everything swarmd says
 
     def vehicle(self, index: int, msg: mav.Message) -> tuple[int, bytes]:
@@ -85,10 +89,10 @@ class GcsReporter:
                 out.append(self.vehicle(i, named_int(boot_ms, "swm_mode", int(mode[i]))))
                 out.append(self.vehicle(i, named_int(boot_ms, "swm_clus", int(cluster[i]))))
         swarm: list[mav.Message] = []
-        if n_clusters != self.clusters_said:
+        if n_clusters != self.clusters_said and t - self.clusters_at >= CLUSTER_TEXT_PERIOD:
             if self.clusters_said >= 0:
                 verb = "split into" if n_clusters > self.clusters_said else "merged into"
                 noun = "cluster" if n_clusters == 1 else "clusters"
                 swarm.extend(self.texts(NOTICE, f"swarm network {verb} {n_clusters} {noun}"))
-            self.clusters_said = n_clusters
+            self.clusters_said, self.clusters_at = n_clusters, t
         return out, swarm
