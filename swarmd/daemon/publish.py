@@ -33,7 +33,15 @@ class Publisher:
         self.clusters_said = -1
 
     def event(self, kind: EventKind, t: float, detail: str, vehicle: int | None = None) -> None:
-        self.bridge.publish(Event(kind=kind, t=t, vehicle=vehicle, detail=detail[:200]))
+        """An event; a vehicle's named by fleet index and by (network, system id), as the logs
+        and the ground stations name it."""
+        network, sysid = (None, None) if vehicle is None else self.keys[vehicle]
+        self.bridge.publish(
+            Event(
+                kind=kind, t=t, vehicle=vehicle, sysid=sysid, network=network,
+                detail=detail[:200],
+            )
+        )  # fmt: skip
 
     def phase(self, t: float, phase: MissionPhase, fleet: int = 0) -> None:
         """A mission state change: an event, and a summary right away."""

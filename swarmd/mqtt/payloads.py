@@ -159,8 +159,22 @@ class Event(_Payload):
     model_config = ConfigDict(
         json_schema_extra={
             "examples": [
-                {"kind": "mode_change", "t": 12.0, "vehicle": 3, "detail": "foraging -> evading"},
-                {"kind": "inactivated", "t": 30.1, "vehicle": 7, "detail": "caught by PRED1"},
+                {
+                    "kind": "mode_change",
+                    "t": 12.0,
+                    "vehicle": 3,
+                    "sysid": 4,
+                    "network": 0,
+                    "detail": "foraging -> evading",
+                },
+                {
+                    "kind": "inactivated",
+                    "t": 30.1,
+                    "vehicle": 7,
+                    "sysid": 8,
+                    "network": 0,
+                    "detail": "caught by PRED1",
+                },
                 {"kind": "cluster_split", "t": 31.0, "detail": "1 -> 2 clusters"},
                 {"kind": "mission_state", "t": 0.0, "detail": "attack-3f2a9c1e: flying"},
             ]
@@ -171,6 +185,15 @@ class Event(_Payload):
     t: float = Field(description="Mission time, s.")
     vehicle: Count | None = Field(
         default=None, description="Fleet index of the UAV concerned (null: the whole swarm)."
+    )
+    sysid: int | None = Field(
+        default=None,
+        ge=1,
+        le=255,
+        description="MAVLink system id of that UAV, as the logs and the ground stations name it.",
+    )
+    network: Count | None = Field(
+        default=None, description="MAVLink network of that UAV (a system id is unique per network)."
     )
     detail: str = Field(default="", description="Human-readable detail.")
 

@@ -84,6 +84,8 @@ def test_a_vehicle_heard_from_a_new_address_after_silence_is_moved_and_it_is_an_
     assert any("sysid 1 moved from 10.0.0.1:14600 to 10.0.0.1:15600" in e for e in seen["events"])
     moves = h.mqtt.events("address_changed")
     assert [e.vehicle for e in moves] == [0]
+    # Named as the log names it, too (issue 12: MQTT said only the fleet index).
+    assert [(e.network, e.sysid) for e in moves] == [(0, 1)]
 
 
 def test_a_vehicle_disarmed_in_offboard_leaves_the_network_and_does_not_rejoin(
