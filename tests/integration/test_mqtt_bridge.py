@@ -222,7 +222,8 @@ def test_what_was_queued_while_unreachable_arrives_oldest_dropped(mosquitto: Bro
                 await eventually(lambda: b.counts.connect_failures >= 2, "refused")
                 await relay.open()
                 await w.until(is_("events", b'{"kind":"mode_change","t":79.0,"vehicle":0,'
-                                  b'"detail":"79"}'), "the last event")  # fmt: skip
+                                  b'"sysid":null,"network":null,"detail":"79"}'),
+                              "the last event")  # fmt: skip
                 details = [s.json()["detail"] for s in w.on("events")]
                 assert details == [str(i) for i in range(30, 80)]  # in order, oldest 30 dropped
                 assert b.counts.dropped == 30
