@@ -39,6 +39,19 @@ def _writable(path: Path) -> bool:
         return False
 
 
+_in_use: list[Path] = []  # the folder `enable` chose, for `cold`
+
+COMPILING = "compiling the laws (once for this version of swarmd, about 40 s on 2 cores) ..."
+
+
+def cold() -> bool:
+    """Whether the laws will be compiled at their first use rather than loaded: they run
+    compiled and the folder in use holds no compiled law yet (or there is none)."""
+    if not jit.COMPILED:
+        return False
+    return not _in_use or not any(_in_use[-1].rglob("*.nbi"))
+
+
 def enable(folder: Path | None = None) -> Path | None:
     """Cache the compiled laws on disk from now on; the folder used, or None if none is
     writable (or the laws run uncompiled)."""
@@ -55,5 +68,6 @@ def enable(folder: Path | None = None) -> Path | None:
     for path in candidates:
         if _writable(path):
             jit.cache_in(str(path))
+            _in_use.append(path)
             return path
     return None

@@ -15,6 +15,7 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
+from swarmd import cache
 from swarmd.cli.types import IDS_PER_NETWORK, ids_per_network, number_in, udp_address
 from swarmd.clock import MAX_SCALE
 from swarmd.daemon.daemon import Daemon
@@ -162,6 +163,8 @@ def live(args: argparse.Namespace, mission: Mission, listen: tuple[str, int]) ->
         format="%(levelname)s %(name)s: %(message)s",
     )
     progress = Progress(not args.quiet)
+    if not args.quiet and cache.cold():  # the daemon compiles before it arms a vehicle
+        print(cache.COMPILING, file=sys.stderr, flush=True)
     with contextlib.ExitStack() as stack:
         tlog = None if out is None else stack.enter_context(Tlog(out / "flight.tlog"))
         settings = Settings(

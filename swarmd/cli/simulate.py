@@ -10,6 +10,7 @@ from pathlib import Path
 
 from tqdm import tqdm
 
+from swarmd import cache
 from swarmd.core.jit import COMPILED
 from swarmd.errors import ConfigError
 from swarmd.mission import load_mission
@@ -59,6 +60,8 @@ def run_simulate(args: argparse.Namespace) -> int:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise ConfigError(f"--out: cannot create directory {str(out)!r}: {exc.strerror}") from None
+    if not args.quiet and cache.cold():  # else the bar stands still with no word for 40 s
+        print(cache.COMPILING, file=sys.stderr, flush=True)
     with _progress_bar(mission.name, not args.quiet) as bar:
         result = simulate(mission, args.seed, progress=_callback(bar))
     traj = result.trajectory

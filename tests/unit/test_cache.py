@@ -14,9 +14,9 @@ CODE = (
     "import numpy as np; from swarmd import cache; "
     "from swarmd.core.clustering import components; "
     "from swarmd.core.neighbours import radius_graph; "
-    "path = cache.enable(); "
+    "path = cache.enable(); cold = cache.cold(); "
     "g = radius_graph(np.array([[0.0, 0.0], [5.0, 0.0], [1.0, 0.0]]), 2.0); "
-    "print(path is not None, components(g)[1])"
+    "print(path is not None, components(g)[1], cold, cache.cold())"
 )
 
 
@@ -29,6 +29,8 @@ def test_the_laws_run_with_or_without_a_writable_cache(tmp_path: Path, writable:
         check=False,
     )  # fmt: skip
     assert run.returncode == 0, run.stderr
-    assert run.stdout.split() == [str(writable), "2"]
+    # Cold before the first law compiles; after it, cold only where nothing could be cached
+    # (what `swarmd simulate` and `swarmd run` say "compiling the laws (once ...)" on).
+    assert run.stdout.split() == [str(writable), "2", "True", str(not writable)]
     if writable:
         assert any((tmp_path / "cache").rglob("*.nbi"))  # the index of a cached law
