@@ -133,8 +133,7 @@ def restart(mem: FleetMemory, rows: BoolArray, pose: FloatArray) -> FleetMemory:
     """The memory with `rows` started afresh at `pose`, as FleetMemory.initial would: for a
     UAV that rejoins the network after being away (its old reference, group velocity and
     escape line describe a past it did not fly; its estimates are kept, as old as they are)."""
-    est = mem.estimates
-    fresh = FleetMemory.initial(pose, est.age.shape[1] - 1, np.zeros(2))
+    fresh = FleetMemory.initial(pose, mem.estimates.age.shape[1] - 1, np.zeros(2))
     m = rows[:, None]
     return mem._replace(
         tracker=Tracker(

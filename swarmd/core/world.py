@@ -86,18 +86,25 @@ class StepInfo(NamedTuple):
 
 
 @njit
-def observe(world: World, prm: Any, noise: FloatArray) -> FleetObservation:
-    """What the fleet's sensors measure of the world (swarmd.core.estimates.sense): each active
-    UAV the predators within its sensing range, and the target; `noise` a (N, P + 1, 2)
-    standard normal draw, empty for exact sensors."""
-    adv = world.adversaries
+def contacts(adv: Adversaries) -> FloatArray:
+    """Where the contacts of swarmd.core.estimates truly are, (P + 1, 2): the predators, then
+    the target."""
     n_pred = adv.pred_pose.shape[0]
     truth = np.empty((n_pred + 1, 2))
     truth[:n_pred] = adv.pred_pose[:, :2]
     truth[n_pred] = adv.target_pose[:2]
+    return truth
+
+
+@njit
+def observe(world: World, prm: Any, noise: FloatArray) -> FleetObservation:
+    """What the fleet's sensors measure of the world (swarmd.core.estimates.sense): each active
+    UAV the predators within its sensing range, and the target; `noise` a (N, P + 1, 2)
+    standard normal draw, empty for exact sensors."""
+    truth = contacts(world.adversaries)
     e = prm.estimation
     m = sense(
-        world.fleet_pose, world.fleet_active, truth, np.ones(n_pred + 1, np.bool_),
+        world.fleet_pose, world.fleet_active, truth, np.ones(truth.shape[0], np.bool_),
         prm.fleet.sensing_range, e.range_sd, e.bearing_sd, noise,
     )  # fmt: skip
     return FleetObservation(world.fleet_pose, world.fleet_active, m.pos, m.seen)
@@ -259,4 +266,6 @@ def step(
     return new_world, StepInfo(info, caught)
 
 
-__all__ = ["Adversaries", "StepInfo", "World", "advance", "observe", "step", "world_step"]
+__all__ = [
+    "Adversaries", "StepInfo", "World", "advance", "contacts", "observe", "step", "world_step",
+]  # fmt: skip

@@ -12,7 +12,7 @@ import numpy as np
 from swarmd.core.fleet import NO_NOISE
 from swarmd.core.geometry import BoolArray, FloatArray, IntArray
 from swarmd.core.jit import njit
-from swarmd.core.world import World, world_step
+from swarmd.core.world import World, contacts, world_step
 from swarmd.record.estimation import EstimationBlock, estimation_sums
 from swarmd.record.sums import tick_sums
 
@@ -59,12 +59,9 @@ def fly(
             left_zone, r, eps, r_ft, adv.pred_mode, prev_prey, R_ps,
         )  # fmt: skip
         clusters[i] = fleet.n_clusters
-        truth = np.empty((old.pred_pose.shape[0] + 1, 2))
-        truth[:-1] = old.pred_pose[:, :2]
-        truth[-1] = old.target_pose[:2]
         estimation_sums(
             est.rows, est.hist, est.sighted, est.agreed, i, world.fleet_memory.estimates,
-            before.fleet_active, truth, fleet.cluster, fleet.n_clusters, est.memory_ticks,
+            before.fleet_active, contacts(old), fleet.cluster, fleet.n_clusters, est.memory_ticks,
             est.tol, est.edges,
         )  # fmt: skip
         n_active[i] = np.count_nonzero(before.fleet_active)

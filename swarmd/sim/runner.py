@@ -21,7 +21,7 @@ from swarmd.core.geometry import FloatArray
 from swarmd.core.jit import COMPILED
 from swarmd.core.params import WorldParams, record_of
 from swarmd.core.plant import disc_disturbances
-from swarmd.core.world import World, step
+from swarmd.core.world import World, contacts, step
 from swarmd.mission import Mission, fleet_poses, predator_poses, target_pose, world_params
 from swarmd.record.estimation import EstimationAccumulator
 from swarmd.record.metrics import MetricsAccumulator
@@ -152,9 +152,8 @@ def _tick(
         t, before.fleet_pose[:, :2], mode, fleet.nearest, edges, fleet.n_clusters,
         old.pred_pose[:, :2], adv.pred_prey, old.target_pose[:2], adv.pred_mode,
     )  # fmt: skip
-    truth = np.vstack((old.pred_pose[:, :2], old.target_pose[None, :2]))
-    est.update(t, world.fleet_memory.estimates, before.fleet_active, truth, fleet.cluster,
-               fleet.n_clusters)  # fmt: skip
+    est.update(t, world.fleet_memory.estimates, before.fleet_active, contacts(old),
+               fleet.cluster, fleet.n_clusters)  # fmt: skip
     if rec is not None:
         poses = (before.fleet_pose, old.pred_pose, old.target_pose)
         rec.put(k, t, poses, mode, fleet.cluster, adv.pred_mode, adv.target_mode)
