@@ -58,8 +58,8 @@ class Picture:
     pred_heading: FloatArray  # (P,) ccw from east, from the reported track
     target: FloatArray  # (2,)
     target_seen: bool  # reported within the timeout (else the last known or a-priori one)
-    meas_pos: FloatArray | None = None  # (N, P + 1, 2) each vehicle's measurements, world x, y
-    meas_seen: BoolArray | None = None  # (N, P + 1) measured within the timeout
+    meas_pos: FloatArray  # (N, P + 1, 2) each vehicle's measurements, world x, y
+    meas_seen: BoolArray  # (N, P + 1) measured within the timeout
 
 
 class _Reports:

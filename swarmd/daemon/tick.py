@@ -140,14 +140,6 @@ def setpoints(
     return Setpoints(np.where(active, u1, 0.0), np.where(active, -u2, 0.0), down)
 
 
-def measurements(picture: Picture, n: int) -> tuple[FloatArray, BoolArray]:
-    """Each vehicle's measurements of the contacts (its own ADSB_VEHICLE reports), or none."""
-    rows = picture.pred_pos.shape[0] + 1
-    if picture.meas_pos is None or picture.meas_seen is None:
-        return np.zeros((n, rows, 2)), np.zeros((n, rows), dtype=bool)
-    return picture.meas_pos, picture.meas_seen
-
-
 def hold_setpoints(rel_alt: FloatArray, altitude: float) -> Setpoints:
     """Zero velocity for everyone (no tick flies), the altitude held."""
     zero = np.zeros(rel_alt.size)
@@ -178,7 +170,8 @@ class Tick:
         back = active & ~carry.was_active & carry.ever_active
         if back.any():
             memory = restart(memory, back, s.pose)
-        obs = FleetObservation(s.pose, active, *measurements(s.picture, s.pose.shape[0]))
+        # Each vehicle's measurements of the contacts are its own ADSB_VEHICLE reports.
+        obs = FleetObservation(s.pose, active, s.picture.meas_pos, s.picture.meas_seen)
         u1, u2, memory, info = self.guidance(obs, memory, s.elapsed, p)
         out = TickOut(
             active,

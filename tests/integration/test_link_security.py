@@ -117,7 +117,6 @@ class Watch:
         now = daemon.clock.now()
         picture = daemon.sortie.contacts.picture(now, daemon.roster.size)
         self.target = picture.target
-        assert picture.meas_pos is not None
         self.measured = picture.meas_pos[:, -1]  # each vehicle's own target measurement
         self.armed = [sim.state.armed for sim in self.host.vehicles]
 

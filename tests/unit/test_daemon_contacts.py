@@ -140,8 +140,6 @@ def test_each_vehicle_measures_what_it_reported_itself() -> None:
     report(c, ICAO_TARGET, 50.0, -20.0, 10.0, vehicle=0)
     report(c, ICAO_PREDATOR, 0.0, 0.0, 10.0)  # not from the fleet: the picture only
     pic = c.picture(10.5, vehicles=4)
-    assert pic.meas_pos is not None
-    assert pic.meas_seen is not None
     assert pic.meas_seen.shape == (4, N_PRED + 1)
     assert pic.meas_seen[:, 1].tolist() == [True, False, True, False]
     assert pic.meas_seen[:, N_PRED].tolist() == [True, False, False, False]
@@ -150,7 +148,7 @@ def test_each_vehicle_measures_what_it_reported_itself() -> None:
     ex, ey = velocity(9000, 200)
     assert pic.meas_pos[0, 1] == pytest.approx([101.0 + 0.5 * ex, 100.0 + 0.5 * ey], abs=0.02)
     assert pic.meas_pos[2, 1] == pytest.approx([100.0, 100.0], abs=0.02)
-    assert not c.picture(10.0 + TIMEOUT + 0.1, vehicles=4).meas_seen.any()  # type: ignore[union-attr]
+    assert not c.picture(10.0 + TIMEOUT + 0.1, vehicles=4).meas_seen.any()
 
 
 def test_the_newest_report_wins_and_an_older_one_does_not_overwrite() -> None:
@@ -319,7 +317,6 @@ def test_a_target_does_not_jump_70_m_between_reports() -> None:
     assert c.implausible == 1
     p = c.picture(1.1, 1)
     assert np.allclose(p.target, (80.0, 80.0), atol=0.05)
-    assert p.meas_pos is not None
     assert np.allclose(p.meas_pos[0, N_PRED], (80.0, 80.0), atol=0.05)
 
 

@@ -79,7 +79,8 @@ def test_a_tick_flies_the_network_and_leaves_out_a_vehicle_out_of_offboard() -> 
     offboard = yes.copy()
     offboard[2] = False
     picture = Picture(np.zeros((0, 2)), np.zeros(0, dtype=bool), np.zeros(0),
-                      np.array([200.0, 200.0]), False)  # fmt: skip
+                      np.array([200.0, 200.0]), False, np.zeros((n, 1, 2)),
+                      np.zeros((n, 1), dtype=bool))  # fmt: skip
     snap = Snapshot(0.0, 0.1, pose, np.full(n, 3.0), yes, yes, ~yes, yes, yes, picture)
     out, carry = sortie.tick(snap, Carry.initial(pose, 0, np.array([200.0, 200.0])))
     assert out.active.tolist() == [True, True, True, True]

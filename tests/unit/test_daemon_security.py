@@ -51,7 +51,6 @@ def test_a_target_jumping_onto_the_fleet_from_a_vehicles_own_address_is_not_beli
         now = h.daemon.clock.now()
         picture = h.daemon.sortie.contacts.picture(now, h.daemon.roster.size)
         seen["target"] = picture.target
-        assert picture.meas_pos is not None
         seen["measured"] = picture.meas_pos[:, -1]
         seen["ended"] = h.daemon.sortie.ended
 

@@ -163,7 +163,6 @@ def roster_invariants(traffic: list[tuple[tuple[int, int, Addr], mav.Message]]) 
         assert np.all(np.isfinite(r.yaw))
         picture = contacts.picture(now, r.size)
         assert np.all(np.isfinite(picture.target))
-        assert picture.meas_pos is not None
         assert np.all(np.isfinite(picture.meas_pos))
 
 
