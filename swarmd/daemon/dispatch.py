@@ -2,7 +2,8 @@
 roster (roster.py: a dispatch table, unused types counted and logged once here), a heartbeat
 of a ground station not yet known to the router as a new endpoint, and a ground station's
 frames, as they came, to the vehicle they address (every vehicle of the network for a
-broadcast), an operator's takeover of a vehicle noted (takeover.py) so that swarmd lets it be."""
+broadcast), an operator's takeover of a vehicle (a command, or a setpoint stream of their own)
+noted (takeover.py) so that swarmd lets it be."""
 
 from __future__ import annotations
 
@@ -12,7 +13,7 @@ from swarmd.daemon import gcs, protocol
 from swarmd.daemon.journal import Current, Journal, log
 from swarmd.daemon.link import MavlinkLink
 from swarmd.daemon.roster import Roster
-from swarmd.daemon.router import Router, takeover, target_of
+from swarmd.daemon.router import Router, is_setpoint, takeover, target_of
 from swarmd.daemon.transport import Addr
 
 
@@ -81,11 +82,17 @@ class Dispatch:
         for a in vehicles:
             self.link.send_raw(network, a, frame)
         self.router.frames_to_vehicles += len(vehicles)
-        what = takeover(msg)
         i = self.roster.index.get((network, target)) if target else None
         s = self.current()
-        if what is None or i is None or s.mission_t0 is None:
+        if i is None or i >= s.takeovers.state.size:
             return
-        if s.takeovers.take(i, self.clock.now()):
-            text = f"taken over by an operator ({what}): held off"
-            self.journal.vehicle_event(i, text, gcs.WARNING)
+        now = self.clock.now()
+        if is_setpoint(msg):  # the operator flies it: swarmd sends it nothing (loop.py)
+            what: str | None = f"setpoints: {msg.get_type()}"
+            taken = s.takeovers.stream(i, now, hold=s.mission_t0 is not None)
+        else:
+            what = takeover(msg)
+            taken = what is not None and s.mission_t0 is not None and s.takeovers.take(i, now)
+        if taken:
+            text = f"taken over by an operator at {addr[0]}:{addr[1]} ({what}): held off"
+            self.journal.vehicle_event(i, text, gcs.WARNING, "taken_over")

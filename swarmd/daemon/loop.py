@@ -87,7 +87,7 @@ class GuidanceLoop:
         r = self.roster
         offboard = r.custom_mode == protocol.OFFBOARD
         for i in s.takeovers.update(offboard, now):
-            self.on_change(i, "handed back to the swarm", gcs.INFO, None)
+            self.on_change(i, "handed back to the swarm", gcs.INFO, "handed_back")
         return Snapshot(
             t=k * s.mission.dt,
             elapsed=elapsed,
@@ -119,12 +119,14 @@ class GuidanceLoop:
             self.on_end(out.end)
 
     def send(self, s: Sortie, sp: Setpoints) -> None:
-        """One setpoint to every vehicle in the stream, batched per network."""
+        """One setpoint to every vehicle in the stream, batched per network; none to one a
+        ground station streams setpoints to (its operator flies it: takeover.py)."""
         r = self.roster
         if sp.forward.size != s.streaming.size:
             return  # the roster is being reassigned: the next mission's fleet is not set yet
         boot_ms = int(self.clock.now() * 1000) & 0xFFFFFFFF
-        to = np.flatnonzero(s.streaming & ~r.terminated)
+        foreign = s.takeovers.streamed(self.clock.now())
+        to = np.flatnonzero(s.streaming & ~r.terminated & ~foreign)
         networks = s.network_of[to]
         for network in np.unique(networks).tolist():
             rows = to[networks == network]

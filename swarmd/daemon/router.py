@@ -111,6 +111,18 @@ def target_of(msg: mav.Message) -> int:
     return mav.integer(msg, "target_system") if mav.has(msg, "target_system") else 0
 
 
+# What PX4 flies in OFFBOARD: the newest of these from any sender (it keeps no owner).
+SETPOINT_MESSAGES = frozenset(
+    {"SET_POSITION_TARGET_LOCAL_NED", "SET_POSITION_TARGET_GLOBAL_INT", "SET_ATTITUDE_TARGET"}
+)
+
+
+def is_setpoint(msg: mav.Message) -> bool:
+    """Whether `msg` is an offboard setpoint: from a ground station, its operator flies the
+    vehicle (MAVSDK's offboard plugin streams these, then switches to OFFBOARD)."""
+    return msg.get_type() in SETPOINT_MESSAGES
+
+
 def takeover(msg: mav.Message) -> str | None:
     """What an operator's message does to a vehicle, if it takes it over: the command's name
     ('NAV_RETURN_TO_LAUNCH', 'set mode POSCTL', ...), or None. Switching to OFFBOARD hands the

@@ -34,6 +34,8 @@ EventKind = Literal[
     "left_network",
     "rejoined_network",
     "address_changed",
+    "taken_over",
+    "handed_back",
     "cluster_split",
     "cluster_merge",
     "mission_state",

@@ -172,7 +172,8 @@ def test_a_return_command_reaches_only_its_vehicle_and_is_not_undone(flown: Any)
     assert {m.get_srcSystem() for m in acks} == {2}
     assert acks[0].result == 0
     events = "\n".join(daemon.sortie.events)
-    assert "sysid 2 taken over by an operator (NAV_RETURN_TO_LAUNCH)" in events
+    assert "sysid 2 taken over by an operator at 127.0.0.1:" in events
+    assert "(NAV_RETURN_TO_LAUNCH): held off" in events
 
 
 def test_switching_back_to_offboard_hands_the_vehicle_back(flown: Any) -> None:

@@ -169,7 +169,8 @@ def test_a_takeover_is_noted_once_the_mission_flies() -> None:
         p.fleet.from_gcs(set_mode(2, protocol.POSCTL))
         assert p.sortie.takeovers.free.tolist() == [True, False, True, True]
         (event,) = p.sortie.events
-        assert event.endswith("sysid 2 taken over by an operator (set mode POSCTL): held off")
+        by = f"an operator at {GCS_ADDR[0]}:{GCS_ADDR[1]}"
+        assert event.endswith(f"sysid 2 taken over by {by} (set mode POSCTL): held off")
         texts = [
             (m.get_srcSystem(), m.get_type())
             for d in p.fleet.to_gcs[told:]

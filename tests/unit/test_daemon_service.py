@@ -224,7 +224,8 @@ def test_a_ground_station_takeover_is_left_alone_until_handed_back(
     assert speeds(seen["others"]).any()  # the rest of the swarm flew on
     assert speeds(seen["back_setpoints"]).any()
     events = "\n".join(h.done[0][1].events)
-    assert "sysid 2 taken over by an operator (set mode POSCTL): held off" in events
+    by = f"an operator at {GCS_ADDR[0]}:{GCS_ADDR[1]}"
+    assert f"sysid 2 taken over by {by} (set mode POSCTL): held off" in events
     assert "sysid 2 handed back to the swarm" in events
     assert [e.vehicle for e in h.mqtt.events("left_network")] == [1]
     assert [e.vehicle for e in h.mqtt.events("rejoined_network")][-1] == 1
