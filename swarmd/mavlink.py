@@ -251,9 +251,12 @@ class Codec:
     def sysid(self) -> int:
         return int(self._mav.srcSystem)
 
-    def encode(self, msg: Message) -> bytes:
-        """The frame of `msg` from this codec's ids; advances the sequence number."""
+    def encode(self, msg: Message, seq: int | None = None) -> bytes:
+        """The frame of `msg` from this codec's ids; advances the sequence number (or numbers
+        it `seq`, a destination's own: a signed frame is packed with it, then signed)."""
         mav = self._mav
+        if seq is not None:
+            mav.seq = seq
         buf = bytes(cast(Any, msg).pack(mav))
         mav.seq = (mav.seq + 1) % 256
         return buf
@@ -265,12 +268,14 @@ class Codec:
         forward: np.ndarray,
         yaw_rate: np.ndarray,
         down: np.ndarray,
+        seq: Sequence[int] | None = None,
     ) -> list[bytes]:
         """SET_POSITION_TARGET_LOCAL_NED frames, body frame, velocity + yaw rate (type_mask
         1479), one per target system, as `encode` would make them one by one (the tests hold
         the bytes equal) but built for the whole fleet at once: at hundreds of vehicles per
         tick, pymavlink's per-message packing is most of the daemon's latency. Signed links
-        go through `encode`, whose signature state stays pymavlink's."""
+        go through `encode`, whose signature state stays pymavlink's. `seq`: each frame's
+        sequence number (its destination's), instead of this codec's running on."""
         n = len(target_system)
         if self.signed:
             return [
@@ -278,7 +283,8 @@ class Codec:
                     velocity_setpoint(
                         int(target_system[k]), time_boot_ms, float(forward[k]),
                         float(yaw_rate[k]), float(down[k]),
-                    )
+                    ),
+                    None if seq is None else int(seq[k]),
                 )
                 for k in range(n)
             ]  # fmt: skip
@@ -286,7 +292,7 @@ class Codec:
         rows = np.zeros(n, dtype=_SETPOINT_FRAME)
         rows["stx"] = 0xFD
         rows["len"] = _SETPOINT_PAYLOAD
-        rows["seq"] = (mav.seq + np.arange(n)) % 256
+        rows["seq"] = (mav.seq + np.arange(n)) % 256 if seq is None else seq
         rows["sysid"] = mav.srcSystem
         rows["compid"] = mav.srcComponent
         rows["msgid"] = _SETPOINT_ID

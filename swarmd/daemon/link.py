@@ -1,6 +1,8 @@
-"""swarmd's MAVLink links: one codec per MAVLink network (its own sequence numbers and signing
-streams) over a Transport (transport.py: UDP sockets, or memory in the tests). Vehicles are
-answered at the address they send from.
+"""swarmd's MAVLink links: one codec per MAVLink network (its signing streams) over a Transport
+(transport.py: UDP sockets, or memory in the tests). Vehicles are answered at the address they
+send from. swarmd's own frames (255/191) are numbered per destination address (each vehicle's,
+each ground station's): a receiver sees only its part of swarmd's traffic, and counts every gap
+in a sender's sequence as loss (one counter for everything showed MAVProxy 9.1 %).
 
 `async with MavlinkLink(...) as link:` opens the transport; every parsed frame goes to
 `on_message(network, addr, msg)` (or `on_gcs` when a ground station sent it, forwarding the
@@ -64,6 +66,7 @@ class MavlinkLink:
         self.clock = clock
         self.tlog = tlog
         self.codecs = [mav.Codec(SYSID, COMPID, key=key, link_id=k) for k in range(networks)]
+        self.seqs: list[dict[Addr, int]] = [{} for _ in range(networks)]  # the next, per address
         self.counts = LinkCounts()
         self.on_message: OnMessage = _ignore
         self.on_gcs: OnMessage | None = None
@@ -145,10 +148,26 @@ class MavlinkLink:
         self.counts.frames_out += 1
         self._log(frame)
 
+    def _seq(self, network: int, addr: Addr) -> int:
+        """The sequence number of swarmd's next frame to `addr`, taken."""
+        seqs = self.seqs[network]
+        seq = seqs.get(addr, 0)
+        seqs[addr] = (seq + 1) & 0xFF
+        return seq
+
     def send_gcs_message(self, network: int, msg: mav.Message) -> None:
-        """`msg` from swarmd itself (255/191) to every ground station of `network`."""
-        if network < self.networks:
-            self.send_gcs(network, self.codecs[network].encode(msg))
+        """`msg` from swarmd itself (255/191) to every ground station of `network`, packed
+        (and signed) for each with its own sequence number; into the tlog once."""
+        if self.router is None or network >= self.networks:
+            return
+        codec = self.codecs[network]
+        frame = b""
+        for gcs in self.router.endpoints(network):
+            out = codec.encode(msg, self._seq(network, gcs))
+            self._sendto(network, out, gcs)
+            frame = frame or out
+        self.counts.frames_out += 1
+        self._log(frame or codec.encode(msg))
 
     def send_setpoints(
         self,
@@ -164,8 +183,13 @@ class MavlinkLink:
         encoded for the whole network at once (a full send buffer drops one, as UDP does)."""
         if network >= self.networks:
             return
+        seqs, seq = self.seqs[network], []  # inline: about 0.2 us a frame
+        for a in addrs:
+            q = seqs.get(a, 0)
+            seq.append(q)
+            seqs[a] = (q + 1) & 0xFF
         frames = self.codecs[network].encode_velocity_setpoints(
-            sysids, boot_ms, forward, turn_cw, down
+            sysids, boot_ms, forward, turn_cw, down, seq
         )
         self.counts.send_errors += self.transport.send_batch(network, frames, addrs)
         if self.tlog is not None:
@@ -178,7 +202,7 @@ class MavlinkLink:
         """Encode `msg` on `network`'s codec and send it to `addr` (buffered, never dropped)."""
         if network >= self.networks:
             return
-        frame = self.codecs[network].encode(msg)
+        frame = self.codecs[network].encode(msg, self._seq(network, addr))
         self.transport.sendto(network, frame, addr, buffered=True)
         self.counts.frames_out += 1
         self._log(frame)
