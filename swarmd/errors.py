@@ -28,3 +28,7 @@ class LinkError(SwarmdError):
 
 class ConfigError(SwarmdError):
     """Settings (CLI flags, environment) that are missing or inconsistent."""
+
+
+class CommandError(SwarmdError):
+    """An operator's command that cannot be carried out as asked; the message says why."""

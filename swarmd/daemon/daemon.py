@@ -139,8 +139,9 @@ class Daemon:
         self.ops = Operations(settings.serve, settings.networks, settings.ids_per_network)
         self.wake = asyncio.Event()  # a mission was queued, or `start`, or a shutdown
         self.orders = Orders(
-            self.ops, journal, current, pause=self.supervisor.pause, stop=self.stop, wake=self.wake
-        )
+            self.ops, journal, current, pause=self.supervisor.pause, stop=self.stop, wake=self.wake,
+            hold=lambda i: self.supervisor.spawn(journal.attempt(i, pilot.hold(i))),
+        )  # fmt: skip
         self.loop = GuidanceLoop(
             clock,
             roster,

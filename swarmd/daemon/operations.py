@@ -10,7 +10,12 @@ starting -> flying <-> held -> landing -> done | aborted, then idle while servin
 - resume, held: `Resume` (every vehicle back to OFFBOARD, the mission goes on);
 - abort: `End(home=True)` (return to launch and land) and auto off: the queue waits;
 - start, serving with a mission queued: auto on, `End(land=False)` of one flying (it is
-  superseded, its vehicles held in the air), and `Wake` to fly the next.
+  superseded, its vehicles held in the air), and `Wake` to fly the next;
+- takeover of one vehicle (by network and system id), flying or held: `Take` (swarmd holds it
+  in HOLD and flies it no more, until released); release: `Release` (it is swarmd's again,
+  flown back to OFFBOARD). Asked of a vehicle that cannot be (none such, not in the fleet,
+  terminated, already held, not held, flown by a ground station's setpoints) or with no
+  mission in the air, they are refused (`CommandError`, saying why) and change nothing.
 """
 
 from __future__ import annotations
@@ -18,7 +23,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from swarmd.daemon.queue import MissionQueue, Queued
-from swarmd.errors import MissionError
+from swarmd.daemon.takeover import HELD_NONE, HELD_PINNED
+from swarmd.errors import CommandError, MissionError
 from swarmd.mission import Mission
 from swarmd.mqtt.payloads import CommandName, MissionPhase
 
@@ -65,7 +71,32 @@ class Wake:
     """The idle service looks at the queue again."""
 
 
-Action = Note | Warn | Pause | Resume | End | Wake
+@dataclass(frozen=True, slots=True)
+class Take:
+    """Hold fleet vehicle `index` for the operator: to HOLD, and out of the swarm until
+    released."""
+
+    index: int
+
+
+@dataclass(frozen=True, slots=True)
+class Release:
+    """Fleet vehicle `index` is the swarm's again."""
+
+    index: int
+
+
+Action = Note | Warn | Pause | Resume | End | Wake | Take | Release
+
+
+@dataclass(frozen=True, slots=True)
+class Vehicle:
+    """What operations read of the vehicle a takeover or release names, heard by swarmd."""
+
+    index: int | None  # its fleet index; None: heard, but not in the fleet flown
+    held: int = HELD_NONE  # takeover.HELD_*
+    streamed: bool = False  # a ground station streams setpoints to it
+    terminated: bool = False
 
 
 @dataclass(frozen=True, slots=True)
@@ -127,6 +158,35 @@ class Operations:
             warn: list[Action] = [Warn("abort: no mission flying; the queue waits for start")]
             return said + (warn if idle else []) + [End("command abort", home=True)]
         return said + self._start(view)
+
+    def vehicle(
+        self, name: CommandName, network: int, sysid: int, view: View, found: Vehicle | None
+    ) -> list[Action]:
+        """What `takeover` and `release` of vehicle (network, sysid) do; `found` is what swarmd
+        knows of it (None: never heard). CommandError, saying why, if they cannot."""
+        who = f"{name} sysid {sysid} (network {network})"
+        if network >= self.networks:
+            raise CommandError(f"{who}: this swarmd hears networks 0..{self.networks - 1}")
+        if view.phase not in ("flying", "held"):
+            raise CommandError(f"{who}: no mission in the air ({view.phase})")
+        if found is None:
+            raise CommandError(f"{who}: no such vehicle heard")
+        if found.index is None:
+            raise CommandError(f"{who}: not in the fleet flown ({view.mission_id})")
+        if found.terminated:
+            raise CommandError(f"{who}: its flight is terminated")
+        said = Note(f"MQTT command: {who}")
+        if name == "takeover":
+            if found.held == HELD_PINNED:
+                raise CommandError(f"{who}: already held over MQTT")
+            if found.held != HELD_NONE:
+                raise CommandError(f"{who}: already held by an operator at a ground station")
+            return [said, Take(found.index)]
+        if found.held == HELD_NONE:
+            raise CommandError(f"{who}: not held (the swarm flies it)")
+        if found.streamed:
+            raise CommandError(f"{who}: a ground station still streams setpoints to it")
+        return [said, Release(found.index)]
 
     def next(self) -> Queued | None:
         """The next mission to fly, if one may fly now."""

@@ -1,17 +1,31 @@
 """What MQTT asks, carried out: uploads and commands go to the operations state machine
-(operations.py), which decides on what it sees of the mission flying (a `View`) and answers
-with actions; this does them to the current Sortie (hold, resume, end), the events and the
-log, and wakes the idle service. The decisions stay pure and tested alone; the doing is here."""
+(operations.py), which decides on what it sees of the mission flying (a `View`, and for a
+takeover or release the `Vehicle` named) and answers with actions; this does them to the
+current Sortie (hold, resume, end, take a vehicle over or release it), the events and the log,
+and wakes the idle service. The decisions stay pure and tested alone; the doing is here."""
 
 from __future__ import annotations
 
 import asyncio
 from collections.abc import Callable
 
+from swarmd.daemon import gcs
 from swarmd.daemon.journal import Current, Journal, log
-from swarmd.daemon.operations import Action, End, Note, Operations, Pause, Resume, View, Warn
+from swarmd.daemon.operations import (
+    Action,
+    End,
+    Note,
+    Operations,
+    Pause,
+    Release,
+    Resume,
+    Take,
+    Vehicle,
+    View,
+    Warn,
+)
 from swarmd.mission import Mission
-from swarmd.mqtt.payloads import CommandName
+from swarmd.mqtt.payloads import VEHICLE_COMMANDS, Command
 
 Stop = Callable[[str, bool], None]  # (reason, land): end the mission flying
 
@@ -26,6 +40,7 @@ class Orders:
         current: Current,
         *,
         pause: Callable[[], None],
+        hold: Callable[[int], None],
         stop: Stop,
         wake: asyncio.Event,
     ) -> None:
@@ -33,6 +48,7 @@ class Orders:
         self.journal = journal
         self.current = current
         self.pause = pause  # every vehicle in the air to HOLD (supervisor.py)
+        self.hold = hold  # one vehicle to HOLD, beside the loop (flight.py)
         self.stop = stop
         self.wake = wake  # the idle service looks at the queue again
 
@@ -45,8 +61,26 @@ class Orders:
         self.carry_out(actions)
         return verdict
 
-    def on_command(self, name: CommandName) -> None:
-        self.carry_out(self.ops.command(name, self.view()))
+    def vehicle(self, network: int, sysid: int) -> Vehicle | None:
+        """What swarmd knows of vehicle (network, sysid); None: never heard."""
+        r, s = self.journal.roster, self.current()
+        if (network, sysid) not in r.candidates:
+            return None
+        i = r.index.get((network, sysid))
+        if i is None or i >= s.takeovers.state.size:
+            return Vehicle(None)
+        streamed = bool(s.takeovers.streamed(self.journal.clock.now())[i])
+        return Vehicle(i, int(s.takeovers.state[i]), streamed, bool(r.terminated[i]))
+
+    def on_command(self, command: Command) -> None:
+        """Carry out `command`; CommandError (nothing done) if it cannot be."""
+        name, view = command.command, self.view()
+        if name in VEHICLE_COMMANDS and command.sysid is not None:
+            network = command.network or 0
+            found = self.vehicle(network, command.sysid)
+            self.carry_out(self.ops.vehicle(name, network, command.sysid, view, found))
+        else:
+            self.carry_out(self.ops.command(name, view))
 
     def carry_out(self, actions: list[Action]) -> None:
         s = self.current()
@@ -70,5 +104,14 @@ class Orders:
                     if home and not s.end.is_set():
                         s.return_home = True
                     self.stop(reason, land)
+                case Take(i):
+                    s.takeovers.pin(i)
+                    self.hold(i)
+                    text = "taken over by an operator over MQTT: to HOLD, held until released"
+                    self.journal.vehicle_event(i, text, gcs.WARNING, "taken_over")
+                case Release(i):
+                    s.takeovers.release(i)
+                    text = "released by an operator over MQTT: handed back to the swarm"
+                    self.journal.vehicle_event(i, text, gcs.INFO, "handed_back")
                 case _:
                     self.wake.set()

@@ -21,11 +21,12 @@ from dataclasses import dataclass, field
 from types import TracebackType
 from typing import Any, NamedTuple
 
-from swarmd.errors import LinkError, MissionError
+from swarmd.errors import CommandError, LinkError, MissionError
 from swarmd.mission import Mission
 from swarmd.mqtt.connection import Connection, Inbound, Will, client_id, connect
 from swarmd.mqtt.inbound import Rejection, read_command, read_upload
 from swarmd.mqtt.payloads import (
+    Command,
     CommandName,
     CommandStatus,
     MissionState,
@@ -47,7 +48,8 @@ MAX_REPLAYS_ANSWERED = 1000  # distinct retained messages answered, at most (mem
 
 OnUpload = Callable[[str, Mission], str]
 """(upload id, mission) -> "queued" or "flying"; raise ``MissionError`` to reject it."""
-OnCommand = Callable[[CommandName], None]
+OnCommand = Callable[[Command], None]
+"""A command, validated; raise ``CommandError`` to refuse it (unknown vehicle, already held ...)."""
 
 ONLINE = SwarmStatus("online").model_dump_json().encode()
 OFFLINE = SwarmStatus("offline").model_dump_json().encode()
@@ -68,6 +70,7 @@ class BridgeCounts:
     rejected: int = 0  # uploads refused (bad payload, or on_upload refused it)
     duplicates: int = 0  # uploads of an id accepted before
     commands: int = 0  # good commands passed to on_command
+    refused_commands: int = 0  # good commands on_command refused (CommandError)
     bad_commands: dict[str, int] = field(default_factory=dict)  # what was wrong -> how often
     ignored_retained: int = 0  # uploads and commands replayed from the broker's retained store
     callback_errors: int = 0  # on_upload or on_command raised
@@ -325,16 +328,33 @@ class MqttBridge:
         self.counts.commands += 1
         log.info("command: %s", command.command)
         try:
-            self.on_command(command.command)
+            self.on_command(command)
+        except CommandError as exc:
+            self.counts.refused_commands += 1
+            log.warning("command %s refused: %s", command.command, exc)
+            self._command_rejected(str(exc), command)
+            return
         except Exception:
             self.counts.callback_errors += 1
             log.exception("command %s: on_command failed", command.command)
-            self._command_rejected("swarmd could not carry it out (see its log)", command.command)
+            self._command_rejected("swarmd could not carry it out (see its log)", command)
             return
-        self.publish(CommandStatus(command=command.command, state="accepted"))
+        self.publish(
+            CommandStatus(
+                command=command.command,
+                state="accepted",
+                sysid=command.sysid,
+                network=command.network,
+            )
+        )
 
-    def _command_rejected(self, why: str, command: CommandName | None = None) -> None:
-        self.publish(CommandStatus(command=command, state="rejected", error=f"command: {why}"))
+    def _command_rejected(self, why: str, command: Command | None = None) -> None:
+        name: CommandName | None = None if command is None else command.command
+        sysid, network = (None, None) if command is None else (command.sysid, command.network)
+        error = f"command: {why}"
+        self.publish(
+            CommandStatus(command=name, state="rejected", error=error, sysid=sysid, network=network)
+        )
 
     def _once(self, key: str, msg: str, *args: Any) -> None:
         if key not in self._logged:

@@ -6,14 +6,21 @@ from __future__ import annotations
 
 import json
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, get_args
 
 from pydantic import ValidationError
 
 from swarmd.errors import MissionError
 from swarmd.mission import mission_from_data
 from swarmd.mission.model import show
-from swarmd.mqtt.payloads import MISSION_ID_RULE, Command, MissionUpload, is_mission_id
+from swarmd.mqtt.payloads import (
+    MISSION_ID_RULE,
+    VEHICLE_COMMANDS,
+    Command,
+    CommandName,
+    MissionUpload,
+    is_mission_id,
+)
 
 MAX_UPLOAD_BYTES = 1 << 20
 MAX_DEPTH = 64  # levels of nesting: a mission file has 6, and nothing deeper is walked
@@ -100,17 +107,42 @@ def read_upload(payload: bytes) -> MissionUpload | Rejection:
     return MissionUpload(id=upload_id, mission=mission)
 
 
+COMMAND_KEYS = ("command", "sysid", "network")
+EXPECTED_COMMANDS = "expected " + ", ".join(get_args(CommandName)[:-1]) + " or release"
+FIELD_RULES = {"sysid": "an integer in 1..254", "network": "an integer >= 0"}
+
+
+def _command_shape(data: dict[str, Any]) -> str | None:
+    """What is wrong with a command object's keys and name, if anything."""
+    if "command" not in data:
+        return "required key 'command' is missing"
+    if any(key not in COMMAND_KEYS for key in data):
+        return "keys other than 'command', 'sysid' and 'network'"
+    name = data["command"]
+    if not isinstance(name, str) or name not in get_args(CommandName):
+        return f"unknown command ({EXPECTED_COMMANDS})"
+    if name not in VEHICLE_COMMANDS:
+        named = "sysid" in data or "network" in data
+        return "'sysid' and 'network' are for takeover and release only" if named else None
+    return None if "sysid" in data else f"{name}: required key 'sysid' is missing"
+
+
 def read_command(payload: bytes) -> Command | str:
-    """A command ``{"command": "hold"}``, or what is wrong with it (one short line, the same for
+    """A command ``{"command": "hold"}`` or ``{"command": "takeover", "sysid": 3, "network":
+    0}`` (network 0 when left out), or what is wrong with it (one short line, the same for
     every payload wrong in the same way, so that it can be logged once per kind)."""
     data, problem = _json(payload)
     if problem is not None:
         return problem.split(":")[0]
     if not isinstance(data, dict):
         return "not a JSON object"
-    if set(data) != {"command"}:
-        return "keys other than exactly 'command'"
+    if (problem := _command_shape(data)) is not None:
+        return problem
+    vehicle = data["command"] in VEHICLE_COMMANDS
     try:
-        return Command.model_validate(data, strict=True)
-    except ValidationError:
-        return "unknown command (expected start, hold, resume or abort)"
+        command = Command.model_validate({"network": 0, **data} if vehicle else data, strict=True)
+    except ValidationError as exc:
+        where = str(exc.errors()[0]["loc"][0])
+        return f"{where}: must be {FIELD_RULES.get(where, 'valid')}"
+    nulls = [k for k in ("sysid", "network") if vehicle and getattr(command, k) is None]
+    return f"{nulls[0]}: must be {FIELD_RULES[nulls[0]]}" if nulls else command

@@ -41,7 +41,9 @@ EventKind = Literal[
     "mission_state",
 ]
 
-CommandName = Literal["start", "hold", "resume", "abort"]
+CommandName = Literal["start", "hold", "resume", "abort", "takeover", "release"]
+VEHICLE_COMMANDS = ("takeover", "release")
+"""The commands for one vehicle, named by ``sysid`` (and ``network``, 0 by default)."""
 
 MissionId = Annotated[
     str, StringConstraints(min_length=1, max_length=128, pattern=r"^[A-Za-z0-9_.:@-]+$")
@@ -245,13 +247,32 @@ class MissionStatus(_Payload):
     )
 
 
+SystemId = Annotated[int, Field(ge=1, le=254)]
+
+
 class Command(_Payload):
     """An operator's order, on ``command``: ``start`` the queued mission, ``hold`` every UAV,
-    ``resume`` the guidance, ``abort``: return and land."""
+    ``resume`` the guidance, ``abort``: return and land; ``takeover`` one vehicle (swarmd
+    holds it in HOLD and stops flying it) and ``release`` it (swarmd flies it back into the
+    swarm), named by ``sysid`` and ``network``."""
 
-    model_config = ConfigDict(json_schema_extra={"examples": [{"command": "hold"}]})
+    model_config = ConfigDict(
+        json_schema_extra={
+            "examples": [
+                {"command": "hold"},
+                {"command": "takeover", "sysid": 3, "network": 0},
+                {"command": "release", "sysid": 3},
+            ]
+        }
+    )
 
     command: CommandName = Field(description="The order.")
+    sysid: SystemId | None = Field(
+        default=None, description="takeover and release only (required): the vehicle's system id."
+    )
+    network: Count | None = Field(
+        default=None, description="takeover and release only: the vehicle's network (default 0)."
+    )
 
 
 class CommandStatus(_Payload):
@@ -262,6 +283,13 @@ class CommandStatus(_Payload):
             "examples": [
                 {"command": "hold", "state": "accepted", "error": ""},
                 {"command": None, "state": "rejected", "error": "command: not valid JSON"},
+                {
+                    "command": "takeover",
+                    "state": "rejected",
+                    "error": "command: takeover sysid 3 (network 0): already held over MQTT",
+                    "sysid": 3,
+                    "network": 0,
+                },
             ]
         }
     )
@@ -269,6 +297,8 @@ class CommandStatus(_Payload):
     command: CommandName | None = Field(description="The order (null: none could be read).")
     state: Literal["accepted", "rejected"] = Field(description="Taken, or not.")
     error: str = Field(default="", description="Why not, led by 'command:'.")
+    sysid: int | None = Field(default=None, description="The vehicle ordered (takeover, release).")
+    network: int | None = Field(default=None, description="Its network (takeover, release).")
 
 
 Outbound = SwarmStatus | Summary | VehicleState | Event | MissionStatus | CommandStatus

@@ -16,7 +16,7 @@ import pytest
 from swarmd.errors import MissionError
 from swarmd.mission import Mission, mission_from_data
 from swarmd.mqtt.bridge import MqttBridge
-from swarmd.mqtt.payloads import CommandName, Event, Summary, VehicleState
+from swarmd.mqtt.payloads import Command, CommandName, Event, Summary, VehicleState
 from swarmd.mqtt.settings import MqttSettings
 from tests.integration.mosquitto import (
     USERS,
@@ -57,8 +57,8 @@ class Daemon:
         self.uploads.append((upload_id, mission))
         return "queued"
 
-    def on_command(self, name: CommandName) -> None:
-        self.commands.append(name)
+    def on_command(self, command: Command) -> None:
+        self.commands.append(command.command)
 
 
 def bridge(url: str, swarm_id: str, daemon: Daemon | None = None, **options: Any) -> MqttBridge:

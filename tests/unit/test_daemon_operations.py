@@ -7,11 +7,25 @@ import numpy as np
 import pytest
 
 from swarmd.daemon.contacts import Picture
-from swarmd.daemon.operations import End, Note, Operations, Pause, Resume, View, Wake, Warn
+from swarmd.daemon.operations import (
+    End,
+    Note,
+    Operations,
+    Pause,
+    Release,
+    Resume,
+    Take,
+    Vehicle,
+    View,
+    Wake,
+    Warn,
+)
 from swarmd.daemon.sortie import Sortie
+from swarmd.daemon.takeover import HELD_AWAY, HELD_COMMANDED, HELD_PINNED
 from swarmd.daemon.tick import Carry, Snapshot
-from swarmd.errors import MissionError
+from swarmd.errors import CommandError, MissionError
 from swarmd.mission import fleet_poses
+from swarmd.mqtt.payloads import CommandName
 from tests.integration.small import small_mission
 
 FLYING = View("first", "flying", False)
@@ -69,6 +83,40 @@ def test_an_upload_is_queued_or_flown_now_and_refused_without_serve() -> None:
     big = small_mission("big", 3.0, count=300)
     with pytest.raises(MissionError, match=r"fleet.count: must be <= 254, got 300"):
         ops().upload("e", big, FLYING)
+
+
+def test_a_vehicle_is_taken_over_and_released_by_system_id() -> None:
+    free = Vehicle(2)
+    assert ops().vehicle("takeover", 0, 3, FLYING, free) == [
+        Note("MQTT command: takeover sysid 3 (network 0)"),
+        Take(2),
+    ]
+    assert ops().vehicle("takeover", 0, 3, HELD, free)[1:] == [Take(2)]
+    for held in (HELD_PINNED, HELD_COMMANDED, HELD_AWAY):  # an MQTT release frees any hold
+        assert ops().vehicle("release", 0, 3, FLYING, Vehicle(2, held))[1:] == [Release(2)]
+
+
+@pytest.mark.parametrize(
+    ("name", "network", "view", "found", "why"),
+    [
+        ("takeover", 1, FLYING, Vehicle(2), "this swarmd hears networks 0..0"),
+        ("takeover", 0, IDLE, Vehicle(2), "no mission in the air (idle)"),
+        ("release", 0, View("first", "starting", False), Vehicle(2), "no mission in the air"),
+        ("takeover", 0, FLYING, None, "no such vehicle heard"),
+        ("takeover", 0, FLYING, Vehicle(None), "not in the fleet flown (first)"),
+        ("takeover", 0, FLYING, Vehicle(2, terminated=True), "its flight is terminated"),
+        ("takeover", 0, FLYING, Vehicle(2, HELD_PINNED), "already held over MQTT"),
+        ("takeover", 0, FLYING, Vehicle(2, HELD_AWAY), "already held by an operator at a"),
+        ("release", 0, FLYING, Vehicle(2), "not held (the swarm flies it)"),
+        ("release", 0, FLYING, Vehicle(2, HELD_AWAY, streamed=True), "a ground station still"),
+    ],
+)
+def test_a_vehicle_command_that_cannot_be_is_refused_saying_why(
+    name: CommandName, network: int, view: View, found: Vehicle | None, why: str
+) -> None:
+    with pytest.raises(CommandError) as info:
+        ops().vehicle(name, network, 3, view, found)
+    assert str(info.value).startswith(f"{name} sysid 3 (network {network}): {why}")
 
 
 def test_a_tick_flies_the_network_and_leaves_out_a_vehicle_out_of_offboard() -> None:

@@ -9,11 +9,11 @@ from typing import Any
 
 import pytest
 
-from swarmd.errors import MissionError
+from swarmd.errors import CommandError, MissionError
 from swarmd.mission import Mission
 from swarmd.mqtt.bridge import MqttBridge
 from swarmd.mqtt.connection import Inbound
-from swarmd.mqtt.payloads import CommandName, Event, Summary, VehicleState
+from swarmd.mqtt.payloads import Command, CommandName, Event, Summary, VehicleState
 from swarmd.mqtt.settings import MqttSettings
 
 TINY: dict[str, Any] = {
@@ -41,10 +41,12 @@ class Daemon:
             raise RuntimeError("boom")
         return self.answer
 
-    def on_command(self, name: CommandName) -> None:
-        self.commands.append(name)
-        if name == "abort":
+    def on_command(self, command: Command) -> None:
+        self.commands.append(command.command)
+        if command.command == "abort":
             raise RuntimeError("boom")
+        if command.command == "release":
+            raise CommandError(f"release sysid {command.sysid} (network 0): not held")
 
 
 def bridge(daemon: Daemon | None = None, **options: Any) -> MqttBridge:
@@ -185,8 +187,11 @@ def test_retained_uploads_and_commands_act_not_but_are_answered_once() -> None:
 
 
 def command_answers(b: MqttBridge) -> list[dict[str, Any]]:
-    """Every command/status queued, oldest first."""
-    return [json.loads(p) for t, p in b.queued() if t == "swarmd/s/command/status"]
+    """Every command/status queued, oldest first (without the vehicle's sysid and network
+    when they are null: a command for the whole swarm)."""
+    answers = [json.loads(p) for t, p in b.queued() if t == "swarmd/s/command/status"]
+    vehicle = ("sysid", "network")
+    return [{k: v for k, v in a.items() if k not in vehicle or v is not None} for a in answers]
 
 
 def test_every_command_gets_an_answer() -> None:
@@ -197,7 +202,7 @@ def test_every_command_gets_an_answer() -> None:
     for payload in [b'{"command": "hold"}', b"hold", b'{"command": "land"}', b"[1]",
                     b'{"command": "abort"}']:  # fmt: skip
         b.handle(Inbound("swarmd/s/command", payload, False))
-    unknown = "command: unknown command (expected start, hold, resume or abort)"
+    unknown = "command: unknown command (expected start, hold, resume, abort, takeover or release)"
     assert command_answers(b) == [
         {"command": "hold", "state": "accepted", "error": ""},
         {"command": None, "state": "rejected", "error": "command: not valid JSON"},
@@ -261,7 +266,7 @@ def test_commands(caplog: pytest.LogCaptureFixture) -> None:
     assert b.counts.commands == 4
     assert b.counts.bad_commands == {
         "not valid JSON": 2,
-        "unknown command (expected start, hold, resume or abort)": 2,
+        "unknown command (expected start, hold, resume, abort, takeover or release)": 2,
     }
     bad_lines = [r for r in caplog.records if "bad command" in r.message]
     assert len(bad_lines) == 2  # once per kind
@@ -281,3 +286,18 @@ def test_set_mission_state() -> None:
     b = bridge()
     b.set_mission_state("tiny-1", "done")
     assert status(b) == {"id": "tiny-1", "state": "done", "errors": []}
+
+
+def test_a_vehicle_command_is_answered_naming_the_vehicle_and_a_refusal_says_why() -> None:
+    d = Daemon()
+    b = bridge(d)
+    for payload in [b'{"command": "takeover", "sysid": 3}',
+                    b'{"command": "release", "sysid": 3, "network": 0}']:  # fmt: skip
+        b.handle(Inbound("swarmd/s/command", payload, False))
+    assert command_answers(b) == [
+        {"command": "takeover", "state": "accepted", "error": "", "sysid": 3, "network": 0},
+        {"command": "release", "state": "rejected", "sysid": 3, "network": 0,
+         "error": "command: release sysid 3 (network 0): not held"},
+    ]  # fmt: skip
+    assert (b.counts.commands, b.counts.refused_commands, b.counts.callback_errors) == (2, 1, 0)
+    assert b.counts.bad_commands == {}

@@ -90,9 +90,20 @@ def test_envelope_and_mission_problems_together() -> None:
     assert result.problems[2] == "mission: required key 'fleet' is missing"
 
 
+EXPECTED = "expected start, hold, resume, abort, takeover or release"
+
+
 @pytest.mark.parametrize("name", ["start", "hold", "resume", "abort"])
 def test_commands(name: str) -> None:
     assert read_command(raw({"command": name})) == Command(command=name)  # type: ignore[arg-type]
+
+
+def test_a_vehicle_is_named_by_system_id_and_network_zero_by_default() -> None:
+    took = read_command(raw({"command": "takeover", "sysid": 3, "network": 1}))
+    assert took == Command(command="takeover", sysid=3, network=1)
+    assert read_command(raw({"command": "release", "sysid": 254})) == Command(
+        command="release", sysid=254, network=0
+    )
 
 
 @pytest.mark.parametrize(
@@ -101,10 +112,30 @@ def test_commands(name: str) -> None:
         (b"hold", "not valid JSON"),
         (b"\xfe", "not UTF-8 text"),
         (raw(["hold"]), "not a JSON object"),
-        (raw({}), "keys other than exactly 'command'"),
-        (raw({"command": "hold", "now": True}), "keys other than exactly 'command'"),
-        (raw({"command": "land"}), "unknown command (expected start, hold, resume or abort)"),
-        (raw({"command": 1}), "unknown command (expected start, hold, resume or abort)"),
+        (raw({}), "required key 'command' is missing"),
+        (raw({"command": "hold", "now": True}), "keys other than 'command', 'sysid' and 'network'"),
+        (raw({"command": "land"}), f"unknown command ({EXPECTED})"),
+        (raw({"command": 1}), f"unknown command ({EXPECTED})"),
+        (
+            raw({"command": "hold", "sysid": 3}),
+            "'sysid' and 'network' are for takeover and release only",
+        ),
+        (raw({"command": "takeover"}), "takeover: required key 'sysid' is missing"),
+        (raw({"command": "release", "network": 0}), "release: required key 'sysid' is missing"),
+        (raw({"command": "takeover", "sysid": 0}), "sysid: must be an integer in 1..254"),
+        (raw({"command": "takeover", "sysid": 255}), "sysid: must be an integer in 1..254"),
+        (raw({"command": "takeover", "sysid": "3"}), "sysid: must be an integer in 1..254"),
+        (raw({"command": "takeover", "sysid": True}), "sysid: must be an integer in 1..254"),
+        (raw({"command": "takeover", "sysid": 3.0}), "sysid: must be an integer in 1..254"),
+        (raw({"command": "takeover", "sysid": None}), "sysid: must be an integer in 1..254"),
+        (
+            raw({"command": "release", "sysid": 3, "network": -1}),
+            "network: must be an integer >= 0",
+        ),
+        (
+            raw({"command": "release", "sysid": 3, "network": None}),
+            "network: must be an integer >= 0",
+        ),
     ],
 )
 def test_bad_commands_have_a_kind(payload: bytes, kind: str) -> None:
