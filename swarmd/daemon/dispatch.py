@@ -82,17 +82,25 @@ class Dispatch:
         for a in vehicles:
             self.link.send_raw(network, a, frame)
         self.router.frames_to_vehicles += len(vehicles)
-        i = self.roster.index.get((network, target)) if target else None
-        s = self.current()
-        if i is None or i >= s.takeovers.state.size:
-            return
-        now = self.clock.now()
+        s, now, index = self.current(), self.clock.now(), self.roster.index
         if is_setpoint(msg):  # the operator flies it: swarmd sends it nothing (loop.py)
-            what: str | None = f"setpoints: {msg.get_type()}"
-            taken = s.takeovers.stream(i, now, hold=s.mission_t0 is not None)
-        else:
-            what = takeover(msg)
-            taken = what is not None and s.mission_t0 is not None and s.takeovers.take(i, now)
-        if taken:
-            text = f"taken over by an operator at {addr[0]}:{addr[1]} ({what}): held off"
-            self.journal.vehicle_event(i, text, gcs.WARNING, "taken_over")
+            streamed = f"setpoints: {msg.get_type()}"
+            if target == 0:  # a broadcast: to every vehicle of the network
+                hit = [i for (net, _), i in index.items() if net == network]
+            else:
+                hit = [i] if (i := index.get((network, target))) is not None else []
+            hold = s.mission_t0 is not None
+            for i in hit:
+                if i < s.takeovers.state.size and s.takeovers.stream(i, now, hold=hold):
+                    self._taken(i, addr, streamed)
+            return
+        i = index.get((network, target)) if target else None
+        if i is None or i >= s.takeovers.state.size or s.mission_t0 is None:
+            return
+        what = takeover(msg)
+        if what is not None and s.takeovers.take(i, now):
+            self._taken(i, addr, what)
+
+    def _taken(self, i: int, addr: Addr, what: str) -> None:
+        text = f"taken over by an operator at {addr[0]}:{addr[1]} ({what}): held off"
+        self.journal.vehicle_event(i, text, gcs.WARNING, "taken_over")

@@ -20,6 +20,7 @@ from swarmd.daemon.link import MavlinkLink
 from swarmd.daemon.roster import Roster
 from swarmd.daemon.settings import Status
 from swarmd.daemon.sortie import Sortie
+from swarmd.daemon.takeover import QUIET
 from swarmd.daemon.tick import Setpoints, Snapshot, TickOut, hold_setpoints
 from swarmd.mqtt.payloads import EventKind
 
@@ -87,7 +88,8 @@ class GuidanceLoop:
         r = self.roster
         offboard = r.custom_mode == protocol.OFFBOARD
         for i in s.takeovers.update(offboard, now):
-            self.on_change(i, "handed back to the swarm", gcs.INFO, "handed_back")
+            why = f"in OFFBOARD, no operator's setpoint for {QUIET:g} s"
+            self.on_change(i, f"handed back to the swarm ({why})", gcs.INFO, "handed_back")
         return Snapshot(
             t=k * s.mission.dt,
             elapsed=elapsed,

@@ -181,3 +181,21 @@ def test_a_takeover_is_noted_once_the_mission_flies() -> None:
         assert p.sortie.takeovers.free.tolist() == [True, False, True, True]
 
     with_dispatch(test, gcs=(GCS_ADDR,))
+
+
+def test_a_ground_stations_setpoints_take_their_vehicles_over_a_broadcast_all() -> None:
+    def test(p: Parts) -> None:
+        p.fleet.from_gcs(mav.velocity_setpoint(2, 0, 1.0, 0.0, 0.0))  # in bring-up
+        assert p.sortie.takeovers.free.all()  # swarmd's to bring up ...
+        assert p.sortie.takeovers.streamed(p.clock.now()).tolist() == [False, True, False, False]
+        p.sortie.start_clock(p.clock.now())  # ... though it streams nothing to it (loop.py)
+        p.fleet.from_gcs(mav.velocity_setpoint(2, 0, 1.0, 0.0, 0.0))
+        assert p.sortie.takeovers.free.tolist() == [True, False, True, True]
+        p.fleet.from_gcs(mav.velocity_setpoint(0, 0, 1.0, 0.0, 0.0))  # to every vehicle
+        assert not p.sortie.takeovers.free.any()
+        held = [e for e in p.sortie.events if "taken over" in e]
+        assert len(held) == FLEET  # each once
+        assert held[0].endswith("sysid 2 taken over by an operator at 127.0.0.9:14550 "
+                                "(setpoints: SET_POSITION_TARGET_LOCAL_NED): held off")  # fmt: skip
+
+    with_dispatch(test, gcs=(GCS_ADDR,))
