@@ -9,14 +9,14 @@ setpoint goes every dt to every vehicle in the stream.
 Vehicles come and go: one whose heartbeat or pose goes stale leaves the network; once fresh
 again, and back in OFFBOARD (swarmd flies it back there from whatever failsafe it chose), it
 rejoins with its guidance memory restarted at its pose. A vehicle that reports flight
-termination is out for good. One that an operator commands through swarmd (router.py) is held
-off until handed back in OFFBOARD (takeover.py).
+termination is out for good. One that an operator commands or streams setpoints to through
+swarmd (router.py), or takes over MQTT, is held off until released (takeover.py).
 
 Serving (`Settings.serve`): after its mission the daemon stays up, idle, and flies the missions
 uploaded over MQTT one after another, each with the first `fleet.count` vehicles heard
 (discovery never stops listening), from wherever they are. What MQTT asks (uploads, hold,
-resume, abort, start) is decided by operations.py, which answers with actions that
-orders.py carries out.
+resume, abort, start, takeover, release) is decided by operations.py, which answers with
+actions that orders.py carries out.
 
 `Daemon` wires the parts, each handed in or built once, and runs the sequence: the MAVLink link
 over a transport (link.py, transport.py), the roster of vehicles (roster.py), the flight
