@@ -10,7 +10,8 @@ import asyncio
 import contextlib
 import socket
 from collections import defaultdict
-from typing import Any
+from itertools import pairwise
+from typing import Any, cast
 
 import pytest
 
@@ -55,6 +56,7 @@ class Station:
         self.sock.setblocking(False)
         self.codec = mav.Codec(255, 190)
         self.heard: dict[str, list[mav.Message]] = defaultdict(list)
+        self.swarmd_seqs: list[int] = []  # of swarmd's own frames (255/191), in order
 
     def send(self, to: tuple[str, int], msg: mav.Message) -> None:
         self.sock.sendto(self.codec.encode(msg), to)
@@ -67,6 +69,8 @@ class Station:
                 return
             for msg in self.codec.parse(data).messages:
                 self.heard[msg.get_type()].append(msg)
+                if (msg.get_srcSystem(), msg.get_srcComponent()) == (255, 191):
+                    self.swarmd_seqs.append(cast(Any, msg).get_seq())
 
 
 def command(target: int, cmd: int, *params: float) -> mav.Message:
@@ -142,6 +146,14 @@ def test_the_station_sees_every_vehicle_under_its_own_id(flown: Any) -> None:
     swarmd = [m for m in station.heard["HEARTBEAT"] if m.get_srcSystem() == 255]
     assert swarmd
     assert all(m.type == mav.const("MAV_TYPE_ONBOARD_CONTROLLER") for m in swarmd)
+
+
+def test_swarmds_own_frames_reach_the_station_with_no_sequence_gap(flown: Any) -> None:
+    # Before, one counter numbered everything swarmd sent, and the station saw only its part.
+    station, _, _, _ = flown
+    seqs = station.swarmd_seqs
+    assert len(seqs) >= 5
+    assert [(b - a) % 256 for a, b in pairwise(seqs)] == [1] * (len(seqs) - 1)
 
 
 def test_threats_arrive_as_adsb_traffic_and_a_catch_as_statustext(flown: Any) -> None:
