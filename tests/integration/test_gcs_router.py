@@ -2,7 +2,9 @@
 QGroundControl on its own socket. It sees every vehicle under its own system id, the threats as
 ADSB traffic, the STATUSTEXT of a vehicle a predator catches and swarmd's per-vehicle swarm
 state; its return command reaches the addressed vehicle only, swarmd holds that vehicle off
-instead of flying it back, and takes it back when the operator switches it to OFFBOARD."""
+instead of flying it back, and takes it back when the operator switches it to OFFBOARD; its own
+setpoint stream to a vehicle swarmd flies takes that one over, and flies it alone; swarmd's own
+frames reach it with no gap in their sequence."""
 
 from __future__ import annotations
 
@@ -28,6 +30,7 @@ pytestmark = pytest.mark.integration
 
 SCALE = 5.0
 RTL, SET_MODE, OFFBOARD_MAIN = 20, 176, 6.0
+OPERATOR_U1 = 0.5  # m/s forward: the operator's setpoint, not the guidance's
 
 
 def mission() -> Mission:
@@ -120,6 +123,15 @@ async def scenario() -> tuple[Station, FleetHost, Daemon, dict[str, Any]]:
         await daemon.clock.sleep(3.0)
         seen["mode_handed_back"] = host.vehicles[1].state.mode
         seen["held_handed_back"] = int(daemon.sortie.takeovers.state[1])
+        # The operator's own offboard control of sysid 3, which swarmd flies: its setpoints.
+        three, samples = host.vehicles[2], []
+        for _ in range(60):  # 3 mission seconds at 20 Hz
+            station.send(swarmd, mav.velocity_setpoint(3, 0, OPERATOR_U1, 0.0, 0.0))
+            await daemon.clock.sleep(0.05)
+            samples.append(None if three.state.setpoint is None else three.state.setpoint.u1)
+        seen["operator_u1"] = samples
+        seen["mode_streamed"] = three.state.mode
+        seen["held_streamed"] = int(daemon.sortie.takeovers.state[2])
         daemon.stop("test", land=False)
         await asyncio.wait_for(flying, 60)
         station.pump()
@@ -195,3 +207,14 @@ def test_switching_back_to_offboard_hands_the_vehicle_back(flown: Any) -> None:
     events = "\n".join(daemon.sortie.events)
     assert "sysid 2 handed back to the swarm" in events
     assert events.index("sysid 2 handed back") < events.rindex("sysid 2 rejoined the network")
+
+
+def test_an_operators_own_setpoints_fly_the_vehicle_alone(flown: Any) -> None:
+    # Before, swarmd's setpoints went on beside the operator's, and the vehicle flew both.
+    _, _, daemon, seen = flown
+    flown_u1 = seen["operator_u1"][3:]  # any of swarmd's already on their way have landed
+    assert flown_u1 == [pytest.approx(OPERATOR_U1)] * len(flown_u1)
+    assert seen["mode_streamed"] is Mode.OFFBOARD
+    assert seen["held_streamed"] != HELD_NONE
+    events = "\n".join(daemon.sortie.events)
+    assert "sysid 3 taken over by an operator at 127.0.0.1:" in events
