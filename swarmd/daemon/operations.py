@@ -14,8 +14,9 @@ starting -> flying <-> held -> landing -> done | aborted, then idle while servin
 - takeover of one vehicle (by network and system id), flying or held: `Take` (swarmd holds it
   in HOLD and flies it no more, until released); release: `Release` (it is swarmd's again,
   flown back to OFFBOARD). Asked of a vehicle that cannot be (none such, not in the fleet,
-  terminated, already held, not held, flown by a ground station's setpoints) or with no
-  mission in the air, they are refused (`CommandError`, saying why) and change nothing.
+  terminated, never up, already held, not held, flown by a ground station's setpoints) or
+  with no mission in the air, they are refused (`CommandError`, saying why) and change
+  nothing.
 """
 
 from __future__ import annotations
@@ -97,6 +98,7 @@ class Vehicle:
     held: int = HELD_NONE  # takeover.HELD_*
     streamed: bool = False  # a ground station streams setpoints to it
     terminated: bool = False
+    flying: bool = True  # brought up at least once
 
 
 @dataclass(frozen=True, slots=True)
@@ -175,6 +177,8 @@ class Operations:
             raise CommandError(f"{who}: not in the fleet flown ({view.mission_id})")
         if found.terminated:
             raise CommandError(f"{who}: its flight is terminated")
+        if not found.flying:
+            raise CommandError(f"{who}: not flying (never brought up)")
         said = Note(f"MQTT command: {who}")
         if name == "takeover":
             if found.held == HELD_PINNED:

@@ -70,7 +70,8 @@ class Orders:
         if i is None or i >= s.takeovers.state.size:
             return Vehicle(None)
         streamed = bool(s.takeovers.streamed(self.journal.clock.now())[i])
-        return Vehicle(i, int(s.takeovers.state[i]), streamed, bool(r.terminated[i]))
+        held, terminated, flying = int(s.takeovers.state[i]), bool(r.terminated[i]), s.flying[i]
+        return Vehicle(i, held, streamed, terminated, bool(flying))
 
     def on_command(self, command: Command) -> None:
         """Carry out `command`; CommandError (nothing done) if it cannot be."""

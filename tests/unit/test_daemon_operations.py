@@ -105,6 +105,7 @@ def test_a_vehicle_is_taken_over_and_released_by_system_id() -> None:
         ("takeover", 0, FLYING, None, "no such vehicle heard"),
         ("takeover", 0, FLYING, Vehicle(None), "not in the fleet flown (first)"),
         ("takeover", 0, FLYING, Vehicle(2, terminated=True), "its flight is terminated"),
+        ("takeover", 0, FLYING, Vehicle(2, flying=False), "not flying (never brought up)"),
         ("takeover", 0, FLYING, Vehicle(2, HELD_PINNED), "already held over MQTT"),
         ("takeover", 0, FLYING, Vehicle(2, HELD_AWAY), "already held by an operator at a"),
         ("release", 0, FLYING, Vehicle(2), "not held (the swarm flies it)"),
