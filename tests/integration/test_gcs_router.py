@@ -2,7 +2,9 @@
 QGroundControl on its own socket. It sees every vehicle under its own system id, the threats as
 ADSB traffic, the STATUSTEXT of a vehicle a predator catches and swarmd's per-vehicle swarm
 state; its return command reaches the addressed vehicle only, swarmd holds that vehicle off
-instead of flying it back, and takes it back when the operator switches it to OFFBOARD."""
+instead of flying it back, and takes it back when the operator switches it to OFFBOARD; its own
+setpoint stream to a vehicle swarmd flies takes that one over, and flies it alone; swarmd's own
+frames reach it with no gap in their sequence."""
 
 from __future__ import annotations
 
@@ -10,7 +12,8 @@ import asyncio
 import contextlib
 import socket
 from collections import defaultdict
-from typing import Any
+from itertools import pairwise
+from typing import Any, cast
 
 import pytest
 
@@ -27,6 +30,7 @@ pytestmark = pytest.mark.integration
 
 SCALE = 5.0
 RTL, SET_MODE, OFFBOARD_MAIN = 20, 176, 6.0
+OPERATOR_U1 = 0.5  # m/s forward: the operator's setpoint, not the guidance's
 
 
 def mission() -> Mission:
@@ -55,6 +59,7 @@ class Station:
         self.sock.setblocking(False)
         self.codec = mav.Codec(255, 190)
         self.heard: dict[str, list[mav.Message]] = defaultdict(list)
+        self.swarmd_seqs: list[int] = []  # of swarmd's own frames (255/191), in order
 
     def send(self, to: tuple[str, int], msg: mav.Message) -> None:
         self.sock.sendto(self.codec.encode(msg), to)
@@ -67,6 +72,8 @@ class Station:
                 return
             for msg in self.codec.parse(data).messages:
                 self.heard[msg.get_type()].append(msg)
+                if (msg.get_srcSystem(), msg.get_srcComponent()) == (255, 191):
+                    self.swarmd_seqs.append(cast(Any, msg).get_seq())
 
 
 def command(target: int, cmd: int, *params: float) -> mav.Message:
@@ -116,6 +123,15 @@ async def scenario() -> tuple[Station, FleetHost, Daemon, dict[str, Any]]:
         await daemon.clock.sleep(3.0)
         seen["mode_handed_back"] = host.vehicles[1].state.mode
         seen["held_handed_back"] = int(daemon.sortie.takeovers.state[1])
+        # The operator's own offboard control of sysid 3, which swarmd flies: its setpoints.
+        three, samples = host.vehicles[2], []
+        for _ in range(60):  # 3 mission seconds at 20 Hz
+            station.send(swarmd, mav.velocity_setpoint(3, 0, OPERATOR_U1, 0.0, 0.0))
+            await daemon.clock.sleep(0.05)
+            samples.append(None if three.state.setpoint is None else three.state.setpoint.u1)
+        seen["operator_u1"] = samples
+        seen["mode_streamed"] = three.state.mode
+        seen["held_streamed"] = int(daemon.sortie.takeovers.state[2])
         daemon.stop("test", land=False)
         await asyncio.wait_for(flying, 60)
         station.pump()
@@ -142,6 +158,14 @@ def test_the_station_sees_every_vehicle_under_its_own_id(flown: Any) -> None:
     swarmd = [m for m in station.heard["HEARTBEAT"] if m.get_srcSystem() == 255]
     assert swarmd
     assert all(m.type == mav.const("MAV_TYPE_ONBOARD_CONTROLLER") for m in swarmd)
+
+
+def test_swarmds_own_frames_reach_the_station_with_no_sequence_gap(flown: Any) -> None:
+    # Before, one counter numbered everything swarmd sent, and the station saw only its part.
+    station, _, _, _ = flown
+    seqs = station.swarmd_seqs
+    assert len(seqs) >= 5
+    assert [(b - a) % 256 for a, b in pairwise(seqs)] == [1] * (len(seqs) - 1)
 
 
 def test_threats_arrive_as_adsb_traffic_and_a_catch_as_statustext(flown: Any) -> None:
@@ -172,7 +196,8 @@ def test_a_return_command_reaches_only_its_vehicle_and_is_not_undone(flown: Any)
     assert {m.get_srcSystem() for m in acks} == {2}
     assert acks[0].result == 0
     events = "\n".join(daemon.sortie.events)
-    assert "sysid 2 taken over by an operator (NAV_RETURN_TO_LAUNCH)" in events
+    assert "sysid 2 taken over by an operator at 127.0.0.1:" in events
+    assert "(NAV_RETURN_TO_LAUNCH): held off" in events
 
 
 def test_switching_back_to_offboard_hands_the_vehicle_back(flown: Any) -> None:
@@ -182,3 +207,14 @@ def test_switching_back_to_offboard_hands_the_vehicle_back(flown: Any) -> None:
     events = "\n".join(daemon.sortie.events)
     assert "sysid 2 handed back to the swarm" in events
     assert events.index("sysid 2 handed back") < events.rindex("sysid 2 rejoined the network")
+
+
+def test_an_operators_own_setpoints_fly_the_vehicle_alone(flown: Any) -> None:
+    # Before, swarmd's setpoints went on beside the operator's, and the vehicle flew both.
+    _, _, daemon, seen = flown
+    flown_u1 = seen["operator_u1"][3:]  # any of swarmd's already on their way have landed
+    assert flown_u1 == [pytest.approx(OPERATOR_U1)] * len(flown_u1)
+    assert seen["mode_streamed"] is Mode.OFFBOARD
+    assert seen["held_streamed"] != HELD_NONE
+    events = "\n".join(daemon.sortie.events)
+    assert "sysid 3 taken over by an operator at 127.0.0.1:" in events
