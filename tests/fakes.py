@@ -5,7 +5,9 @@
   does what it was told at once (arm, take off to the altitude, change mode, return and land),
   flies the velocity setpoints it gets while in OFFBOARD, and streams HEARTBEAT,
   GLOBAL_POSITION_INT, ATTITUDE and EXTENDED_SYS_STATE. Every message swarmd sends to a vehicle
-  is kept in `log`, parsed, in order.
+  is kept in `log`, parsed, in order. Faults, per vehicle: `ignore` (a command id ignored, no
+  ack, its next n times), `silent` (sends nothing, does nothing: a dead link or process),
+  `terminated` (its heartbeat says flight termination).
 - `RecordingBridge`: the real MQTT bridge (swarmd.mqtt.bridge: upload and command parsing,
   verdicts) without a broker: what it would publish is kept in `published`.
 
@@ -18,6 +20,7 @@ import asyncio
 import contextlib
 import json
 import math
+from collections import Counter
 from collections.abc import Awaitable, Callable
 from dataclasses import dataclass, field
 from types import TracebackType
@@ -61,6 +64,9 @@ class Vehicle:
     yaw_rate_cw: float = 0.0  # rad/s clockwise
     codec: mav.Codec = field(init=False)
     boot_ms: int = 1
+    ignore: Counter[int] = field(default_factory=Counter)  # command id -> times to ignore it
+    silent: bool = False  # nothing sent, nothing done: its link (or process) is dead
+    terminated: bool = False  # its heartbeat says MAV_STATE_FLIGHT_TERMINATION
 
     def __post_init__(self) -> None:
         self.codec = mav.Codec(self.sysid, protocol.AUTOPILOT)
@@ -118,6 +124,8 @@ class ScriptedFleet:
             return
         for msg in self._parser.parse(d.data).messages:
             self.log.append(Received(v.sysid, msg))
+            if v.silent:
+                continue
             kind = msg.get_type()
             if kind == "SET_POSITION_TARGET_LOCAL_NED":
                 v.forward, v.yaw_rate_cw = mav.flt(msg, "vx"), mav.flt(msg, "yaw_rate")
@@ -129,6 +137,9 @@ class ScriptedFleet:
     def _command(self, v: Vehicle, msg: mav.Message) -> None:
         command = mav.integer(msg, "command")
         p = [mav.flt(msg, f"param{k}") for k in range(1, 8)]
+        if v.ignore[command] > 0:
+            v.ignore[command] -= 1
+            return
         if command == protocol.CMD_ARM:
             v.armed = p[0] == 1.0
         elif command == protocol.CMD_TAKEOFF:
@@ -147,6 +158,8 @@ class ScriptedFleet:
     # What the vehicles send ---------------------------------------------------------------
 
     def _send(self, v: Vehicle, msg: mav.Message) -> None:
+        if v.silent:
+            return
         self.transport.inject(0, v.addr, v.codec.encode(msg))
 
     def send(self, sysid: int, msg: mav.Message) -> None:
@@ -182,7 +195,8 @@ class ScriptedFleet:
             mav.build(
                 "HEARTBEAT", type=mav.const("MAV_TYPE_QUADROTOR"),
                 autopilot=mav.const("MAV_AUTOPILOT_PX4"), base_mode=base, custom_mode=v.mode,
-                system_status=mav.const("MAV_STATE_ACTIVE"), mavlink_version=3,
+                system_status=protocol.FLIGHT_TERMINATION if v.terminated
+                else mav.const("MAV_STATE_ACTIVE"), mavlink_version=3,
             ),
             mav.build(
                 "GLOBAL_POSITION_INT", time_boot_ms=v.boot_ms, lat=round(float(lat) * 1e7),

@@ -146,7 +146,7 @@ def print_summary(result: LiveResult, mission: Mission, written: list[Path]) -> 
 def _exit_code(ended: str) -> int:
     if ended == "signal SIGINT":
         return EXIT_INTERRUPTED
-    if ended in ("fleet lost", "not started") or ended.startswith("internal error"):
+    if ended == "not started" or ended.startswith(("fleet lost", "lost its clock", "internal")):
         return EXIT_FAILURE
     return EXIT_OK
 

@@ -13,8 +13,10 @@ termination is out for good. One that an operator commands through swarmd (route
 off until handed back in OFFBOARD (takeover.py).
 
 Serving (`Settings.serve`): after its mission the daemon stays up, idle, and flies the missions
-uploaded over MQTT one after another, each with the first `fleet.count` vehicles heard
-(discovery never stops listening), from wherever they are. What MQTT asks (uploads, hold,
+uploaded over MQTT one after another, each with the first `fleet.count` vehicles heard that
+can fly (discovery never stops listening; terminated and silent ones are left out and said, a
+mission short of vehicles flies with those it has, one with none is aborted saying so), from
+wherever they are. What MQTT asks (uploads, hold,
 resume, abort, start) is decided by operations.py, which answers with actions that
 orders.py carries out.
 
@@ -133,9 +135,17 @@ class Daemon:
         self.pilot = pilot = Pilot(roster, self.commander, clock, self._start_stream)
         self.muster = Muster(settings, roster, pilot, link, journal, lambda: self.bridge)
         self.supervisor = Supervisor(
-            clock, roster, pilot, journal, current, link_timeout=settings.link_timeout
+            clock, roster, pilot, journal, current, self.stop, link_timeout=settings.link_timeout
         )
-        self.finish = Finish(clock, roster, pilot, link, journal, hold_s=settings.hold_s)
+        self.finish = Finish(
+            clock,
+            roster,
+            pilot,
+            link,
+            journal,
+            hold_s=settings.hold_s,
+            link_timeout=settings.link_timeout,
+        )
         self.ops = Operations(settings.serve, settings.networks, settings.ids_per_network)
         self.wake = asyncio.Event()  # a mission was queued, or `start`, or a shutdown
         self.orders = Orders(
@@ -229,7 +239,7 @@ class Daemon:
                     if nxt is None:
                         break
                     self._begin(nxt.mission, nxt.id)
-                    self.muster.assign(self.sortie, "heard")
+                    self.muster.assign(self.sortie, "heard", fit=True)
             finally:
                 for task in background:
                     task.cancel()

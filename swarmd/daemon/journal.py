@@ -75,15 +75,18 @@ class Journal:
             "wrong_address, said once)", where, addr[0], addr[1], known[0], known[1],
         )  # fmt: skip
 
-    def phase(self, phase: MissionPhase) -> None:
-        """The mission's phase, published; its final state to the mission's status too."""
+    def phase(self, phase: MissionPhase, reasons: tuple[str, ...] = ()) -> None:
+        """The mission's phase, published; its final state to the mission's status too, an
+        `aborted` with its reasons (never none: the mission's `ended` at least)."""
         s = self.current()
         s.phase = phase
+        if phase == "aborted" and not reasons:
+            reasons = (s.ended or "aborted",)
         if s.publisher is None:
             return
         s.publisher.phase(s.t, phase, self.roster.size)
         if phase in ("done", "aborted"):
-            s.publisher.bridge.set_mission_state(s.mission_id, phase)
+            s.publisher.bridge.set_mission_state(s.mission_id, phase, reasons)
 
     def vehicle_text(self, index: int, severity: int, text: str) -> None:
         """A vehicle's STATUSTEXT: its warnings and worse are worth a line; its chatter

@@ -1,8 +1,11 @@
 """The fleet gathered for a mission: discovered by heartbeat (until the mission's fleet.count
-answered, or discovery_timeout), the mission's vehicles chosen from those heard (roster.py) and
-given the mission's per-vehicle state, then every one brought up (flight.py: rates, arm,
-takeoff, setpoint stream, OFFBOARD) at once. A vehicle that fails is left out and said why; a
-mission with none up is a LinkError."""
+answered, or discovery_timeout), the mission's vehicles chosen from those heard (roster.py; for a
+served mission, from those that can fly: not terminated, a heartbeat within the link timeout;
+those that cannot are said, and a mission short of vehicles flies with those it has) and given
+the mission's per-vehicle state, then every one brought up (flight.py: rates, arm, takeoff,
+setpoint stream, OFFBOARD) at once.
+A vehicle that fails is said why and tried again while the mission flies (supervisor.py); a
+mission with none up, or none that can fly, is a LinkError that says why."""
 
 from __future__ import annotations
 
@@ -14,7 +17,7 @@ from swarmd.daemon.gcs import GcsReporter
 from swarmd.daemon.journal import Journal, log
 from swarmd.daemon.link import MavlinkLink
 from swarmd.daemon.publish import Publisher
-from swarmd.daemon.roster import Roster
+from swarmd.daemon.roster import Roster, label_of
 from swarmd.daemon.settings import Settings
 from swarmd.daemon.sortie import Sortie
 from swarmd.errors import LinkError
@@ -64,11 +67,16 @@ class Muster:
             )
         self.assign(s, "answered")
 
-    def assign(self, s: Sortie, heard: str) -> None:
-        """The mission's fleet is set from the vehicles heard: per-vehicle state, and say who
-        flies."""
-        extra = self.roster.assign(s.mission.fleet.count)
+    def assign(self, s: Sortie, heard: str, *, fit: bool = False) -> None:
+        """The mission's fleet is set from the vehicles heard (`fit`: only from those that can
+        fly now): per-vehicle state, and say who flies. The first mission's fleet is the one
+        that answered discovery, every one just heard: a terminated one among them fails its
+        bring-up, and is reported with the others that did."""
+        now = self.pilot.clock.now()
+        unfit = self.roster.unfit(now, self.s.link_timeout) if fit else {}
+        extra = self.roster.assign(s.mission.fleet.count, unfit)
         n, want, j = self.roster.size, s.mission.fleet.count, self.journal
+        s.unfit = {label_of(k): why for k, why in unfit.items()}
         keys = self.roster.keys
         bridge = self.bridge()
         publisher = None if bridge is None else Publisher(bridge, s.mission_id, keys)
@@ -76,7 +84,10 @@ class Muster:
         j.phase("starting")
         if extra:
             j.event(f"{len(extra)} vehicles beyond the mission's {want} left out: {extra}")
-        if n < want:
+        if unfit and n < want:
+            cannot = "; ".join(f"{k}: {why}" for k, why in s.unfit.items())
+            j.event(f"only {n} of {want} vehicles can fly; flying with them; cannot: {cannot}")
+        elif n < want:
             j.event(f"only {n} of {want} vehicles {heard}; flying with them")
         else:
             j.event(f"{s.mission_id}: {n} vehicles")
@@ -84,6 +95,9 @@ class Muster:
     async def bring_up_all(self, s: Sortie) -> None:
         """Every vehicle of the fleet up and in OFFBOARD, at once; LinkError if none is."""
         plan = bring_up_plan(s.mission)
+        if self.roster.size == 0:
+            why = "; ".join(f"{k}: {v}" for k, v in s.unfit.items()) or "none heard"
+            raise LinkError(f"no vehicle can fly: {why}")
 
         async def one(i: int) -> None:
             try:

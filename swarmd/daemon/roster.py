@@ -17,7 +17,7 @@ What is done with odd input:
 - from a system id that is not in the fleet (another ground station, a vehicle that appeared
   after discovery, a component other than the autopilot): not used, counted (`unknown_system`,
   `other_component`); a vehicle's heartbeat still makes it a candidate for the next mission's
-  fleet (`assign`);
+  fleet (`assign`), unless it is terminated or silent (`unfit`);
 - a position or attitude whose time_boot_ms is not newer than the last one used from that
   vehicle: discarded as out of order or duplicated (`out_of_order`), unless it is more than
   REBOOT_JUMP older, which is a reboot: used, and the vehicle's clock restarts there;
@@ -31,7 +31,7 @@ from __future__ import annotations
 
 import math
 from collections import Counter
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Collection, Mapping
 from dataclasses import dataclass, field
 from types import MappingProxyType
 
@@ -90,6 +90,7 @@ class Candidate:
     first: float
     last: float  # its newest heartbeat
     heard: float = -math.inf  # its newest authentic frame from `addr`
+    terminated: bool = False  # a heartbeat of its said flight termination: for good
 
 
 class Roster:
@@ -143,17 +144,29 @@ class Roster:
 
     # Discovery ---------------------------------------------------------------------------
 
-    def assign(self, count: int) -> list[Key]:
-        """Close discovery: the first `count` vehicles by (network, system id) become fleet
-        indices 0..n-1 (sim_autopilot's layout, so index i is the mission's UAV i). Returns
-        the keys of vehicles heard but left out (more than the mission's fleet).
+    def unfit(self, now: float, link_timeout: float) -> dict[Key, str]:
+        """The vehicles heard that cannot fly a mission now, and why: terminated, or no
+        heartbeat within `link_timeout`."""
+        out: dict[Key, str] = {}
+        for k, c in sorted(self.candidates.items()):
+            if c.terminated:
+                out[k] = "terminated"
+            elif now - c.last > link_timeout:
+                out[k] = f"not heard for {now - c.last:.1f} s"
+        return out
+
+    def assign(self, count: int, exclude: Collection[Key] = ()) -> list[Key]:
+        """Close discovery: the first `count` vehicles by (network, system id), of those not
+        in `exclude` (see `unfit`), become fleet indices 0..n-1 (sim_autopilot's layout, so
+        index i is the mission's UAV i). Returns the keys of vehicles heard but left out (more
+        than the mission's fleet).
 
         Called again for a later mission, it picks from every vehicle heard so far (heartbeats
         keep being heard after discovery), and a vehicle already in the fleet keeps what is
         known of it: its newest telemetry stays valid across the change."""
         before = {k: (i, self.addr[i]) for k, i in self.index.items()}
         old = {name: getattr(self, name) for name in _STATE}
-        ordered = sorted(self.candidates)
+        ordered = sorted(k for k in self.candidates if k not in exclude)
         self.keys = ordered[:count]
         self.index = {k: i for i, k in enumerate(self.keys)}
         self._alloc(len(self.keys))
@@ -176,8 +189,7 @@ class Roster:
 
     def label(self, index: int) -> str:
         """How a vehicle is named in messages: 'sysid 4' (and its network when not 0)."""
-        network, sysid = self.keys[index]
-        return f"sysid {sysid}" if network == 0 else f"sysid {sysid} (network {network})"
+        return label_of(self.keys[index])
 
     # Inbound -----------------------------------------------------------------------------
 
@@ -212,7 +224,8 @@ class Roster:
         c = self.candidates.get(key)
         if c is None:
             if beat and authentic:
-                self.candidates[key] = Candidate(addr, now, now, now)
+                dead = mav.integer(msg, "system_status") == protocol.FLIGHT_TERMINATION
+                self.candidates[key] = Candidate(addr, now, now, now, dead)
             return True  # a system id not heard of: no one's belief to protect
         if addr != c.addr:
             if not authentic or now - c.heard <= self.rebind_after:
@@ -231,6 +244,7 @@ class Roster:
             c.heard = now
             if beat:
                 c.last = now
+                c.terminated |= mav.integer(msg, "system_status") == protocol.FLIGHT_TERMINATION
         return True
 
     def _heartbeat(self, i: int, msg: mav.Message, now: float) -> None:
@@ -375,6 +389,13 @@ _STATE = (
     "attitude_t",
     "attitude_ms",
 )
+
+
+def label_of(key: Key) -> str:
+    """How a vehicle, in the fleet or not, is named in messages: 'sysid 4' (and its network
+    when not 0)."""
+    network, sysid = key
+    return f"sysid {sysid}" if network == 0 else f"sysid {sysid} (network {network})"
 
 
 def _is_vehicle(msg: mav.Message) -> bool:

@@ -60,10 +60,14 @@ class Sortie:
     timing: Timing = field(default_factory=Timing)
     events: list[str] = field(default_factory=list)
     failures: dict[str, str] = field(default_factory=dict)  # vehicle label -> why it never flew
-    recovering: set[int] = field(default_factory=set)
-    retry_at: dict[int, float] = field(default_factory=dict)
+    unfit: dict[str, str] = field(default_factory=dict)  # vehicle label -> why not chosen
+    recovering: set[int] = field(default_factory=set)  # a recovery or bring-up try under way
+    retry_at: dict[int, float] = field(default_factory=dict)  # clock time of its next try
+    bring_up_tries: dict[int, int] = field(default_factory=dict)  # of a vehicle not up yet
     tasks: set[asyncio.Task[None]] = field(default_factory=set)  # procedures beside the loop
     carry: Carry | None = None  # the guidance's memory, from the first tick on
+    verdict: tuple[MissionPhase, tuple[str, ...]] | None = None  # once ended (finish.py)
+    landed: int | None = None  # vehicles that reported landing at the end, if any landed
     recorder: Recorder | None = None
     acc: MetricsAccumulator | None = None
     est: EstimationAccumulator | None = None

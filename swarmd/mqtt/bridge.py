@@ -146,10 +146,12 @@ class MqttBridge:
             return
         self._put(_Out(self.topic(suffix), data, topic.qos, topic.retained))
 
-    def set_mission_state(self, mission_id: str, state: MissionState) -> None:
-        """Publish a later state of an accepted upload (flying, done, aborted) on
+    def set_mission_state(
+        self, mission_id: str, state: MissionState, errors: Iterable[str] = ()
+    ) -> None:
+        """Publish a later state of an accepted upload (flying, done, aborted: with why) on
         mission/status."""
-        self.publish(MissionStatus(id=mission_id, state=state))
+        self.publish(MissionStatus(id=mission_id, state=state, errors=tuple(errors)))
 
     def _put(self, out: _Out) -> None:
         if self._closing.is_set() and self._task is not None and self._task.done():

@@ -239,7 +239,9 @@ class MissionStatus(_Payload):
     id: str | None = Field(description="The upload's id (null: it had none that could be read).")
     state: MissionState = Field(description="Verdict or fate.")
     errors: tuple[str, ...] = Field(
-        default=(), description="Why it was rejected: one line per problem, led by its JSON path."
+        default=(),
+        description="Why it was rejected (one line per problem, led by its JSON path) or "
+        "aborted (one line per reason).",
     )
 
 
