@@ -105,7 +105,8 @@ class Muster:
                 s.flying[i] = True
             except FlightError as exc:
                 s.failures[self.roster.label(i)] = str(exc)
-                self.journal.event(f"{self.roster.label(i)}: not flying: {exc}")
+                again = "" if self.roster.terminated[i] else "; tried again while the mission flies"
+                self.journal.event(f"{self.roster.label(i)}: not flying: {exc}{again}")
 
         await asyncio.gather(*(one(i) for i in range(self.roster.size)))
         if not s.flying.any():

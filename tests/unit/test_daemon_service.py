@@ -102,7 +102,9 @@ def test_abort_returns_every_vehicle_and_the_queue_waits_for_start(
     assert aborted.metrics["ended"] == "command abort"
     assert (next_id, flown.metrics["ended"]) == ("next-1", "duration")
     assert h.mqtt.verdicts("first") == ["flying", "aborted"]
+    assert h.mqtt.status("first")[-1].errors == ("command abort",)  # an aborted says why
     assert h.mqtt.verdicts("next-1") == ["queued", "flying", "done"]
+    assert h.mqtt.status("next-1")[-1].errors == ()
 
 
 def test_start_ends_the_mission_flying_holding_and_flies_the_next_from_the_air(
@@ -135,6 +137,7 @@ def test_start_ends_the_mission_flying_holding_and_flies_the_next_from_the_air(
     assert flown.metrics["ended"] == "duration"
     assert flown.metrics["vehicles_flown"] == FLEET
     assert h.mqtt.verdicts("first") == ["flying", "aborted"]
+    assert h.mqtt.status("first")[-1].errors == ("superseded by start",)
     assert h.mqtt.verdicts("next-1") == ["queued", "flying", "done"]
     assert ("first", "landing") not in h.mqtt.phases()
     assert "left the network" not in "\n".join(flown.events)
