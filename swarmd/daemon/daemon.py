@@ -1,10 +1,12 @@
 """The live daemon: the paper's guidance flying MAVLink vehicles.
 
 Phases: discover the fleet by heartbeat; bring every vehicle up (rates, arm, takeoff, setpoint
-stream, OFFBOARD) concurrently; fly the mission, one guidance tick per mission dt on the newest
-telemetry (loop.py, tick.py); end (gathered on the target, the mission's duration, the fleet
-lost, or a signal): hold, then land (a signal: hold only). From the first bring-up on, a
-setpoint goes every dt to every vehicle in the stream.
+stream, OFFBOARD) concurrently, one that fails tried again with backoff while the mission flies;
+fly the mission, one guidance tick per mission dt on the newest telemetry (loop.py, tick.py);
+end (gathered on the target, the mission's duration, the fleet lost, or a signal): hold, then
+land (a signal: hold only), and the verdict, `done` or `aborted` with its reasons (finish.py:
+a lost fleet or a lost clock is not done). From the first bring-up on, a setpoint goes every dt
+to every vehicle in the stream.
 
 Vehicles come and go: one whose heartbeat or pose goes stale leaves the network; once fresh
 again, and back in OFFBOARD (swarmd flies it back there from whatever failsafe it chose), it
