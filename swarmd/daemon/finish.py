@@ -137,8 +137,10 @@ class Finish:
             return
         j.event(f"mission ended ({s.ended}): holding {len(up)} vehicles")
         await asyncio.gather(*(j.attempt(i, pilot.hold(i)) for i in up))
-        if not s.land:
-            j.phase("held" if final == "done" else final, reasons)
+        if not s.land:  # left holding, on an operator's word: neither done nor aborted
+            final = "held" if final == "done" else final
+            s.verdict = final, reasons
+            j.phase(final, reasons)
             return
         j.phase("landing")
         await self.clock.sleep(self.hold_s)

@@ -231,5 +231,6 @@ def test_a_ground_station_takeover_is_left_alone_until_handed_back(
     assert "sysid 2 handed back to the swarm" in events
     assert [e.vehicle for e in h.mqtt.events("left_network")] == [1]
     assert [e.vehicle for e in h.mqtt.events("rejoined_network")][-1] == 1
+    assert h.done[0][1].metrics["verdict"] == "held"  # left holding: neither done nor aborted
     assert h.fleet.to_gcs  # the fleet's traffic went to the ground station too
     assert all(d.addr == GCS_ADDR for d in h.fleet.to_gcs)
