@@ -78,6 +78,22 @@ def test_a_queued_mission_with_no_vehicle_that_can_fly_is_aborted_saying_why(
     assert h.done[1][1].metrics["vehicles_flown"] == 0
 
 
+def test_a_queued_mission_none_of_whose_vehicles_comes_up_is_aborted_saying_why(
+    daemon_harness: type[Harness],
+) -> None:
+    async def script(h: Harness) -> None:
+        await h.until(lambda: len(h.done) == 1, "the first mission ends, landed")
+        for v in h.fleet.vehicles:
+            v.ignore[protocol.CMD_TAKEOFF] = 3  # every try of the next bring-up's TAKEOFF
+        h.mqtt.upload("next-1", small_mission_data("next", 3.0))
+        await h.until(lambda: len(h.done) == 2, "the next mission ends")
+
+    h = daemon_harness(small_mission("first", 1.0), serve=True).fly(script)
+    (why,) = aborted_status(h, "next-1")
+    assert why.startswith("not flown: no vehicle reached OFFBOARD: sysid 1: TAKEOFF: no ack")
+    assert h.done[1][1].metrics["ended"] == why
+
+
 # False successes ----------------------------------------------------------------------------
 
 
