@@ -43,6 +43,7 @@ from swarmd.mqtt.payloads import MissionPhase
 
 # Why a mission may end that makes it aborted rather than done.
 ABORTED = ("signal", "internal error", "superseded", "not flown", "fleet lost", "command abort")
+LANDED_WAIT = 3.0  # mission seconds for the landed state of a vehicle whose landing succeeded
 ALL_TERMINATED = "fleet lost"  # what the tick says when every vehicle flown is terminated
 
 Verdict = tuple[MissionPhase, tuple[str, ...]]
@@ -132,7 +133,8 @@ class Finish:
         if s.return_home:  # abort: straight back to where each took off, and land there
             j.event(f"mission aborted ({s.ended}): {len(up)} vehicles return and land")
             j.phase("landing")
-            self.landed(s, up, await asyncio.gather(*(_outcome(pilot.return_home(i)) for i in up)))
+            failed = await asyncio.gather(*(_outcome(pilot.return_home(i)) for i in up))
+            await self.landed(s, up, failed)
             j.phase(final, reasons)
             return
         j.event(f"mission ended ({s.ended}): holding {len(up)} vehicles")
@@ -145,7 +147,8 @@ class Finish:
         j.phase("landing")
         await self.clock.sleep(self.hold_s)
         timeout = s.mission.fleet.altitude / 0.5 + 10.0
-        self.landed(s, up, await asyncio.gather(*(_outcome(pilot.land(i, timeout)) for i in up)))
+        failed = await asyncio.gather(*(_outcome(pilot.land(i, timeout)) for i in up))
+        await self.landed(s, up, failed)
         j.phase(final, reasons)
 
     def judge(self, s: Sortie) -> Verdict:
@@ -163,13 +166,18 @@ class Finish:
             link_timeout=self.link_timeout,
         )
 
-    def landed(self, s: Sortie, up: list[int], failed: list[str | None]) -> None:
+    async def landed(self, s: Sortie, up: list[int], failed: list[str | None]) -> None:
         """Who landed, as the vehicles report it: the procedure succeeded and the vehicle's
-        own landed state is ON_GROUND."""
+        own landed state is ON_GROUND (waited for up to LANDED_WAIT: a landing may be seen by
+        its height before its landed state comes)."""
         if not up:
             self.journal.event("no vehicle to land")
             return
         r, down, why = self.roster, 0, []
+        ok = [i for i, error in zip(up, failed, strict=True) if error is None]
+        await self.pilot.until(
+            lambda: bool((r.landed[ok] == protocol.ON_GROUND).all()), LANDED_WAIT
+        )
         for i, error in zip(up, failed, strict=True):
             if error is None and r.landed[i] == protocol.ON_GROUND:
                 down += 1
