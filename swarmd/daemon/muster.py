@@ -84,11 +84,12 @@ class Muster:
         j.phase("starting")
         if extra:
             j.event(f"{len(extra)} vehicles beyond the mission's {want} left out: {extra}")
-        if unfit and n < want:
+        if unfit:
             cannot = "; ".join(f"{k}: {why}" for k, why in s.unfit.items())
-            j.event(f"only {n} of {want} vehicles can fly; flying with them; cannot: {cannot}")
-        elif n < want:
-            j.event(f"only {n} of {want} vehicles {heard}; flying with them")
+            j.event(f"{len(unfit)} vehicles heard cannot fly, left out: {cannot}")
+        if n < want:
+            can = "can fly" if unfit else heard
+            j.event(f"only {n} of {want} vehicles {can}; flying with them")
         else:
             j.event(f"{s.mission_id}: {n} vehicles")
 
