@@ -209,6 +209,24 @@ def test_assign_keeps_the_first_count_by_key_whatever_the_order_heard(
     assert all(r.index[k] == i for i, k in enumerate(r.keys))
 
 
+def test_the_next_fleet_is_chosen_from_the_vehicles_that_can_fly() -> None:
+    terminated = mav.const("MAV_STATE_FLIGHT_TERMINATION")
+    r = fleet(1, 2, 3)  # in the fleet (1, 2) or not (4, 5): each is judged alike
+    r.handle(0, ADDR, wire(heartbeat(status=terminated), 1), 5.0)
+    r.handle(0, ADDR, wire(heartbeat(), 1), 9.0)  # a later heartbeat does not undo it
+    r.handle(0, ADDR, wire(heartbeat(status=terminated), 4), 9.0)  # heard, never in the fleet
+    for sysid in (3, 5):
+        r.handle(0, ADDR, wire(heartbeat(), sysid), 9.5)
+    # sysid 2 last heard at 0.0: silent for 10 s
+    spoof = wire(heartbeat(status=terminated), 3)
+    r.handle(0, ("127.0.0.1", 9), spoof, 9.6)  # not sysid 3's address: no belief changes
+    unfit = r.unfit(10.0, 1.5)
+    assert unfit == {(0, 1): "terminated", (0, 2): "not heard for 10.0 s", (0, 4): "terminated"}
+    assert r.assign(4, unfit) == []
+    assert r.keys == [(0, 3), (0, 5)]
+    assert r.assign(1, unfit) == [(0, 5)]
+
+
 def test_a_later_assign_keeps_what_is_known_of_the_vehicles_it_keeps() -> None:
     r = fleet(2, 5)
     for sysid, ms in ((2, 1_000), (5, 2_000)):
