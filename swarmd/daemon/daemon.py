@@ -1,10 +1,12 @@
 """The live daemon: the paper's guidance flying MAVLink vehicles.
 
 Phases: discover the fleet by heartbeat; bring every vehicle up (rates, arm, takeoff, setpoint
-stream, OFFBOARD) concurrently; fly the mission, one guidance tick per mission dt on the newest
-telemetry (loop.py, tick.py); end (gathered on the target, the mission's duration, the fleet
-lost, or a signal): hold, then land (a signal: hold only). From the first bring-up on, a
-setpoint goes every dt to every vehicle in the stream.
+stream, OFFBOARD) concurrently, one that fails tried again with backoff while the mission flies;
+fly the mission, one guidance tick per mission dt on the newest telemetry (loop.py, tick.py);
+end (gathered on the target, the mission's duration, the fleet lost, or a signal): hold, then
+land (a signal: hold only), and the verdict, `done` or `aborted` with its reasons (finish.py:
+a lost fleet or a lost clock is not done). From the first bring-up on, a setpoint goes every dt
+to every vehicle in the stream.
 
 Vehicles come and go: one whose heartbeat or pose goes stale leaves the network; once fresh
 again, and back in OFFBOARD (swarmd flies it back there from whatever failsafe it chose), it
@@ -13,10 +15,11 @@ termination is out for good. One that an operator commands or streams setpoints 
 swarmd (router.py), or takes over MQTT, is held off until released (takeover.py).
 
 Serving (`Settings.serve`): after its mission the daemon stays up, idle, and flies the missions
-uploaded over MQTT one after another, each with the first `fleet.count` vehicles heard
-(discovery never stops listening), from wherever they are. What MQTT asks (uploads, hold,
-resume, abort, start, takeover, release) is decided by operations.py, which answers with
-actions that orders.py carries out.
+uploaded over MQTT one after another, each with the first `fleet.count` vehicles heard that
+can fly (discovery never stops listening; terminated and silent ones are left out and said, a
+mission short of vehicles flies with those it has, one with none is aborted saying so), from
+wherever they are. What MQTT asks (uploads, hold, resume, abort, start, takeover, release) is
+decided by operations.py, which answers with actions that orders.py carries out.
 
 `Daemon` wires the parts, each handed in or built once, and runs the sequence: the MAVLink link
 over a transport (link.py, transport.py), the roster of vehicles (roster.py), the flight
@@ -133,9 +136,17 @@ class Daemon:
         self.pilot = pilot = Pilot(roster, self.commander, clock, self._start_stream)
         self.muster = Muster(settings, roster, pilot, link, journal, lambda: self.bridge)
         self.supervisor = Supervisor(
-            clock, roster, pilot, journal, current, link_timeout=settings.link_timeout
+            clock, roster, pilot, journal, current, self.stop, link_timeout=settings.link_timeout
         )
-        self.finish = Finish(clock, roster, pilot, link, journal, hold_s=settings.hold_s)
+        self.finish = Finish(
+            clock,
+            roster,
+            pilot,
+            link,
+            journal,
+            hold_s=settings.hold_s,
+            link_timeout=settings.link_timeout,
+        )
         self.ops = Operations(settings.serve, settings.networks, settings.ids_per_network)
         self.wake = asyncio.Event()  # a mission was queued, or `start`, or a shutdown
         self.orders = Orders(
@@ -230,7 +241,7 @@ class Daemon:
                     if nxt is None:
                         break
                     self._begin(nxt.mission, nxt.id)
-                    self.muster.assign(self.sortie, "heard")
+                    self.muster.assign(self.sortie, "heard", fit=True)
             finally:
                 for task in background:
                     task.cancel()
