@@ -136,7 +136,9 @@ class Daemon:
             clock, roster, pilot, journal, current, link_timeout=settings.link_timeout
         )
         self.finish = Finish(clock, roster, pilot, link, journal, hold_s=settings.hold_s)
-        self.ops = Operations(settings.serve, settings.networks, settings.ids_per_network)
+        self.ops = Operations(
+            settings.serve, settings.networks, settings.ids_per_network, settings.queue
+        )
         self.wake = asyncio.Event()  # a mission was queued, or `start`, or a shutdown
         self.orders = Orders(
             self.ops, journal, current, pause=self.supervisor.pause, stop=self.stop, wake=self.wake
@@ -160,6 +162,8 @@ class Daemon:
     def _begin(self, mission: Mission, mission_id: str) -> None:
         """A new mission: its Sortie, fresh."""
         self.sortie = Sortie.of(mission, mission_id)
+        if self.s.ticklog is not None:
+            self.sortie.ticklog = self.s.ticklog(mission_id, mission)
         self.roster.geodesy, self.roster.contacts = self.sortie.geodesy, self.sortie.contacts
         self.loop.sortie = self.sortie
 
@@ -251,6 +255,7 @@ class Daemon:
         if not s.end.is_set():
             await self.supervisor.fly(s)
         await self.finish.end(s)
+        self.ops.queue.ended(s.mission_id, s.phase)  # its verdict kept, with the queue
         result = self.finish.result(s)
         if self.on_mission_done is not None:  # writing figures takes a while: off the loop
             await asyncio.to_thread(self.on_mission_done, result, s.mission, s.mission_id)

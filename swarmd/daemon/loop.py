@@ -104,6 +104,7 @@ class GuidanceLoop:
 
     def tick(self, s: Sortie, due: float) -> None:
         wall0 = time.perf_counter()
+        read_at = self.clock.now()  # the telemetry's instant (the snapshot has no await)
         snap = self.snapshot(s, due)
         assert s.carry is not None  # made by the daemon before the clock starts
         out, s.carry = s.tick(snap, s.carry)
@@ -114,7 +115,7 @@ class GuidanceLoop:
         s.timing.put(wall2 - wall0, wall2 - wall1, behind, s.mission.dt)
         for c in out.changes:  # the bookkeeping waits until the setpoints are out
             self.on_change(c.index, c.text, c.severity, c.kind)
-        self.record(s, snap, out)
+        self.record(s, snap, out, read_at)
         if out.end is not None:
             self.on_end(out.end)
 
@@ -133,8 +134,9 @@ class GuidanceLoop:
                 boot_ms, sp.forward[rows], sp.turn_cw[rows], sp.down[rows],
             )  # fmt: skip
 
-    def record(self, s: Sortie, snap: Snapshot, out: TickOut) -> None:
-        """The tick into the flight log and the metrics, out to MQTT and the ground stations."""
+    def record(self, s: Sortie, snap: Snapshot, out: TickOut, read_at: float) -> None:
+        """The tick into the flight log (and its journal, stamped with the clock's time of the
+        telemetry read at `read_at`) and the metrics, out to MQTT and the ground stations."""
         t, pose, mode, info, picture = snap.t, snap.pose, out.mode, out.info, snap.picture
         acc, recorder = s.acc, s.recorder
         assert acc is not None  # both made by the daemon before the clock starts
@@ -150,6 +152,13 @@ class GuidanceLoop:
         pred_pose = np.column_stack((picture.pred_pos, picture.pred_heading))
         target = np.array([picture.target[0], picture.target[1], 0.0])
         recorder.put(t, pose, mode, info.cluster, pred_pose, target)
+        if s.ticklog is not None:  # on disk at once: a killed swarmd's outputs are rebuilt
+            timing = (s.timing.latency[-1], s.timing.sending[-1], s.timing.behind[-1])
+            s.ticklog.tick(
+                acc, (s.network_of, s.sysid_of), t, self.clock.unix(read_at), pose,
+                mode, out.active, info,
+                pred_pose, picture.pred_seen, picture.target, timing,
+            )  # fmt: skip
         if s.publisher is not None:
             s.publisher.tick(t, pose, snap.rel_alt, mode, info.cluster, info.n_clusters, out.active)
         if s.reporter is not None and self.any_gcs():

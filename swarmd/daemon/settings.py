@@ -10,12 +10,17 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from swarmd.cli.types import IDS_PER_NETWORK
+from swarmd.daemon.queue import MissionQueue
 from swarmd.daemon.router import LEARNED_LIMIT, LEARNED_TIMEOUT
+from swarmd.daemon.ticklog import TickWriter
 from swarmd.daemon.tlog import Tlog
 from swarmd.daemon.transport import Addr
 from swarmd.mission import Mission
 from swarmd.mqtt.settings import MqttSettings
 from swarmd.record.trajectory import Trajectory
+
+TickLogs = Callable[[str, Mission], TickWriter | None]
+"""(mission id, mission) -> the mission's tick journal, opened (None: none), as each begins."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -38,6 +43,8 @@ class Settings:
     gcs_limit: int = LEARNED_LIMIT  # learned ground stations per network, at most
     gcs_timeout: float = LEARNED_TIMEOUT  # wall seconds of silence before one is forgotten
     serve: bool = False  # after the mission, fly MQTT uploads as they come, until a signal
+    ticklog: TickLogs | None = None  # each mission's tick journal (ticklog.py), if any
+    queue: MissionQueue | None = None  # the served queue (persisted, queue.py), if handed in
 
     @property
     def networks(self) -> int:

@@ -21,6 +21,7 @@ from swarmd.daemon.geo import Geodesy
 from swarmd.daemon.publish import Publisher
 from swarmd.daemon.takeover import Takeovers
 from swarmd.daemon.tick import Carry, Tick
+from swarmd.daemon.ticklog import TickWriter
 from swarmd.mission import Mission, target_pose, world_params
 from swarmd.mqtt.payloads import MissionPhase
 from swarmd.record.estimation import EstimationAccumulator
@@ -67,6 +68,7 @@ class Sortie:
     recorder: Recorder | None = None
     acc: MetricsAccumulator | None = None
     est: EstimationAccumulator | None = None
+    ticklog: TickWriter | None = None  # the per-tick journal on disk (ticklog.py), if any
     # Per fleet index, once the fleet is known:
     streaming: BoolArray = field(default_factory=_none)  # gets a setpoint every dt
     flying: BoolArray = field(default_factory=_none)  # brought up at least once

@@ -6,11 +6,13 @@ from __future__ import annotations
 import tempfile
 from pathlib import Path
 
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from swarmd import mavlink as mav
 from swarmd.daemon.tlog import Tlog
+from swarmd.errors import ConfigError
 from swarmd.mavlink import mavutil
 
 T0_US = 1_765_000_000_123_457  # a December 2025 Unix time, in microseconds
@@ -104,3 +106,14 @@ def test_any_increasing_microsecond_times_read_back_exactly(
         got = read_back(path)
     assert [(s, us) for s, _, us, _ in got] == list(zip(sysids, stamps, strict=True))
     assert [frame for *_, frame in got] == [frame for *_, frame in frames]
+
+
+def test_an_existing_tlog_is_never_truncated(tmp_path: Path) -> None:
+    """A second swarmd on the same folder must not destroy the first one's recorded flight."""
+    path = tmp_path / "flight.tlog"
+    frames = frames_for([1, 2, 3])
+    write(path, frames, [T0_US, T0_US + 1, T0_US + 2])
+    before = path.read_bytes()
+    with pytest.raises(ConfigError, match="never overwritten"), Tlog(path):
+        pass
+    assert path.read_bytes() == before
