@@ -20,7 +20,9 @@ The file is created exclusively: a journal is never truncated."""
 
 from __future__ import annotations
 
+import contextlib
 import json
+import logging
 import math
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -34,6 +36,8 @@ from swarmd.core.geometry import BoolArray, FloatArray, IntArray
 from swarmd.errors import ConfigError, MissionError
 from swarmd.mission import Mission, mission_from_data
 from swarmd.record.metrics import MetricsAccumulator
+
+log = logging.getLogger(__name__)
 
 NAME = "ticks.jsonl"
 FORMAT = "swarmd ticks"
@@ -126,8 +130,20 @@ class TickWriter:
             self._file = None
 
     def _line(self, obj: dict[str, Any]) -> None:
-        if self._file is not None:
+        """One line; a write that fails (a full disk) stops the journal, never the flight."""
+        if self._file is None:
+            return
+        problem = ""
+        try:
             self._file.write(json.dumps(obj, separators=(",", ":")) + "\n")
+        except OSError as exc:
+            problem = exc.strerror or type(exc).__name__
+        if problem:
+            log.error("%s: cannot write the tick journal (%s): no more ticks journalled",
+                      self.path, problem)  # fmt: skip
+            with contextlib.suppress(OSError):
+                self._file.close()
+            self._file = None
 
     def start(self, acc: MetricsAccumulator, network: IntArray, sysid: IntArray) -> None:
         """The mission's first tick comes: the accumulator it is measured with, and who flies

@@ -12,7 +12,9 @@ import numpy as np
 import pytest
 
 from swarmd.cli.main import main
-from swarmd.cli.run import run_dir
+from swarmd.cli.run import Journals, run_dir
+from swarmd.daemon.ticklog import read
+from tests.integration.small import small_mission
 from tests.unit.test_daemon_rebuild import flown
 
 __all__ = ["flown"]  # the fixture: a small mission flown in memory, journalled and tlogged
@@ -97,3 +99,17 @@ def test_a_second_run_in_a_folder_gets_a_folder_of_its_own(tmp_path: Path) -> No
     assert second.is_dir()
     assert run_dir(base) == base / "run-3"  # run-2 exists: taken
     assert (base / "flight.tlog").read_bytes() == b"first"
+
+
+def test_a_served_missions_folder_is_its_own_even_for_ids_like_dot_dot(tmp_path: Path) -> None:
+    """An upload id may be '..' (letters, digits and '_.:@-'): its outputs stay in the run's
+    folder, in one of their own, and a repeated id gets <id>-2."""
+    mission = small_mission("m", 1.0)
+    journals = Journals(tmp_path / "run", per_mission=True)
+    (tmp_path / "run").mkdir()
+    for mission_id, folder in (("..", "..-2"), ("a", "a"), ("a", "a-2")):
+        writer = journals(mission_id, mission)
+        assert writer is not None
+        assert writer.path == tmp_path / "run" / folder / "ticks.jsonl"
+        assert journals.end("duration") == tmp_path / "run" / folder
+    assert read(tmp_path / "run" / "a" / "ticks.jsonl").ended == "duration"

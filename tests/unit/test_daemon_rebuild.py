@@ -8,6 +8,7 @@ memory (tests/fakes.py)."""
 from __future__ import annotations
 
 import json
+import logging
 from pathlib import Path
 from typing import Any
 
@@ -156,3 +157,22 @@ def test_a_tlog_without_vehicles_is_an_error(tmp_path: Path) -> None:
     empty.write_bytes(b"")
     with pytest.raises(ConfigError, match="no vehicle's GLOBAL_POSITION_INT"):
         from_tlog(empty, small_mission("x", 1.0))
+
+
+def test_a_journal_that_cannot_be_written_stops_itself_not_the_flight(
+    tmp_path: Path, caplog: pytest.LogCaptureFixture
+) -> None:
+    """/dev/full: every write fails with ENOSPC, as on a full disk."""
+    full = Path("/dev/full")
+    if not full.exists():
+        pytest.skip("no /dev/full here")
+    writer = TickWriter(tmp_path / "ticks.jsonl", "m", small_mission("m", 1.0)).__enter__()
+    writer.close()
+    writer._file = full.open("w", encoding="utf-8", buffering=1)  # the disk fills up
+    with caplog.at_level(logging.ERROR, logger="swarmd.daemon.ticklog"):
+        writer.end("duration")
+        writer.end("duration")  # no second error, no exception
+    assert [r.getMessage() for r in caplog.records] == [
+        f"{tmp_path / 'ticks.jsonl'}: cannot write the tick journal (No space left on device): "
+        "no more ticks journalled"
+    ]
