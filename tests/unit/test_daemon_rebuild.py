@@ -20,7 +20,7 @@ from swarmd.daemon.ticklog import TickWriter, read
 from swarmd.daemon.tlog import Tlog
 from swarmd.errors import ConfigError
 from swarmd.mission import Mission
-from tests.fakes import Harness
+from tests.fakes import GCS_ADDR, Harness
 from tests.integration.small import small_mission
 
 # What the journal holds again exactly (the rest: null, or not journalled).
@@ -176,3 +176,32 @@ def test_a_journal_that_cannot_be_written_stops_itself_not_the_flight(
         f"{tmp_path / 'ticks.jsonl'}: cannot write the tick journal (No space left on device): "
         "no more ticks journalled"
     ]
+
+
+def test_a_tlog_with_swarmds_ground_station_reports_gives_the_swarm_modes(
+    tmp_path: Path,
+) -> None:
+    """With a ground station, swarmd's own swm_mode / swm_clus reports are in its tlog (once a
+    second): the tlog alone then says each vehicle's newest reported mode and cluster."""
+    journals: list[TickWriter] = []
+
+    def ticklog(mission_id: str, mission: Mission) -> TickWriter:
+        journals.append(TickWriter(tmp_path / "ticks.jsonl", mission_id, mission).__enter__())
+        return journals[-1]
+
+    async def script(h: Harness) -> None:
+        await h.until(lambda: len(h.done) == 1, "the mission ends")
+
+    with Tlog(tmp_path / "flight.tlog") as tlog:
+        reported = small_mission("reported", 4.0)
+        Harness(reported, ticklog=ticklog, tlog=tlog, gcs=(GCS_ADDR,)).fly(script)
+    journals[0].close()
+    journal = read(tmp_path / "ticks.jsonl")
+    metrics, traj = from_tlog(tmp_path / "flight.tlog", journal.mission)
+    assert metrics["rebuilt"]["modes"].startswith("swarmd's swm_mode reports")
+    stamps = traj.t + metrics["rebuilt"]["t0_unix"]
+    said = stamps >= journal.ticks[1].unix  # the first tick's reports are out by then
+    assert said.any()
+    modes = {int(m) for tick in journal.ticks for m in tick.mode}
+    assert set(np.unique(traj.fleet_mode[said]).tolist()) <= modes
+    assert (traj.fleet_cluster[said] >= 0).all()  # every vehicle in the network
