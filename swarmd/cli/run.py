@@ -1,9 +1,9 @@
 """``swarmd run``: fly a mission live over MAVLink (the daemon, swarmd.daemon) and write its
 outputs; the options it shares with ``swarmd demo``.
 
-Nothing recorded is ever overwritten: `--out DIR` is the run's folder unless it holds an
-earlier run's files, when the run goes to the first free DIR/run-2, DIR/run-3, ... (said on
-stderr); with --serve each mission's outputs go to <run folder>/<mission id>/ (or
+Nothing recorded is ever overwritten (outdir.py): `--out DIR` is the run's folder unless it
+holds an earlier run's files, when the run goes to the first free DIR/run-2, DIR/run-3, ...
+(said on stderr); with --serve each mission's outputs go to <run folder>/<mission id>/ (or
 <mission id>-2, ... if taken). Each mission's ticks are journalled as it flies (ticks.jsonl,
 swarmd.daemon.ticklog), so that `swarmd report` rebuilds the outputs of a swarmd that was
 killed. The served queue is kept in DIR/queue.json (or --state FILE) and read back on start."""
@@ -23,21 +23,17 @@ from pathlib import Path
 from typing import Any
 
 from swarmd import cache
+from swarmd.cli.outdir import STATE, Journals, republishing, run_dir, served_queue
 from swarmd.cli.types import IDS_PER_NETWORK, ids_per_network, number_in, udp_address
 from swarmd.clock import MAX_SCALE
 from swarmd.daemon.daemon import Daemon, MqttFactory
-from swarmd.daemon.queue import MissionQueue, QueueStore
 from swarmd.daemon.router import LEARNED_LIMIT, LEARNED_TIMEOUT
 from swarmd.daemon.settings import LiveResult, OnMissionDone, Settings, Status
-from swarmd.daemon.ticklog import NAME as TICKS
-from swarmd.daemon.ticklog import TickWriter
 from swarmd.daemon.tlog import Tlog
 from swarmd.errors import ConfigError
 from swarmd.mavlink import signing_key
 from swarmd.mission import Mission, load_mission
-from swarmd.mqtt.bridge import MqttBridge, OnCommand, OnUpload
-from swarmd.mqtt.payloads import MissionStatus
-from swarmd.mqtt.settings import MqttSettings, add_mqtt_options, mqtt_settings
+from swarmd.mqtt.settings import add_mqtt_options, mqtt_settings
 from swarmd.record.figures import write_figures
 from swarmd.record.output import summary, trajectory_arrays, write_metrics, write_npz
 
@@ -45,10 +41,6 @@ SIGNING_ENV = "SWARMD_SIGNING_PASSPHRASE"
 EXIT_OK, EXIT_FAILURE, EXIT_INTERRUPTED = 0, 1, 130
 DEFAULT_MISSION = "attack.json"
 PROGRESS_PERIOD = 10.0  # mission seconds between progress lines when not on a terminal
-RUN_FILES = ("flight.tlog", TICKS, "metrics.json", "trajectory.npz")  # a folder run in
-STATE = "queue.json"
-
-log = logging.getLogger(__name__)
 
 
 def builtin_mission(name: str = DEFAULT_MISSION) -> Path:
@@ -65,89 +57,6 @@ def _out_dir(text: str | None) -> Path | None:
     except OSError as exc:
         raise ConfigError(f"--out: cannot create directory {text!r}: {exc.strerror}") from None
     return out
-
-
-def _fresh(base: Path, name: str, first: int = 1) -> Path:
-    """The first of base/name (n = 1), base/name-2, name-3, ... from n = `first` that does not
-    exist, created here so that two swarmds cannot take the same one."""
-    n = first
-    while True:
-        path = base / (name if n == 1 else f"{name}-{n}")
-        try:
-            path.mkdir(parents=True)
-        except FileExistsError:
-            n += 1
-            continue
-        except OSError as exc:
-            problem = f"--out: cannot create directory {str(path)!r}: {exc.strerror}"
-            raise ConfigError(problem) from None
-        return path
-
-
-def run_dir(base: Path) -> Path:
-    """The run's folder: `base`, unless an earlier run's files are in it (then the first free
-    base/run-N, N >= 2): a restart never destroys a recorded flight."""
-    if not any((base / name).exists() for name in RUN_FILES):
-        return base
-    return _fresh(base, "run", first=2)
-
-
-class Journals:
-    """Each mission's tick journal, opened in its output folder as the mission begins (the
-    run's folder, or with --serve a fresh <mission id>/ in it) and closed with its end line as
-    it ends. A journal that cannot be opened is logged; the mission flies without one."""
-
-    def __init__(self, out: Path, per_mission: bool) -> None:
-        self.out = out
-        self.per_mission = per_mission
-        self.current: tuple[TickWriter, Path] | None = None
-
-    def __call__(self, mission_id: str, mission: Mission) -> TickWriter | None:
-        self.close()
-        problem = ""
-        try:
-            where = _fresh(self.out, mission_id) if self.per_mission else self.out
-            writer = TickWriter(where / TICKS, mission_id, mission).__enter__()
-        except (OSError, ConfigError) as exc:
-            problem = str(exc)
-        if problem:
-            log.error("%s: no tick journal: %s", mission_id, problem)
-            return None
-        self.current = (writer, where)
-        return writer
-
-    def end(self, why: str) -> Path | None:
-        """The mission ended: its end line written, the journal closed; its folder."""
-        if self.current is None:
-            return None
-        writer, where = self.current
-        writer.end(why)
-        self.close()
-        return where
-
-    def close(self) -> None:
-        if self.current is not None:
-            self.current[0].close()
-            self.current = None
-
-
-def served_queue(args: argparse.Namespace, base: Path | None) -> MissionQueue:
-    """The served queue, persisted in --state FILE or DIR/queue.json (neither: in memory)."""
-    path = Path(args.state) if args.state else None if base is None else base / STATE
-    return MissionQueue(store=None if path is None else QueueStore(path))
-
-
-def republishing(settings: MqttSettings, queue: MissionQueue) -> MqttFactory:
-    """The MQTT bridge, with the statuses of the queue read back published first (retained:
-    `mission/status` says what swarmd knows now, not what the swarmd before it said)."""
-
-    def factory(on_upload: OnUpload, on_command: OnCommand) -> MqttBridge:
-        bridge = MqttBridge(settings, on_upload, on_command)
-        for status in queue.statuses():
-            bridge.publish(MissionStatus(id=status.id, state=status.state, errors=status.errors))
-        return bridge
-
-    return factory
 
 
 def _key(passphrase: str | None) -> bytes | None:
@@ -261,6 +170,8 @@ def live(args: argparse.Namespace, mission: Mission, listen: tuple[str, int]) ->
     serve = bool(getattr(args, "serve", False))
     if serve and args.mqtt is None:
         raise ConfigError("--serve: needs --mqtt URL, the broker that missions are uploaded to")
+    if getattr(args, "state", None) and not serve:
+        raise ConfigError("--state: keeps the served queue; only with --serve")
     logging.basicConfig(
         level=logging.WARNING if args.quiet else logging.INFO,
         format="%(levelname)s %(name)s: %(message)s",

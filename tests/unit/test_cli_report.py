@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from swarmd.cli.main import main
-from swarmd.cli.run import Journals, run_dir
+from swarmd.cli.outdir import Journals, run_dir
 from swarmd.daemon.ticklog import read
 from tests.integration.small import small_mission
 from tests.unit.test_daemon_rebuild import flown
@@ -113,3 +113,13 @@ def test_a_served_missions_folder_is_its_own_even_for_ids_like_dot_dot(tmp_path:
         assert writer.path == tmp_path / "run" / folder / "ticks.jsonl"
         assert journals.end("duration") == tmp_path / "run" / folder
     assert read(tmp_path / "run" / "a" / "ticks.jsonl").ended == "duration"
+
+
+def test_state_is_for_a_serving_swarmd_only(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    mission = Path(__file__).resolve().parents[2] / "missions" / "fig12-close.json"
+    argv = ["run", "--mission", str(mission), "--state", str(tmp_path / "q.json")]
+    assert main(argv) == 2
+    assert "--state: keeps the served queue; only with --serve" in capsys.readouterr().err
+    assert not (tmp_path / "q.json").exists()

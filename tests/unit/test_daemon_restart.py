@@ -11,7 +11,7 @@ import shutil
 from pathlib import Path
 from typing import Any
 
-from swarmd.cli.run import republishing
+from swarmd.cli.outdir import republishing
 from swarmd.daemon.queue import RESTARTED, MissionQueue, QueueStore
 from swarmd.mqtt.settings import MqttSettings
 from tests.fakes import Harness
