@@ -1,5 +1,12 @@
 """``swarmd run``: fly a mission live over MAVLink (the daemon, swarmd.daemon) and write its
-outputs; the options it shares with ``swarmd demo``."""
+outputs; the options it shares with ``swarmd demo``.
+
+Nothing recorded is ever overwritten (outdir.py): `--out DIR` is the run's folder unless it
+holds an earlier run's files, when the run goes to the first free DIR/run-2, DIR/run-3, ...
+(said on stderr); with --serve each mission's outputs go to <run folder>/<mission id>/ (or
+<mission id>-2, ... if taken). Each mission's ticks are journalled as it flies (ticks.jsonl,
+swarmd.daemon.ticklog), so that `swarmd report` rebuilds the outputs of a swarmd that was
+killed. The served queue is kept in DIR/queue.json (or --state FILE) and read back on start."""
 
 from __future__ import annotations
 
@@ -16,9 +23,10 @@ from pathlib import Path
 from typing import Any
 
 from swarmd import cache
+from swarmd.cli.outdir import STATE, Journals, republishing, run_dir, served_queue
 from swarmd.cli.types import IDS_PER_NETWORK, ids_per_network, number_in, udp_address
 from swarmd.clock import MAX_SCALE
-from swarmd.daemon.daemon import Daemon
+from swarmd.daemon.daemon import Daemon, MqttFactory
 from swarmd.daemon.router import LEARNED_LIMIT, LEARNED_TIMEOUT
 from swarmd.daemon.settings import LiveResult, OnMissionDone, Settings, Status
 from swarmd.daemon.tlog import Tlog
@@ -90,11 +98,14 @@ class Progress:
 
 
 async def fly(
-    settings: Settings, progress: Progress, on_mission_done: OnMissionDone | None = None
+    settings: Settings,
+    progress: Progress,
+    on_mission_done: OnMissionDone | None = None,
+    mqtt: MqttFactory | None = None,
 ) -> tuple[LiveResult, str]:
     """Run the daemon with SIGINT/SIGTERM ending the mission (hold, no landing) and the
     service; the last mission's result and why the daemon ended."""
-    daemon = Daemon(settings, progress, on_mission_done)
+    daemon = Daemon(settings, progress, on_mission_done, mqtt=mqtt)
     loop = asyncio.get_running_loop()
     for sig in (signal.SIGINT, signal.SIGTERM):
         with contextlib.suppress(NotImplementedError):
@@ -154,10 +165,13 @@ def _exit_code(ended: str) -> int:
 def live(args: argparse.Namespace, mission: Mission, listen: tuple[str, int]) -> int:
     """Fly `mission` with the daemon listening on `listen` (then, with --serve, every upload
     after it); outputs, summary, exit code."""
-    out = _out_dir(args.out)
+    base = _out_dir(args.out)
+    out = None if base is None else run_dir(base)
     serve = bool(getattr(args, "serve", False))
     if serve and args.mqtt is None:
         raise ConfigError("--serve: needs --mqtt URL, the broker that missions are uploaded to")
+    if getattr(args, "state", None) and not serve:
+        raise ConfigError("--state: keeps the served queue; only with --serve")
     logging.basicConfig(
         level=logging.WARNING if args.quiet else logging.INFO,
         format="%(levelname)s %(name)s: %(message)s",
@@ -165,8 +179,15 @@ def live(args: argparse.Namespace, mission: Mission, listen: tuple[str, int]) ->
     progress = Progress(not args.quiet)
     if not args.quiet and cache.cold():  # the daemon compiles before it arms a vehicle
         print(cache.COMPILING, file=sys.stderr, flush=True)
+    if out is not None and out != base:
+        print(f"outputs in {out}: {base} holds an earlier run's", file=sys.stderr, flush=True)
     with contextlib.ExitStack() as stack:
         tlog = None if out is None else stack.enter_context(Tlog(out / "flight.tlog"))
+        journals = None if out is None else Journals(out, per_mission=serve)
+        if journals is not None:
+            stack.callback(journals.close)
+        queue = served_queue(args, base) if serve else None
+        mqtt = mqtt_settings(args)
         settings = Settings(
             mission,
             listen=listen,
@@ -177,21 +198,27 @@ def live(args: argparse.Namespace, mission: Mission, listen: tuple[str, int]) ->
             tlog=tlog,
             gcs=gcs_endpoints(args),
             learn_gcs=args.learn_gcs,
-            mqtt=mqtt_settings(args),
+            mqtt=mqtt,
             serve=serve,
+            ticklog=journals,
+            queue=queue,
         )
 
-        def each(result: LiveResult, flown: Mission, mission_id: str) -> None:
-            """--serve: each mission's outputs in DIR/<mission id>/ as soon as it ends."""
-            where = None if out is None else _out_dir(str(out / mission_id))
+        def each(result: LiveResult, flown: Mission, _mission_id: str) -> None:
+            """--serve: each mission's outputs in DIR/<mission id>/ (its journal's folder) as
+            soon as it ends."""
+            where = None if journals is None else journals.end(result.metrics["ended"])
             written = write_outputs(result, flown, where, not args.no_figures)
             progress.close()
             print_summary(result, flown, written)
 
+        factory = None if queue is None or mqtt is None else republishing(mqtt, queue)
         try:
-            result, ended = asyncio.run(fly(settings, progress, each if serve else None))
+            result, ended = asyncio.run(fly(settings, progress, each if serve else None, factory))
         finally:
             progress.close()
+        if journals is not None and not serve:
+            journals.end(result.metrics["ended"])
     if not serve:
         written = write_outputs(result, mission, out, not args.no_figures)
         if out is not None:
@@ -285,7 +312,16 @@ def add_run_command(commands: argparse._SubParsersAction[argparse.ArgumentParser
         help="where the vehicles send (default udp:127.0.0.1:14540)",
     )
     parser.add_argument(
-        "--out", metavar="DIR", help="directory for metrics, trajectory, figures, flight.tlog"
+        "--out",
+        metavar="DIR",
+        help="directory for metrics, trajectory, figures, flight.tlog, ticks.jsonl (a folder "
+        "holding an earlier run's gets the new one in DIR/run-2, run-3, ...)",
+    )
+    parser.add_argument(
+        "--state",
+        metavar="FILE",
+        help=f"--serve: where the queue is kept across restarts (default DIR/{STATE} with "
+        "--out; without either it is kept in memory only)",
     )
     parser.add_argument(
         "--serve",
