@@ -5,7 +5,6 @@ swarmd.core.world.advance, will drive `SimVehicle.receive` and `SimVehicle.step`
 from __future__ import annotations
 
 import asyncio
-import logging
 from dataclasses import replace
 
 import numpy as np
@@ -14,16 +13,16 @@ from sim_autopilot import params, telemetry, vehicle
 from sim_autopilot.control import command
 from sim_autopilot.frames import Pose
 from sim_autopilot.state import VehicleState
+from sim_autopilot.traffic import Traffic
 from sim_autopilot.transport import Addr, Transport, UdpEndpoint
 from swarmd import mavlink as mav
 from swarmd.core.plant import unicycle_step
 from swarmd.mavlink import Codec
 
-log = logging.getLogger(__name__)
-
 
 class SimVehicle:
-    """The mutable shell around one pure VehicleState: bytes in, bytes out."""
+    """The mutable shell around one pure VehicleState: bytes in, bytes out. What it hears and
+    does not handle goes to `traffic`, shared by the fleet (its own one when not given)."""
 
     def __init__(
         self,
@@ -31,11 +30,13 @@ class SimVehicle:
         pose: Pose,
         transport: Transport,
         signing_key: bytes | None = None,
+        traffic: Traffic | None = None,
     ) -> None:
         self.state = state
         self.pose = pose
         self.transport = transport
         self.codec = Codec(state.sysid, key=signing_key)
+        self.traffic = Traffic() if traffic is None else traffic
 
     def _send(self, outs: list[vehicle.Out], sender: Addr | None) -> None:
         for out in outs:
@@ -49,14 +50,16 @@ class SimVehicle:
         """Handle one datagram from `sender`."""
         parsed = self.codec.parse(data)
         self.state = vehicle.count_parse_errors(self.state, parsed.errors, parsed.bad_signatures)
+        if parsed.errors or parsed.bad_signatures:
+            self.traffic.malformed(sender, parsed.errors, parsed.bad_signatures)
         signed = self.codec.signed  # then only a signed frame (not RADIO_STATUS, say) counts
         if any(mav.signed(m) or not signed for m in parsed.messages):
             self.transport.heard(sender)  # a frame it accepts from `sender`: a peer
         for msg in parsed.messages:
-            known = self.state.unknown_types
+            unknown = self.state.counters.unknown_messages
             self.state, outs = vehicle.handle(self.state, msg, now, self.pose)
-            for kind in self.state.unknown_types - known:
-                log.warning("vehicle %d: unknown message type %s", self.state.sysid, kind)
+            if self.state.counters.unknown_messages != unknown:
+                self.traffic.unhandled_message(msg.get_type(), sender)
             self._send(outs, sender)
 
     def step(self, now: float, dt: float) -> None:
