@@ -12,9 +12,15 @@ i % ids_per_network + 1: a system id is one byte, so more than 254 vehicles need
 networks, each with its own id space. Network k sends to the --connect port + k.
 
 All time comes from one Clock (swarmd.clock), which may run faster than the wall clock:
-physics, telemetry, timeouts and time_boot_ms are simulated seconds. The mission's link faults
-(sim_autopilot.faults) are timed from the first vehicle entering OFFBOARD and applied to the
-vehicles' sockets at every physics tick.
+physics, telemetry, timeouts and time_boot_ms are simulated seconds. The mission starts when
+the first vehicle of the fleet enters OFFBOARD: the mission's link faults (sim_autopilot.faults)
+are timed from then, and so is the world's own clock. Before it the predators and the target are
+held at their initial poses (advanced with no speed and no disturbance, their state kept), so
+that from mission time 0 they fly as the offline simulator flies them; the fleet's vehicles move
+as their flight modes say (arming, taking off) from the start.
+
+The world's compiled step is compiled (or loaded from the disk cache) before any vehicle's
+socket opens: no vehicle answers a heartbeat or accepts ARM before its physics can run.
 """
 
 from __future__ import annotations
@@ -23,6 +29,7 @@ import asyncio
 import contextlib
 import logging
 import math
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field, replace
 
 import numpy as np
@@ -31,11 +38,15 @@ from sim_autopilot import control, faults, perception, state
 from sim_autopilot.frames import Origin, Pose, with_geodetic
 from sim_autopilot.px4 import Mode
 from sim_autopilot.runner import SimVehicle
-from sim_autopilot.transport import Addr, UdpEndpoint
+from sim_autopilot.traffic import Traffic
+from sim_autopilot.transport import Addr, Transport, UdpEndpoint
+from swarmd import cache
 from swarmd.cli.types import IDS_PER_NETWORK
 from swarmd.clock import Clock
+from swarmd.core.params import WorldParams
 from swarmd.core.plant import disc_disturbance
 from swarmd.core.world import World, advance
+from swarmd.daemon.demo import FLEET_READY
 from swarmd.mission import Mission, fleet_poses, predator_poses, target_pose, world_params
 
 log = logging.getLogger(__name__)
@@ -63,6 +74,13 @@ def slots(count: int, ids_per_network: int = IDS_PER_NETWORK) -> list[Slot]:
             f"ids_per_network must be an int in [1, {IDS_PER_NETWORK}], got {ids_per_network}"
         )
     return [Slot(i, i // ids_per_network, i % ids_per_network + 1) for i in range(count)]
+
+
+def held(params: WorldParams) -> WorldParams:
+    """The world's parameters with the predators and the target held still: no speed (the
+    tracking controller's u1 is saturated at each predator's v_max), the target immobile."""
+    predators = replace(params.predators, v_max=np.zeros_like(params.predators.v_max))
+    return replace(params, predators=predators, target=replace(params.target, mobile=False))
 
 
 def network_address(connect: Addr, network: int) -> Addr:
@@ -98,6 +116,7 @@ class FleetHost:
         self.clock = Clock(time_scale)  # the only source of time: simulated seconds
         self.signing_key = signing_key  # MAVLink 2 signing on every vehicle's link if set
         self.params = world_params(mission)
+        self._held_params = held(self.params)  # the world before the mission starts
         self.world = World.initial(
             fleet_poses(mission), predator_poses(mission), target_pose(mission)
         )
@@ -111,6 +130,7 @@ class FleetHost:
         self.vehicles: list[SimVehicle] = []
         self.endpoints: list[UdpEndpoint] = []
         self.stats = Stats()
+        self.traffic = Traffic()  # what the vehicles hear and do not handle, fleet-wide
         self.faults = faults.schedule(mission)
         self.mission_start: float | None = None  # clock time of the first OFFBOARD entry
         self.silent: frozenset[int] = frozenset()  # fleet indices whose link is down now
@@ -119,7 +139,7 @@ class FleetHost:
         self._pred_prev = self.world.adversaries.pred_pose[:, :2].copy()
         self._target_prev = self.world.adversaries.target_pose[:2].copy()
 
-    def _vehicle(self, slot: Slot, endpoint: UdpEndpoint, now: float) -> SimVehicle:
+    def _vehicle(self, slot: Slot, endpoint: Transport, now: float) -> SimVehicle:
         x, y, heading = (float(v) for v in self.world.fleet_pose[slot.index])
         pose = Pose(x, y, heading, 0.0)
         fleet = self.params.fleet
@@ -132,10 +152,30 @@ class FleetHost:
             MC_YAWRATE_MAX=math.degrees(fleet.yaw_rate_max),
             MIS_TAKEOFF_ALT=self.mission.fleet.altitude,
         )
-        return SimVehicle(initial, pose, endpoint, self.signing_key)
+        return SimVehicle(initial, pose, endpoint, self.signing_key, self.traffic)
+
+    def warm_up(self) -> None:
+        """Compile (or load from the disk cache) the world's step for this mission's shapes,
+        on a copy: the host's world and random draws are untouched."""
+        if cache.cold():
+            log.info("%s", cache.COMPILING)
+        n = len(self.slots)
+        n_all = n + self.world.adversaries.pred_pose.shape[0] + 1
+        zeros = np.zeros(n)
+        for params in (self._held_params, self.params):
+            advance(self.world, zeros, zeros, params, self.dt, np.zeros((n_all, 2)))
+
+    def populate(self, transports: Sequence[Transport]) -> None:
+        """The fleet's vehicles, fleet index i on `transports[i]`, booted now."""
+        now = self.clock.now()
+        self.vehicles = [
+            self._vehicle(s, t, now) for s, t in zip(self.slots, transports, strict=True)
+        ]
 
     async def run(self, ready: asyncio.Event | None = None) -> None:
-        """Open every vehicle's socket and serve until cancelled."""
+        """Compile the world's step, then open every vehicle's socket and serve until
+        cancelled."""
+        self.warm_up()  # before any socket: nothing answers until the physics can run
         async with contextlib.AsyncExitStack() as stack:
             endpoints = []
             for slot in self.slots:
@@ -146,24 +186,26 @@ class FleetHost:
                 )
                 endpoints.append(await stack.enter_async_context(endpoint))
             self.endpoints = endpoints
-            now = self.clock.now()
-            self.vehicles = [
-                self._vehicle(s, e, now) for s, e in zip(self.slots, endpoints, strict=True)
-            ]
+            self.populate(endpoints)
+            log.info("%s: %d vehicles", FLEET_READY, len(self.vehicles))
             if ready is not None:
                 ready.set()
             async with asyncio.TaskGroup() as group:
-                for sim, endpoint in zip(self.vehicles, endpoints, strict=True):
-                    group.create_task(self._receive(sim, endpoint))
+                for index, endpoint in enumerate(endpoints):
+                    group.create_task(self._receive(index, endpoint))
                 group.create_task(self._physics())
 
-    async def _receive(self, sim: SimVehicle, endpoint: UdpEndpoint) -> None:
+    async def _receive(self, index: int, endpoint: UdpEndpoint) -> None:
         while True:
             data, sender = await endpoint.recv()
-            now = self.clock.now()
-            sim.receive(data, sender, now)
-            if self.mission_start is None and sim.state.mode is Mode.OFFBOARD:
-                self._start_mission(sim, now)
+            self.receive(index, data, sender, self.clock.now())
+
+    def receive(self, index: int, data: bytes, sender: Addr, now: float) -> None:
+        """One datagram for fleet vehicle `index`; the mission starts if it entered OFFBOARD."""
+        sim = self.vehicles[index]
+        sim.receive(data, sender, now)
+        if self.mission_start is None and sim.state.mode is Mode.OFFBOARD:
+            self._start_mission(sim, now)
 
     async def _physics(self) -> None:
         clock = self.clock
@@ -227,7 +269,13 @@ class FleetHost:
         n_adv = self.world.adversaries.pred_pose.shape[0] + 1
         disturbance = disc_disturbance(self.rng, n + n_adv, self.mission.disturbance.bound)
         disturbance[:n][~airborne] = 0.0
-        self.world, caught = advance(self.world, u1, u2, self.params, dt, disturbance)
+        if self.mission_start is None:  # the world's clock has not started: adversaries held
+            disturbance[n:] = 0.0
+            still = self.world.adversaries
+            self.world, caught = advance(self.world, u1, u2, self._held_params, dt, disturbance)
+            self.world = self.world._replace(k=0, t=0.0, adversaries=still)
+        else:
+            self.world, caught = advance(self.world, u1, u2, self.params, dt, disturbance)
         self.stats.ticks += 1
         poses = []
         for i, (sim, cmd) in enumerate(zip(self.vehicles, commands, strict=True)):
@@ -254,7 +302,8 @@ class FleetHost:
         """The process's stats: physics ticks, late and skipped ticks, catches, and every
         vehicle's counters of dropped, rejected or ignored input, summed; datagrams a link fault
         dropped (fault_dropped, of which _in to the vehicles and _out from them) and the links
-        silent now."""
+        silent now; and per message type, what the vehicles heard and do not handle
+        (`unhandled[TYPE]`)."""
         out = {
             "vehicles": len(self.vehicles),
             "ticks": self.stats.ticks,
@@ -272,6 +321,7 @@ class FleetHost:
         out["fault_dropped_in"] = fault_in
         out["fault_dropped_out"] = fault_out
         out["silent_links"] = len(self.silent)
+        out.update(self.traffic.report())
         return out
 
     def contacts(self, dt: float) -> list[perception.Contact]:

@@ -1,16 +1,22 @@
 """``swarmd demo [MISSION]``: the whole thing on loopback in one command. Starts a simulated
 fleet (sim-autopilot, a separate process: swarmd only speaks MAVLink to it) and flies the
 mission with the daemon, showing progress; the vehicles also stream straight to a ground
-station address, where QGroundControl listens by default."""
+station address, where QGroundControl listens by default. Both processes compile their laws
+(the first time on a machine) before the daemon looks for the fleet: sim-autopilot before it
+serves a vehicle, swarmd meanwhile in a thread, so that no discovery times out and no tick of
+the mission waits for a compiler."""
 
 from __future__ import annotations
 
 import argparse
 import sys
+import threading
 from pathlib import Path
 
+from swarmd import cache
 from swarmd.cli.run import DEFAULT_MISSION, add_live_options, builtin_mission, gcs_endpoints, live
-from swarmd.daemon.demo import HOST, SIM_LOG, free_ports, start_fleet, stop_fleet
+from swarmd.daemon.demo import HOST, SIM_LOG, free_ports, start_fleet, stop_fleet, wait_fleet
+from swarmd.daemon.tick import prepare
 from swarmd.mission import load_mission
 
 
@@ -43,6 +49,12 @@ def run_demo(args: argparse.Namespace) -> int:
         signing_passphrase=args.signing_passphrase,
     )
     try:
+        if cache.cold():
+            print(f"demo       {cache.COMPILING}", file=sys.stderr, flush=True)
+        warming = threading.Thread(target=prepare, name="prepare", daemon=True)
+        warming.start()
+        wait_fleet(proc, out / SIM_LOG)
+        warming.join()
         return live(args, mission, (HOST, port))
     finally:
         stop_fleet(proc)
