@@ -18,17 +18,15 @@
 #   after another (`swarmd run --serve`), e.g. from the host with the operator's login:
 #   swarmd upload missions/fig10-formation.json --mqtt mqtt://127.0.0.1:1883 \
 #     --mqtt-username operator --swarm-id swarm1   # password from $SWARMD_MQTT_PASSWORD
-# `docker compose down` (SIGTERM) holds every vehicle in the air and stops swarmd. Each
-# mission's outputs are in the volume, one folder per mission id:
+# `docker compose down` stops swarmd first (it depends on the fleet, and compose stops services
+# in reverse dependency order): on SIGTERM it holds every vehicle in the air and writes its
+# outputs, then the fleet stops. Each mission's outputs are in the volume, one folder per
+# mission id:
 #   docker compose run --rm --no-deps --entrypoint ls swarmd -lR /data/swarm1
 #
 # tests/unit/test_compose.py checks this file against the Compose Specification and the
 # commands against the real command lines; tests/integration/test_compose_services.py runs the
 # same commands as local processes with a real mosquitto.
-
-x-swarmd-image: &swarmd-image
-  build: .
-  image: ${SWARMD_IMAGE:-swarmd:local}
 
 services:
   mosquitto:
@@ -54,7 +52,9 @@ services:
     restart: unless-stopped
 
   swarmd:
-    <<: *swarmd-image
+    # The one image of both project services, built here once; the fleet runs it too.
+    build: .
+    image: ${SWARMD_IMAGE:-swarmd:local}
     command:
       - run
       - --mission
@@ -98,6 +98,9 @@ services:
     depends_on:
       mosquitto:
         condition: service_healthy
+      # Started after the fleet, so stopped before it: the hold on SIGTERM holds a live fleet.
+      fleet:
+        condition: service_started
     healthcheck:
       # Healthy once swarmd listens for the vehicles: 0.0.0.0:14540 (38CC in hex) is bound.
       test: ["CMD", "grep", "-q", " 00000000:38CC ", "/proc/net/udp"]
@@ -105,11 +108,14 @@ services:
       timeout: 3s
       retries: 6
       start_period: 5s
-    # SIGTERM holds every vehicle in the air and writes the outputs before swarmd exits.
-    stop_grace_period: 30s
+    # SIGTERM holds every vehicle in the air (its acks waited for) and writes the outputs and
+    # figures before swarmd exits: a minute, for a loaded 2-core machine.
+    stop_grace_period: 60s
 
   fleet:
-    <<: *swarmd-image
+    # swarmd's image, never pulled: `docker compose up` builds it for the swarmd service.
+    image: ${SWARMD_IMAGE:-swarmd:local}
+    pull_policy: never
     entrypoint: ["sim-autopilot"]
     # The vehicles speak to swarmd only; swarmd forwards them to the ground station. For a
     # direct link as well, add: --gcs udp:host.docker.internal:14550 (and the extra_hosts line).
@@ -118,13 +124,13 @@ services:
       - /app/missions/${SWARMD_MISSION:-attack.json}
       - --connect
       - udp:swarmd:14540
+      # The fleet starts first: swarmd's name resolves once its container runs.
+      - --connect-wait
+      - "120"
       - --time-scale
       - ${SWARMD_TIME_SCALE:-1}
     environment:
       SIM_AUTOPILOT_SIGNING_PASSPHRASE: ${MAVLINK_SIGNING_PASSPHRASE:?set MAVLINK_SIGNING_PASSPHRASE (see .env.example)}
-    depends_on:
-      swarmd:
-        condition: service_healthy
 
 volumes:
   mosquitto-data:

@@ -41,6 +41,14 @@ def build_parser() -> argparse.ArgumentParser:
         help="where the vehicles send (swarmd listens); network k uses PORT + k",
     )
     parser.add_argument(
+        "--connect-wait",
+        type=number_in(0.0, 3600.0, "seconds"),
+        default=0.0,
+        metavar="S",
+        help="seconds to wait for the --connect host's name to resolve (default: fail at once); "
+        "compose starts the fleet before swarmd, whose name resolves once its container runs",
+    )
+    parser.add_argument(
         "--gcs", type=udp_address, metavar="udp:HOST:PORT", help="a direct ground-station link"
     )
     parser.add_argument(
@@ -120,7 +128,7 @@ def main(argv: list[str] | None = None) -> int:
         return EXIT_USAGE
     key = None if args.signing_passphrase is None else signing_key(args.signing_passphrase)
     try:  # names (a compose service, host.docker.internal) looked up once, not per datagram
-        connect = (resolve(args.connect[0], "--connect"), args.connect[1])
+        connect = (resolve(args.connect[0], "--connect", args.connect_wait), args.connect[1])
         gcs = None if args.gcs is None else (resolve(args.gcs[0], "--gcs"), args.gcs[1])
     except SwarmdError as error:
         print(error, file=sys.stderr)

@@ -168,7 +168,8 @@ class Compose:
         """What the service's container runs: its entrypoint, or the image's, then its command
         (an entrypoint of its own drops the image's CMD, as Docker does)."""
         spec = resolved["services"][service]
-        ours = "build" in spec
+        built = {s.get("image") for s in resolved["services"].values() if "build" in s}
+        ours = "build" in spec or spec.get("image") in built  # the project's image
         entrypoint = spec.get("entrypoint", self.image_default("ENTRYPOINT") if ours else None)
         default_cmd = self.image_default("CMD") if ours and "entrypoint" not in spec else []
         command = spec.get("command", default_cmd)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import socket
+import time
 from collections.abc import Callable
 
 from swarmd.errors import ConfigError
@@ -50,13 +51,19 @@ def ids_per_network(text: str) -> int:
     return int(text)
 
 
-def resolve(host: str, flag: str) -> str:
+def resolve(host: str, flag: str, wait: float = 0.0) -> str:
     """The IPv4 address of a host name (e.g. a compose service's), looked up once at start:
-    sending to a name costs a lookup per datagram, and replies arrive from the address."""
-    try:
-        return str(socket.getaddrinfo(host, None, socket.AF_INET, socket.SOCK_DGRAM)[0][4][0])
-    except (OSError, UnicodeError) as exc:
-        raise ConfigError(f"{flag}: cannot resolve host {host!r}: {exc}") from None
+    sending to a name costs a lookup per datagram, and replies arrive from the address. With
+    `wait` > 0, a name that does not resolve yet (a container not started) is looked up again
+    every second for that many seconds."""
+    deadline = time.monotonic() + wait
+    while True:
+        try:
+            return str(socket.getaddrinfo(host, None, socket.AF_INET, socket.SOCK_DGRAM)[0][4][0])
+        except (OSError, UnicodeError) as exc:
+            if time.monotonic() >= deadline:
+                raise ConfigError(f"{flag}: cannot resolve host {host!r}: {exc}") from None
+        time.sleep(min(1.0, max(0.0, deadline - time.monotonic())))
 
 
 def number_in(low: float, high: float, unit: str = "") -> Callable[[str], float]:

@@ -352,25 +352,29 @@ def test_compose_services_fly_the_mission_and_report_over_mqtt(
             swarmd_env = _environment(services["swarmd"], passed)
             fleet_env = _environment(services["fleet"], passed)
             listen = host.ports[("swarmd", 14540)]
-            with _process(swarmd_argv, swarmd_env, tmp_path / "swarmd.log") as swarmd:
-                # depends_on: the fleet starts once swarmd's healthcheck sees it listening.
+            # depends_on: swarmd starts after the fleet, so `down` stops it first.
+            with (
+                _process(fleet_argv, fleet_env, tmp_path / "fleet.log") as fleet,
+                _process(swarmd_argv, swarmd_env, tmp_path / "swarmd.log") as swarmd,
+            ):
                 _wait("swarmd", lambda: _udp_bound(listen), swarmd)
-                with _process(fleet_argv, fleet_env, tmp_path / "fleet.log"):
-                    # swarmd serves: once the default mission is done, the operator uploads
-                    # the next (the command the compose file's comment gives) and it flies.
-                    _wait("the first mission", lambda: _state(operator, first) == "done",
-                          swarmd, MISSION_S)  # fmt: skip
-                    upload = _upload(port, env["MQTT_OPERATOR_PASSWORD"], tmp_path)
-                    _wait("the upload", lambda: _state(operator, UPLOAD_ID) == "done",
-                          swarmd, MISSION_S)  # fmt: skip
-                    swarmd.terminate()  # docker compose down
-                    code = swarmd.wait(timeout=30)
+                # swarmd serves: once the default mission is done, the operator uploads
+                # the next (the command the compose file's comment gives) and it flies.
+                _wait("the first mission", lambda: _state(operator, first) == "done",
+                      swarmd, MISSION_S)  # fmt: skip
+                upload = _upload(port, env["MQTT_OPERATOR_PASSWORD"], tmp_path)
+                _wait("the upload", lambda: _state(operator, UPLOAD_ID) == "done",
+                      swarmd, MISSION_S)  # fmt: skip
+                swarmd.terminate()  # docker compose down: swarmd first
+                code = swarmd.wait(timeout=30)
+                fleet_up = fleet.poll() is None  # what it held is still there
             time.sleep(0.5)  # the last retained messages
             operator.close()
     finally:
         station.close()
     log = (tmp_path / "swarmd.log").read_text()
     assert code == 0, log
+    assert fleet_up
     assert upload.returncode == 0, upload.stdout + upload.stderr
     assert upload.stdout.startswith((f"flying: {UPLOAD_ID}", f"queued: {UPLOAD_ID}"))
     out = tmp_path / "swarmd-out" / SWARM

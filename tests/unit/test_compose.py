@@ -161,22 +161,69 @@ def test_the_services_are_the_broker_the_fleet_and_swarmd(compose: Compose) -> N
     services = compose.doc["services"]
     assert set(services) == {"mosquitto", "fleet", "swarmd"}
     assert services["mosquitto"]["image"] == "eclipse-mosquitto:2"
-    # Both project services are built from the Dockerfile, as one image.
-    assert services["fleet"]["build"] == services["swarmd"]["build"] == "."
-    assert services["fleet"]["image"] == services["swarmd"]["image"]
+
+
+def test_the_project_image_is_built_once_and_run_by_both_services(compose: Compose) -> None:
+    """One `build:` (two would build the same image twice); the other service runs that image
+    and never pulls it (there is none to pull)."""
+    for doc in (compose.doc, compose.resolved()):
+        services = doc["services"]
+        assert [name for name, spec in services.items() if "build" in spec] == ["swarmd"]
+        assert services["swarmd"]["build"] == "."
+        assert services["fleet"]["image"] == services["swarmd"]["image"]
+        assert services["fleet"]["pull_policy"] == "never"
 
 
 def test_every_dependency_exists_and_health_conditions_have_a_healthcheck(
     compose: Compose,
 ) -> None:
     services = compose.doc["services"]
-    assert services["swarmd"]["depends_on"] == {"mosquitto": {"condition": "service_healthy"}}
-    assert services["fleet"]["depends_on"] == {"swarmd": {"condition": "service_healthy"}}
+    assert services["swarmd"]["depends_on"] == {
+        "mosquitto": {"condition": "service_healthy"},
+        "fleet": {"condition": "service_started"},
+    }
+    assert "depends_on" not in services["fleet"]
     for spec in services.values():
         for name, dependency in spec.get("depends_on", {}).items():
             assert name in services
             if dependency["condition"] == "service_healthy":
                 assert "test" in services[name]["healthcheck"], name
+
+
+def _stop_order(services: dict[str, Any]) -> list[str]:
+    """The order `docker compose down` stops the services in: a service before every service
+    it depends on (reverse dependency order), ties by name."""
+    left = dict(services)
+    order: list[str] = []
+    while left:
+        needed = {d for spec in left.values() for d in spec.get("depends_on", {})}
+        ready = sorted(name for name in left if name not in needed)
+        assert ready, f"a dependency cycle among {sorted(left)}"
+        order += ready
+        for name in ready:
+            del left[name]
+    return order
+
+
+def _seconds(duration: str) -> float:
+    """A compose duration ('1m30s', '45s', '500ms') in seconds."""
+    units = {"h": 3600.0, "m": 60.0, "s": 1.0, "ms": 1e-3, "us": 1e-6}
+    parts = re.findall(r"(\d+(?:\.\d+)?)(ms|us|h|m|s)", duration)
+    assert "".join(n + u for n, u in parts) == duration, duration
+    return sum(float(n) * units[u] for n, u in parts)
+
+
+def test_down_stops_swarmd_while_the_fleet_still_flies(compose: Compose) -> None:
+    """swarmd's SIGTERM holds every vehicle in the air: that holds something only if the fleet
+    is still up, so swarmd stops first, and is given the time to hold and write its outputs
+    (compose's default grace is 10 s, then SIGKILL)."""
+    services = compose.doc["services"]
+    order = _stop_order(services)
+    assert order.index("swarmd") < order.index("fleet")
+    assert order.index("swarmd") < order.index("mosquitto")  # its last MQTT status goes out
+    assert _seconds(services["swarmd"]["stop_grace_period"]) >= 30.0
+    assert _stop_order({"a": {"depends_on": {"b": {}}}, "b": {}}) == ["a", "b"]
+    assert _seconds("1m30s") == 90.0
 
 
 # --- variables -----------------------------------------------------------------------------
@@ -449,7 +496,7 @@ def test_the_image_entrypoints_are_console_scripts(compose: Compose) -> None:
     entrypoints = {
         name: compose.argv(compose.resolved(), name)[0]
         for name, spec in compose.doc["services"].items()
-        if "build" in spec
+        if spec.get("image") == compose.doc["services"]["swarmd"]["image"]
     }
     assert entrypoints == {"swarmd": "swarmd", "fleet": "sim-autopilot"}
     assert set(entrypoints.values()) <= set(SCRIPTS)
