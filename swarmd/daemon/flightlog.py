@@ -14,9 +14,8 @@ from swarmd.daemon.contacts import Contacts
 from swarmd.daemon.link import LinkCounts
 from swarmd.daemon.roster import Counts
 from swarmd.record.metrics import MetricsAccumulator
-from swarmd.record.trajectory import Trajectory
+from swarmd.record.trajectory import UNKNOWN_MODE, Trajectory
 
-UNKNOWN_MODE = -1  # predators' and the target's modes are not observable over MAVLink
 LATE = 0.1  # of a period: setpoints out later than this after the deadline make a late tick
 
 
@@ -32,6 +31,7 @@ class Recorder:
     fleet_cluster: list[IntArray] = field(default_factory=list)
     predator_pose: list[FloatArray] = field(default_factory=list)
     target_pose: list[FloatArray] = field(default_factory=list)
+    terminated: list[BoolArray] = field(default_factory=list)
 
     def put(
         self,
@@ -41,6 +41,7 @@ class Recorder:
         cluster: IntArray,
         pred_pose: FloatArray,
         target_pose: FloatArray,
+        terminated: BoolArray | None = None,
     ) -> None:
         self.t.append(t)
         self.fleet_pose.append(pose.copy())
@@ -48,6 +49,8 @@ class Recorder:
         self.fleet_cluster.append(cluster.copy())
         self.predator_pose.append(pred_pose.copy())
         self.target_pose.append(target_pose.copy())
+        if terminated is not None:
+            self.terminated.append(terminated.copy())
 
     def trajectory(self, estimation_error: FloatArray | None = None) -> Trajectory:
         """The ticks put so far, with the estimation errors per tick if given."""
@@ -66,6 +69,9 @@ class Recorder:
             target_pose=stack(self.target_pose, (3,), np.float64),
             target_mode=np.full(k, UNKNOWN_MODE, dtype=np.int64),
             estimation_error=estimation_error,
+            fleet_terminated=(
+                stack(self.terminated, (self.n,), np.bool_) if len(self.terminated) == k else None
+            ),
         )
 
 

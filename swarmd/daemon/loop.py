@@ -149,7 +149,7 @@ class GuidanceLoop:
             )
         pred_pose = np.column_stack((picture.pred_pos, picture.pred_heading))
         target = np.array([picture.target[0], picture.target[1], 0.0])
-        recorder.put(t, pose, mode, info.cluster, pred_pose, target)
+        recorder.put(t, pose, mode, info.cluster, pred_pose, target, snap.terminated)
         if s.publisher is not None:
             s.publisher.tick(t, pose, snap.rel_alt, mode, info.cluster, info.n_clusters, out.active)
         if s.reporter is not None and self.any_gcs():

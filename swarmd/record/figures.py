@@ -2,6 +2,12 @@
 
 Only matplotlib's object API (Figure + Agg canvas): no pyplot state, so it is thread-safe and needs
 no display.
+
+A live trajectory knows less than the model: a UAV is INACTIVE whenever it is out of the network,
+so the figures tell apart what it records (`Trajectory.terminated`): not yet flying (before its
+first tick in the network), out of the network (link, OFFBOARD or arming lost; it may come back)
+and inactivated (terminated, for good); survivors are the UAVs not terminated. The predators'
+modes are not observable over MAVLink (UNKNOWN_MODE): their paths are drawn as such, not as idle.
 """
 
 from __future__ import annotations
@@ -18,9 +24,9 @@ from matplotlib.patches import Circle
 from scipy.spatial import cKDTree
 
 from swarmd.core.coherence import in_spacing_band
-from swarmd.core.geometry import FloatArray, IntArray
+from swarmd.core.geometry import BoolArray, FloatArray, IntArray
 from swarmd.core.modes import FleetMode, PredatorMode
-from swarmd.record.trajectory import Trajectory
+from swarmd.record.trajectory import UNKNOWN_MODE, Trajectory
 
 MAX_SAMPLES = 2000  # per series: enough for a page-wide plot, fast for long runs
 DPI = 120
@@ -37,6 +43,22 @@ MODE_COLOURS: dict[FleetMode, str] = {
 # Final-cluster colours (ColorBrewer Dark2), as black-edged dots that read apart from paths.
 CLUSTER_COLOURS = ["#1b9e77", "#d95f02", "#7570b3", "#e7298a", "#66a61e", "#e6ab02", "#a6761d"]
 PREDATOR_COLOUR = "darkred"
+# A live UAV out of the network but not terminated: lighter than the inactivated grey.
+OUT_COLOURS = {"out of the network": "0.78", "not yet flying": "0.9"}
+PREDATOR_UNKNOWN = "predator (mode unknown: not observable over MAVLink)"
+
+
+def fleet_status(traj: Trajectory) -> dict[str, BoolArray]:
+    """(T, N) masks of the INACTIVE UAVs by what is known of them: 'inactivated' (terminated),
+    'not yet flying' (never in the network so far) and 'out of the network' (the rest)."""
+    inactive = traj.fleet_mode == FleetMode.INACTIVE
+    down = traj.terminated() & inactive
+    flown = np.maximum.accumulate(~inactive, axis=0) if inactive.size else ~inactive
+    return {
+        "inactivated": down,
+        "not yet flying": inactive & ~down & ~flown,
+        "out of the network": inactive & ~down & flown,
+    }
 
 
 def decimation(n_ticks: int, max_samples: int = MAX_SAMPLES) -> IntArray:
@@ -121,7 +143,8 @@ def draw_trajectories(ax: Axes, traj: Trajectory, r_ft: float, title: str) -> No
         label="start",
         zorder=3,
     )
-    down = traj.fleet_mode == FleetMode.INACTIVE
+    status = fleet_status(traj)
+    down = status["inactivated"]
     caught = np.flatnonzero(down.any(axis=0))
     if caught.size:
         first = np.argmax(down[:, caught], axis=0)
@@ -146,7 +169,7 @@ def draw_trajectories(ax: Axes, traj: Trajectory, r_ft: float, title: str) -> No
                 bbox={"boxstyle": "round,pad=0.15", "fc": "white", "ec": "none", "alpha": 0.8},
                 zorder=7,
             )
-    alive = np.flatnonzero(~down[-1])
+    alive = np.flatnonzero(traj.fleet_mode[-1] != FleetMode.INACTIVE)  # in the network at the end
     if alive.size:
         final = traj.fleet_pose[-1, alive, :2]
         colours = [CLUSTER_COLOURS[c % len(CLUSTER_COLOURS)] for c in traj.fleet_cluster[-1, alive]]
@@ -160,6 +183,20 @@ def draw_trajectories(ax: Axes, traj: Trajectory, r_ft: float, title: str) -> No
             label="final (colour: cluster)",
             zorder=4,
         )
+    for what, marker in (("out of the network", "s"), ("not yet flying", "D")):
+        where = traj.fleet_pose[-1, np.flatnonzero(status[what][-1]), :2]
+        if where.size:
+            ax.scatter(
+                where[:, 0],
+                where[:, 1],
+                marker=marker,
+                s=30,
+                facecolors=OUT_COLOURS[what],
+                edgecolors="0.3",
+                linewidths=0.6,
+                label=f"{what} at the end",
+                zorder=4,
+            )
 
     _draw_predators(ax, traj, idx)
     target = traj.target_pose[idx, :2]
@@ -199,19 +236,20 @@ def draw_trajectories(ax: Axes, traj: Trajectory, r_ft: float, title: str) -> No
 
 
 def _draw_predators(ax: Axes, traj: Trajectory, idx: IntArray) -> None:
-    """Dark-red paths, solid while hunting and dashed while idle or returning; triangles mark
-    the start (hollow) and the end (filled)."""
+    """Dark-red paths, solid while hunting, dashed while idle or returning and dotted where the
+    mode is unknown (live); triangles mark the start (hollow) and the end (filled)."""
     if traj.predator_pose.shape[1] == 0:
         return
-    hunting: list[FloatArray] = []
-    calm: list[FloatArray] = []
+    runs: dict[int, list[FloatArray]] = {1: [], 0: [], UNKNOWN_MODE: []}
     for p in range(traj.predator_pose.shape[1]):
-        is_hunting = (traj.predator_mode[idx, p] == PredatorMode.HUNTING).astype(np.int64)
-        for h, line in _runs(traj.predator_pose[idx, p, :2], is_hunting):
-            (hunting if h else calm).append(line)
+        mode = traj.predator_mode[idx, p]
+        kind = np.where(mode == UNKNOWN_MODE, UNKNOWN_MODE, mode == PredatorMode.HUNTING)
+        for h, line in _runs(traj.predator_pose[idx, p, :2], kind.astype(np.int64)):
+            runs[h].append(line)
     for lines, style, label in (
-        (hunting, "-", "predator hunting"),
-        (calm, "--", "predator idle / returning"),
+        (runs[1], "-", "predator hunting"),
+        (runs[0], "--", "predator idle / returning"),
+        (runs[UNKNOWN_MODE], ":", PREDATOR_UNKNOWN),
     ):
         if lines:
             ax.add_collection(
@@ -264,7 +302,8 @@ def timeseries_figure(traj: Trajectory, r: float, eps: float, title: str) -> Fig
     fig.suptitle(title)
 
     ax = axes[0]
-    survivors = (mode != FleetMode.INACTIVE).sum(axis=1)
+    status = {what: m[idx] for what, m in fleet_status(traj).items()}
+    survivors = (~traj.terminated()[idx]).sum(axis=1)  # not terminated, in the network or not
     cl = traj.fleet_cluster[idx]
     clusters = np.array([np.unique(c[c >= 0]).size for c in cl])
     ax.step(t, survivors, where="post", color="black", label="survivors")
@@ -274,14 +313,16 @@ def timeseries_figure(traj: Trajectory, r: float, eps: float, title: str) -> Fig
     ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize="small", frameon=False)
 
     ax = axes[1]
-    counts = [(mode == m).sum(axis=1) for m in FleetMode]
-    ax.stackplot(
-        t,
-        counts,
-        colors=[MODE_COLOURS[m] for m in FleetMode],
-        labels=[m.name.lower() for m in FleetMode],
-        linewidth=0,
-    )
+    flying = [m for m in FleetMode if m != FleetMode.INACTIVE]
+    counts = [(mode == m).sum(axis=1) for m in flying] + [status["inactivated"].sum(axis=1)]
+    colours = [MODE_COLOURS[m] for m in FleetMode]
+    labels = [m.name.lower() for m in FleetMode]
+    for what, colour in OUT_COLOURS.items():  # live only: out of the network, not terminated
+        if status[what].any():
+            counts.append(status[what].sum(axis=1))
+            colours.append(colour)
+            labels.append(what)
+    ax.stackplot(t, counts, colors=colours, labels=labels, linewidth=0)
     ax.set_ylim(0, mode.shape[1])
     ax.set_ylabel("UAVs per mode")
     ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize="small", frameon=False)

@@ -40,6 +40,7 @@ def trajectory_arrays(traj: Trajectory) -> dict[str, np.ndarray]:
         "target_mode": traj.target_mode,
         "mode_names": table,  # rows: fleet, predator, target; column = mode code
         "mode_actors": np.array(list(names), dtype="<U8"),
+        **({} if traj.fleet_terminated is None else {"fleet_terminated": traj.fleet_terminated}),
     }
 
 

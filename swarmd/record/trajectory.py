@@ -7,7 +7,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from swarmd.core.geometry import FloatArray, IntArray
+from swarmd.core.geometry import BoolArray, FloatArray, IntArray
+from swarmd.core.modes import FleetMode
+
+UNKNOWN_MODE = -1  # a mode not observed: live, the predators' and the target's (not on MAVLink)
 
 
 @dataclass(frozen=True, slots=True, eq=False)
@@ -25,6 +28,17 @@ class Trajectory:
     # (T, 2) per tick: the largest error of a predator estimate the laws act on (NaN when no
     # UAV holds one) and of a target estimate (swarmd.record.estimation); None if not recorded.
     estimation_error: FloatArray | None = None
+    # (T, N) per tick: the UAV is terminated (caught). Live, a UAV is INACTIVE whenever it is
+    # out of the network (not yet flying, link or OFFBOARD lost) and this tells which are gone
+    # for good; None offline, where INACTIVE means inactivated.
+    fleet_terminated: BoolArray | None = None
+
+    def terminated(self) -> BoolArray:
+        """(T, N): inactivated for good, as recorded, else INACTIVE (the model's meaning)."""
+        if self.fleet_terminated is not None:
+            return self.fleet_terminated
+        down: BoolArray = self.fleet_mode == FleetMode.INACTIVE
+        return down
 
 
 class Recorder:

@@ -14,16 +14,20 @@ from matplotlib.patches import Circle
 
 from swarmd.core.geometry import FloatArray, IntArray
 from swarmd.core.modes import FleetMode, PredatorMode, TargetMode
+from swarmd.daemon.flightlog import Recorder
 from swarmd.record.figures import (
     MAX_SAMPLES,
+    PREDATOR_UNKNOWN,
     decimation,
+    fleet_status,
     min_separation_series,
     spacing_compliance_series,
     timeseries_figure,
     trajectories_figure,
     write_figures,
 )
-from swarmd.record.trajectory import Trajectory
+from swarmd.record.output import trajectory_arrays
+from swarmd.record.trajectory import UNKNOWN_MODE, Trajectory
 
 T = 50
 R, EPS, R_FT = 4.0, 0.5, 12.0
@@ -215,3 +219,73 @@ def test_decimation_keeps_both_ends_and_bounds_the_samples(n_ticks: int) -> None
     assert idx[-1] == n_ticks - 1
     assert np.all(np.diff(idx) > 0)
     assert idx.size <= MAX_SAMPLES + 1
+
+
+def live_trajectory() -> Trajectory:
+    """As swarmd records a live flight (swarmd.daemon.flightlog.Recorder): four UAVs, 0 in the
+    network from the start, 1 not until tick 20 (a slow bring-up), 2 out of the network from
+    tick 25 to 30 (a link lost and back), 3 terminated at tick 35; the predator's mode unknown."""
+    rec = Recorder(4, 1)
+    for k in range(T):
+        pose = np.zeros((4, 3))
+        pose[:, 0] = 4.0 * np.arange(4) + 0.5 * k
+        pose[:, 1] = 0.5 * k
+        mode = np.full(4, FleetMode.FORAGING, dtype=np.int64)
+        terminated = np.zeros(4, dtype=bool)
+        if k < 20:
+            mode[1] = FleetMode.INACTIVE
+        if 25 <= k < 30:
+            mode[2] = FleetMode.INACTIVE
+        if k >= DOWN_AT + 5:
+            mode[3] = FleetMode.INACTIVE
+            terminated[3] = True
+        cluster = np.where(mode == FleetMode.INACTIVE, -1, 0)
+        pred = np.array([[20.0 - 0.2 * k, 30.0, 0.0]])
+        rec.put(0.1 * k, pose, mode, cluster, pred, np.array([60.0, 60.0, 0.0]), terminated)
+    return rec.trajectory()
+
+
+def test_a_live_trajectory_records_who_is_terminated() -> None:
+    traj = live_trajectory()
+    assert traj.fleet_terminated is not None
+    assert traj.fleet_terminated[:, 3].sum() == T - DOWN_AT - 5
+    assert not traj.fleet_terminated[:, :3].any()
+    assert (traj.predator_mode == UNKNOWN_MODE).all()
+    np.testing.assert_array_equal(trajectory_arrays(traj)["fleet_terminated"], traj.terminated())
+    assert "fleet_terminated" not in trajectory_arrays(make_trajectory())  # offline: the mode
+
+
+def test_live_figures_draw_what_is_known_and_say_what_is_not() -> None:
+    traj = live_trajectory()
+    (ax,) = trajectories_figure(traj, R_FT, "live").axes
+    # Only the terminated UAV is marked inactivated: not the one still on the ground at t = 0,
+    # nor the one whose link came back.
+    (mark,) = [c for c in ax.collections if c.get_label() == "inactivated (t [s])"]
+    np.testing.assert_allclose(mark.get_offsets(), traj.fleet_pose[DOWN_AT + 5, 3:4, :2])
+    texts = legend_texts(ax)
+    assert PREDATOR_UNKNOWN in texts
+    assert "predator idle / returning" not in texts
+    assert "predator hunting" not in texts
+    assert line_collections(ax)[PREDATOR_UNKNOWN].get_linestyle() != [(0.0, None)]
+
+    fig = timeseries_figure(traj, R, EPS, "live")
+    survivors = fig.axes[0].get_lines()[0].get_ydata()
+    assert list(survivors) == [4] * (DOWN_AT + 5) + [3] * (T - DOWN_AT - 5)
+    assert legend_texts(fig.axes[1]) == [
+        *(m.name.lower() for m in FleetMode),
+        "out of the network",
+        "not yet flying",
+    ]
+    status = fleet_status(traj)
+    assert status["not yet flying"][:, 1].sum() == 20
+    assert status["out of the network"][:, 2].sum() == 5
+    assert status["inactivated"][:, 3].sum() == T - DOWN_AT - 5
+    assert sum(m.sum() for m in status.values()) == (traj.fleet_mode == FleetMode.INACTIVE).sum()
+
+
+def test_offline_inactive_means_inactivated() -> None:
+    traj = make_trajectory()
+    status = fleet_status(traj)
+    np.testing.assert_array_equal(status["inactivated"], traj.fleet_mode == FleetMode.INACTIVE)
+    assert not status["not yet flying"].any()
+    assert not status["out of the network"].any()
