@@ -27,12 +27,13 @@ from swarmd.core.fleet import (  # the one door to the guidance
     restart,
     warm_up,
 )
-from swarmd.core.geometry import BoolArray, FloatArray, IntArray, norm
+from swarmd.core.geometry import BoolArray, FloatArray, IntArray, norm, wrap_angle
 from swarmd.core.modes import FleetMode
 from swarmd.core.params import WorldParams
 from swarmd.daemon import gcs
 from swarmd.daemon.contacts import Picture
 from swarmd.mqtt.payloads import EventKind
+from swarmd.record.estimation import warm_up as warm_estimation
 from swarmd.record.metrics import warm_up as warm_metrics
 
 ALT_GAIN = 0.5  # 1/s: vertical speed per metre of altitude error
@@ -45,10 +46,12 @@ Guidance = Callable[
 
 
 def prepare() -> None:
-    """Load the compiled guidance and metric sums (compile them, the first time on a
-    machine), so that no tick waits for them."""
+    """Load the compiled guidance, metric and estimation sums and the heading conversion
+    (compile them, the first time on a machine), so that no tick waits for them."""
     warm_up()
     warm_metrics()
+    warm_estimation()
+    wrap_angle(np.zeros(1))  # daemon.geo's yaw -> heading, from the first ATTITUDE on
 
 
 @dataclass(frozen=True, slots=True)

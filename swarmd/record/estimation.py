@@ -20,7 +20,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from swarmd.core.estimates import NONE, Estimates
+from swarmd.core.estimates import NONE, Estimates, memory_ticks
 from swarmd.core.geometry import BoolArray, FloatArray, IntArray
 from swarmd.core.jit import njit
 
@@ -216,3 +216,11 @@ class EstimationAccumulator:
             "consensus_time_mean_s": sum(reached) / len(reached) if reached else None,
             "consensus_unreached": sum(x is None for x in seen),
         }
+
+
+def warm_up() -> None:
+    """Compile (or load from the disk cache) the per-tick estimation sums on a tiny tick, so
+    that a live mission's first tick does not wait for them."""
+    acc = EstimationAccumulator(n_predators=1, dt=0.1, r=1.0, memory_ticks=memory_ticks(1.0, 0.1))
+    est = Estimates.initial(2, 1, np.zeros(2))
+    acc.update(0.0, est, np.ones(2, dtype=bool), np.zeros((2, 2)), np.zeros(2, np.int64), 1)
