@@ -4,11 +4,16 @@ mission with the daemon, showing progress; the vehicles also stream straight to 
 station address, where QGroundControl listens by default. Both processes compile their laws
 (the first time on a machine) before the daemon looks for the fleet: sim-autopilot before it
 serves a vehicle, swarmd meanwhile in a thread, so that no discovery times out and no tick of
-the mission waits for a compiler."""
+the mission waits for a compiler.
+
+The default time scale, 2x, is one a 2-core laptop keeps with both processes on it (at 4x a
+fifth of the ticks or more were late there); when more than LATE_HINT of the ticks were late
+anyway, the demo says so and suggests a slower clock."""
 
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 import threading
 from pathlib import Path
@@ -18,6 +23,24 @@ from swarmd.cli.run import DEFAULT_MISSION, add_live_options, builtin_mission, g
 from swarmd.daemon.demo import HOST, SIM_LOG, free_ports, start_fleet, stop_fleet, wait_fleet
 from swarmd.daemon.tick import prepare
 from swarmd.mission import load_mission
+
+TIME_SCALE = 2.0  # the demo's default: mission seconds per wall second
+LATE_HINT = 0.05  # of the ticks late: the machine did not keep the clock
+
+
+def late_hint(metrics: Path, time_scale: float) -> str | None:
+    """A line for the operator when the mission's ticks were often late, else None."""
+    try:
+        late = json.loads(metrics.read_text()).get("late_tick_fraction")
+    except (OSError, ValueError):
+        return None
+    if not isinstance(late, float | int) or late <= LATE_HINT:
+        return None
+    slower = max(1.0, time_scale / 2)
+    return (
+        f"demo       {late:.0%} of the ticks were late: this machine did not keep "
+        f"{time_scale:g}x (the vehicles may have left OFFBOARD); try --time-scale {slower:g}"
+    )
 
 
 def run_demo(args: argparse.Namespace) -> int:
@@ -55,9 +78,13 @@ def run_demo(args: argparse.Namespace) -> int:
         warming.start()
         wait_fleet(proc, out / SIM_LOG)
         warming.join()
-        return live(args, mission, (HOST, port))
+        code = live(args, mission, (HOST, port))
     finally:
         stop_fleet(proc)
+    hint = late_hint(out / "metrics.json", args.time_scale)
+    if hint is not None:
+        print(hint, file=sys.stderr)
+    return code
 
 
 def add_demo_command(commands: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
@@ -72,5 +99,5 @@ def add_demo_command(commands: argparse._SubParsersAction[argparse.ArgumentParse
         help="mission JSON file (default: the paper's attack scenario, built in)",
     )
     parser.add_argument("--out", metavar="DIR", help="outputs directory (default out/demo)")
-    add_live_options(parser, 4.0)
+    add_live_options(parser, TIME_SCALE)
     parser.set_defaults(handler=run_demo)
