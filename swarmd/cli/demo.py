@@ -25,7 +25,7 @@ from swarmd.daemon.tick import prepare
 from swarmd.mission import load_mission
 
 TIME_SCALE = 2.0  # the demo's default: mission seconds per wall second
-LATE_HINT = 0.05  # of the ticks late: the machine did not keep the clock
+LATE_HINT = 0.1  # of the ticks late: the machine did not keep the clock
 
 
 def late_hint(metrics: Path, time_scale: float) -> str | None:
@@ -38,8 +38,8 @@ def late_hint(metrics: Path, time_scale: float) -> str | None:
         return None
     slower = max(1.0, time_scale / 2)
     return (
-        f"demo       {late:.0%} of the ticks were late: this machine did not keep "
-        f"{time_scale:g}x (the vehicles may have left OFFBOARD); try --time-scale {slower:g}"
+        f"demo       {late:.0%} of the ticks were late: this machine (with what else it runs) "
+        f"did not keep {time_scale:g}x; try --time-scale {slower:g}"
     )
 
 

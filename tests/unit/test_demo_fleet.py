@@ -56,8 +56,8 @@ def test_the_demo_defaults_to_a_clock_a_two_core_laptop_keeps() -> None:
     ("late", "hint"),
     [
         (0.0, None),
-        (0.05, None),
-        (0.43, "43% of the ticks were late: this machine did not keep 2x"),
+        (0.1, None),
+        (0.43, "43% of the ticks were late: this machine (with what else it runs) did not keep 2x"),
         (None, None),
     ],
 )
