@@ -155,7 +155,7 @@ class GuidanceLoop:
             )
         pred_pose = np.column_stack((picture.pred_pos, picture.pred_heading))
         target = np.array([picture.target[0], picture.target[1], 0.0])
-        recorder.put(t, pose, mode, info.cluster, pred_pose, target)
+        recorder.put(t, pose, mode, info.cluster, pred_pose, target, snap.terminated)
         if s.ticklog is not None:  # on disk at once: a killed swarmd's outputs are rebuilt
             timing = (s.timing.latency[-1], s.timing.sending[-1], s.timing.behind[-1])
             s.ticklog.tick(
