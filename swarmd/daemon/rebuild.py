@@ -25,7 +25,7 @@ from typing import Any
 import numpy as np
 
 from swarmd.core.fleet import FleetInfo
-from swarmd.daemon.flightlog import UNKNOWN_MODE, Recorder, Timing, accumulate
+from swarmd.daemon.flightlog import Recorder, Timing, accumulate
 from swarmd.daemon.geo import Geodesy, heading_of_yaw
 from swarmd.daemon.link import SYSID
 from swarmd.daemon.ticklog import Journal
@@ -33,7 +33,7 @@ from swarmd.errors import ConfigError
 from swarmd.mavlink import mavutil
 from swarmd.mission import Mission
 from swarmd.record.estimation import EstimationAccumulator
-from swarmd.record.trajectory import Trajectory
+from swarmd.record.trajectory import UNKNOWN_MODE, Trajectory
 
 NOT_JOURNALLED = (
     "wall_time_s", "vehicles_discovered", "terminated", "bring_up_failures", "skipped_periods",
