@@ -33,6 +33,7 @@ from swarmd import mavlink as mav
 from swarmd.daemon import protocol
 from swarmd.daemon.daemon import Daemon
 from swarmd.daemon.settings import LiveResult, Settings
+from swarmd.daemon.tick import prepare
 from swarmd.daemon.transport import Addr, Datagram, MemoryTransport
 from swarmd.mission import Mission
 from swarmd.mission.convert import fleet_poses
@@ -296,6 +297,9 @@ class Harness:
     RecordingBridge."""
 
     def __init__(self, mission: Mission, scale: float = 10.0, **settings: Any) -> None:
+        # The compiled laws loaded (compiled, on a cold cache) before any clock runs: at 10x,
+        # a minute of compiling inside the run would be ten minutes of mission time.
+        prepare()
         self.transport = MemoryTransport()
         self.fleet = ScriptedFleet(mission, self.transport, scale)
         self.done: list[tuple[str, LiveResult]] = []
