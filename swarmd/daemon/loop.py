@@ -160,7 +160,8 @@ class GuidanceLoop:
             timing = (s.timing.latency[-1], s.timing.sending[-1], s.timing.behind[-1])
             s.ticklog.tick(
                 acc, (s.network_of, s.sysid_of), t, self.clock.unix(read_at), pose, mode,
-                out.active, info, pred_pose, picture.pred_seen, picture.target, timing,
+                out.active, snap.terminated, info, pred_pose, picture.pred_seen,
+                picture.target, timing,
             )  # fmt: skip
         if s.publisher is not None:
             s.publisher.tick(t, pose, snap.rel_alt, mode, info.cluster, info.n_clusters, out.active)

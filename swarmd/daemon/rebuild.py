@@ -69,7 +69,7 @@ def from_journal(journal: Journal) -> tuple[dict[str, Any], Trajectory]:
             )
             accumulate(acc, k.t, k.pose, k.mode, info, k.pred_pose[:, :2], k.pred_seen, k.target)
             target = np.array([k.target[0], k.target[1], 0.0])
-            recorder.put(k.t, k.pose, k.mode, k.cluster, k.pred_pose, target)
+            recorder.put(k.t, k.pose, k.mode, k.cluster, k.pred_pose, target, k.terminated)
             timing.put(*k.timing, period=p.dt)
             ever |= k.active
         metrics.update(acc.result())

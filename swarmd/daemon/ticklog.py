@@ -9,9 +9,9 @@ Lines, each a JSON object with a `kind`:
   system id) of each fleet index;
 - `tick`: mission time t, the clock's Unix stamp of the telemetry it read (flight.tlog's clock:
   the poses are the newest GLOBAL_POSITION_INT and ATTITUDE stamped at or before), the fleet's
-  poses, modes,
-  clusters, who flew in the network, nearest-neighbour distances, the communication links,
-  the threat picture (predators' poses, which were seen, the target) and the tick's timing;
+  poses, modes, clusters, who flew in the network and who reported flight termination,
+  nearest-neighbour distances, the communication links, the threat picture (predators' poses,
+  which were seen, the target) and the tick's timing;
 - `end`: why the mission ended (absent when swarmd died).
 A last line cut short by a kill is dropped; any other bad line is an error naming the file and
 line. Non-finite floats are written as JSON's NaN/Infinity extensions (Python reads them).
@@ -74,6 +74,7 @@ class TickRecord:
     mode: IntArray  # (N,)
     cluster: IntArray  # (N,)
     active: BoolArray  # (N,)
+    terminated: BoolArray  # (N,) reported flight termination
     nearest: FloatArray  # (N,)
     edges: tuple[IntArray, IntArray, FloatArray]
     n_clusters: int
@@ -160,6 +161,7 @@ class TickWriter:
         pose: FloatArray,
         mode: IntArray,
         active: BoolArray,
+        terminated: BoolArray,
         info: FleetInfo,
         pred_pose: FloatArray,
         pred_seen: BoolArray,
@@ -180,6 +182,7 @@ class TickWriter:
                 "mode": _list(mode),
                 "cluster": _list(info.cluster),
                 "active": _list(active),
+                "terminated": _list(terminated),
                 "nearest": _list(info.nearest),
                 "edges": [_list(info.edge_i), _list(info.edge_j), _list(info.edge_dist)],
                 "n_clusters": int(info.n_clusters),
@@ -235,6 +238,7 @@ def _tick(obj: dict[str, Any], n: int, p: int) -> TickRecord:
         mode=_array(obj["mode"], np.int64, (n,), "mode"),
         cluster=_array(obj["cluster"], np.int64, (n,), "cluster"),
         active=_array(obj["active"], np.bool_, (n,), "active"),
+        terminated=_array(obj["terminated"], np.bool_, (n,), "terminated"),
         nearest=_array(obj["nearest"], np.float64, (n,), "nearest"),
         edges=(ei, ej, _array(edges[2], np.float64, (e,), "edges")),
         n_clusters=int(obj["n_clusters"]),

@@ -69,7 +69,7 @@ def test_the_journal_gives_back_the_daemons_own_trajectory_and_metrics(
         assert metrics[key] == result.metrics[key], key
     live = result.trajectory
     for name in ("t", "fleet_pose", "fleet_mode", "fleet_cluster", "predator_pose",
-                 "target_pose"):  # fmt: skip
+                 "target_pose", "fleet_terminated"):  # fmt: skip
         np.testing.assert_array_equal(getattr(traj, name), getattr(live, name), err_msg=name)
     assert metrics["ended"] == "duration"
     assert metrics["system_ids"] == flown["keys"]
