@@ -33,7 +33,7 @@ from swarmd.clock import Clock
 from swarmd.core.geometry import FloatArray
 from swarmd.daemon import protocol
 from swarmd.daemon.flight import FlightError, Pilot
-from swarmd.daemon.flightlog import Recorder, telemetry
+from swarmd.daemon.flightlog import Recorder, survivors, telemetry
 from swarmd.daemon.journal import Journal
 from swarmd.daemon.link import MavlinkLink
 from swarmd.daemon.roster import Roster
@@ -200,6 +200,7 @@ class Finish:
         metrics: dict[str, Any] = {"mission": s.mission.name, "seed": s.mission.seed}
         if s.acc is not None:
             metrics.update(s.acc.result())
+            metrics.update(survivors(metrics, r.terminated))
         if s.est is not None:
             metrics.update(s.est.result())
         metrics["shared_prey_ticks"] = None  # not observable over MAVLink

@@ -149,6 +149,20 @@ def accumulate(
     )
 
 
+def survivors(metrics: dict[str, Any], terminated: BoolArray) -> dict[str, int]:
+    """Live, a survivor is a vehicle that did not report flight termination (a caught one
+    does), whether or not it was in the network at the last tick: the offline count of UAVs
+    not inactive would count every vehicle out of the network at the end (a lossy link, an
+    operator's) as caught. That count is kept as `in_network_at_end`."""
+    n = int(terminated.size)
+    lost = int(np.count_nonzero(terminated))
+    return {
+        "survivors": n - lost,
+        "inactivated": lost,
+        "in_network_at_end": int(metrics.get("survivors", 0)),
+    }
+
+
 def telemetry(link: LinkCounts, counts: Counts, contacts: Contacts) -> dict[str, int]:
     """The counters of odd input, for metrics: the link's and the roster's since swarmd
     started (a serving swarmd keeps its links across missions), the ADS-B ones per mission."""

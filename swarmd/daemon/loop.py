@@ -164,7 +164,10 @@ class GuidanceLoop:
                 picture.target, timing,
             )  # fmt: skip
         if s.publisher is not None:
-            s.publisher.tick(t, pose, snap.rel_alt, mode, info.cluster, info.n_clusters, out.active)
+            s.publisher.tick(
+                t, pose, snap.rel_alt, mode, info.cluster, info.n_clusters, out.active,
+                snap.terminated,
+            )  # fmt: skip
         if s.reporter is not None and self.any_gcs():
             boot_ms = int(self.clock.now() * 1000) & 0xFFFFFFFF
             frames, swarm = s.reporter.tick(t, boot_ms, mode, info.cluster, info.n_clusters)
@@ -175,7 +178,8 @@ class GuidanceLoop:
                     self.link.send_gcs_message(network, msg)
         if self.progress is not None:
             names = {FleetMode(c).name.lower(): int((mode == c).sum()) for c in FleetMode}
-            self.progress(Status(t, names, info.n_clusters, acc.survivors, mode.size))
+            alive = mode.size - int(np.count_nonzero(snap.terminated))
+            self.progress(Status(t, names, info.n_clusters, alive, mode.size))
 
     @staticmethod
     def collect_garbage(k: int) -> None:

@@ -62,9 +62,12 @@ class Publisher:
         cluster: np.ndarray,
         n_clusters: int,
         active: np.ndarray,
+        terminated: np.ndarray,
     ) -> None:
         """After a guidance tick: mode changes and splits or merges as events, the summary and
-        the vehicles' states when due."""
+        the vehicles' states when due. Survivors are the vehicles that did not report flight
+        termination, in the network or not (live, a caught vehicle is terminated); the
+        centroid is of those in the network."""
         if self.mode_said is not None:
             for i in np.flatnonzero(mode != self.mode_said).tolist():
                 detail = f"{mode_name(int(self.mode_said[i]))} -> {mode_name(int(mode[i]))}"
@@ -76,11 +79,11 @@ class Publisher:
             )
             self.event(kind, t, f"{self.clusters_said} -> {n_clusters} clusters")
         self.clusters_said = n_clusters
-        survivors = mode != FleetMode.INACTIVE
+        survivors = ~terminated
         if t - self.summary_at >= SUMMARY_PERIOD - 1e-9:
             self.summary_at = t
             counts = np.bincount(mode, minlength=len(FleetMode))
-            centroid = pose[survivors, :2].mean(axis=0) if survivors.any() else None
+            centroid = pose[active, :2].mean(axis=0) if active.any() else None
             self.bridge.publish(
                 Summary(
                     t=t,

@@ -25,7 +25,7 @@ from typing import Any
 import numpy as np
 
 from swarmd.core.fleet import FleetInfo
-from swarmd.daemon.flightlog import Recorder, Timing, accumulate
+from swarmd.daemon.flightlog import Recorder, Timing, accumulate, survivors
 from swarmd.daemon.geo import Geodesy, heading_of_yaw
 from swarmd.daemon.link import SYSID
 from swarmd.daemon.ticklog import Journal
@@ -73,6 +73,8 @@ def from_journal(journal: Journal) -> tuple[dict[str, Any], Trajectory]:
             timing.put(*k.timing, period=p.dt)
             ever |= k.active
         metrics.update(acc.result())
+        if journal.ticks:
+            metrics.update(survivors(metrics, journal.ticks[-1].terminated))
         flown = int(ever.sum())
     unknown = [*_estimation_unknown(), *NOT_JOURNALLED]
     metrics.update(_estimation_unknown())

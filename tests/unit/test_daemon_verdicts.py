@@ -13,6 +13,7 @@ import numpy as np
 from swarmd.cli.run import EXIT_FAILURE, EXIT_OK, _exit_code
 from swarmd.daemon import protocol
 from swarmd.daemon.finish import verdict
+from swarmd.mqtt.payloads import Summary
 from tests.fakes import Harness, speeds
 from tests.integration.small import small_mission, small_mission_data
 
@@ -240,3 +241,29 @@ def test_a_failed_bring_up_is_retried_with_backoff_and_the_vehicle_joins(
     assert list(seen["failures"]) == ["sysid 4"]
     assert h.done[0][1].metrics["bring_up_failures"] == {"sysid 4": seen["failures"]["sysid 4"]}
     assert h.done[0][1].metrics["vehicles_flown"] == 3
+
+
+# Survivors live: not terminated, in the network or not -------------------------------------
+
+
+def test_a_vehicle_out_of_the_network_at_the_end_is_a_survivor_a_terminated_one_is_not(
+    daemon_harness: type[Harness],
+) -> None:
+    """Live, a caught vehicle reports flight termination; one whose link is silent at the
+    last tick is still in the air. The offline count (not INACTIVE at the last tick) called
+    the silent one caught, in metrics.json and in MQTT's summary."""
+
+    async def script(h: Harness) -> None:
+        d = h.daemon
+        await h.sleep(2.0)
+        h.fleet.vehicle(1).terminated = True
+        h.fleet.vehicle(2).silent = True
+        await h.until(lambda: bool(d.roster.terminated[0]), "sysid 1 terminated")
+        await h.sleep(3.0)  # sysid 2 out of the network, and a summary published since
+        d.stop("test over")
+
+    h = daemon_harness(small_mission("survivors", 120.0)).fly(script)
+    m = h.done[0][1].metrics
+    assert (m["survivors"], m["inactivated"], m["in_network_at_end"]) == (3, 1, 2)
+    summaries = [p for p in h.mqtt.published if isinstance(p, Summary) and p.survivors > 0]
+    assert summaries[-1].survivors == 3
