@@ -1,4 +1,6 @@
-"""Coherent motion: the spacing goal (eq. 15) and the separation/cohesion potential (eq. 16)."""
+"""Coherent motion: the spacing goal (eq. 15) and the separation/cohesion potential (eq. 16),
+between neighbours and from the bodies out of the network (live: vehicles whose telemetry went
+stale, still in the air), whose separation is the same spring."""
 
 from __future__ import annotations
 
@@ -7,6 +9,18 @@ import numpy as np
 from swarmd.core.geometry import BoolArray, FloatArray
 from swarmd.core.jit import njit
 from swarmd.core.neighbours import NeighbourGraph
+
+
+@njit
+def spring(d: float, r: float, cohesion: float) -> float:
+    """The gain g of eq. (16)'s spring between two UAVs d apart, the term being g (x_l - x_i):
+    g = 1 - r/d, so the term is (d - r) u(x_l - x_i), repulsive within r and bounded as d -> 0
+    (zero at d = 0, which has no direction); the attractive half (d > r) weighted by
+    `cohesion`."""
+    if d <= 1e-9:
+        return 0.0
+    gain = 1.0 - r / d
+    return gain * cohesion if gain > 0.0 else gain
 
 
 @njit
@@ -33,9 +47,7 @@ def spacing_potential(
         d = graph.dist[e]
         if d > social_range:
             continue
-        gain = 1.0 - r / max(d, 1e-9) if d > 1e-9 else 0.0
-        if gain > 0.0:
-            gain *= cohesion
+        gain = spring(d, r, cohesion)
         i, j = graph.i[e], graph.j[e]
         total[i, 0] += gain * graph.offset[e, 0]
         total[i, 1] += gain * graph.offset[e, 1]
@@ -63,6 +75,26 @@ def spacing_potential(
         total[k, 0] /= c
         total[k, 1] /= c
     return total
+
+
+@njit
+def body_separation(pos: FloatArray, bodies: FloatArray, r: float) -> FloatArray:
+    """The repulsive half of eq. (16)'s springs from each body within r, one (n, 2) row per UAV
+    at `pos`: sum_b (d_b - r) u(x_b - x_i) over the bodies b closer than r, pointing away from
+    each. A body is not a neighbour: it never attracts, and its spring is added whole rather
+    than averaged into delta_i, since it does not move apart in turn (a neighbour's guidance
+    takes half of each separation; nothing flies a body's)."""
+    n, m = pos.shape[0], bodies.shape[0]
+    out = np.zeros((n, 2))
+    for k in range(n):
+        for b in range(m):
+            dx, dy = bodies[b, 0] - pos[k, 0], bodies[b, 1] - pos[k, 1]
+            d = np.sqrt(dx * dx + dy * dy)
+            if d < r:
+                gain = spring(d, r, 1.0)
+                out[k, 0] += gain * dx
+                out[k, 1] += gain * dy
+    return out
 
 
 @njit

@@ -21,7 +21,7 @@ import numpy as np
 
 from swarmd.core.arrival import arrival
 from swarmd.core.clustering import components, dbscan_labels
-from swarmd.core.coherence import spacing_potential
+from swarmd.core.coherence import body_separation, spacing_potential
 from swarmd.core.diffusion import atc_velocity, metropolis_weights
 from swarmd.core.estimates import (
     NONE,
@@ -48,16 +48,21 @@ FORAGING, EVADING = int(FleetMode.FORAGING), int(FleetMode.EVADING)
 REUNITING, PURSUING = int(FleetMode.REUNITING), int(FleetMode.PURSUING)
 INACTIVE = int(FleetMode.INACTIVE)
 NO_NOISE = np.zeros((0, 1, 2))  # sensors without noise (swarmd.core.estimates.sense)
+NO_BODIES = np.zeros((0, 2))  # nothing in the air but the active UAVs (offline, always)
 
 
 class FleetObservation(NamedTuple):
-    """What the fleet senses at a tick: its own poses and, per UAV, its measurements of the
-    contacts (swarmd.core.estimates: the predators q < P, the target q = P)."""
+    """What the fleet senses at a tick: its own poses, per UAV its measurements of the
+    contacts (swarmd.core.estimates: the predators q < P, the target q = P), and the bodies
+    in the air that are not in the network (live: vehicles out of it, where their telemetry
+    says they are), which enter only the active UAVs' separation (eq. 16's repulsion): never
+    the graph, the diffusion, the clusters or the counts."""
 
     pose: FloatArray  # (N, 3)
     active: BoolArray  # (N,) flying and part of the network
     meas_pos: FloatArray  # (N, P + 1, 2) measured positions, world frame
     meas_seen: BoolArray  # (N, P + 1) measured this tick
+    bodies: FloatArray  # (B, 2) world x, y of the bodies out of the network
 
     @staticmethod
     def exact(
@@ -74,7 +79,7 @@ class FleetObservation(NamedTuple):
             pose, active, np.ascontiguousarray(truth, dtype=np.float64), visible,
             float(sensing_range), 0.0, 0.0, NO_NOISE,
         )  # fmt: skip
-        return FleetObservation(pose, active, m.pos, m.seen)
+        return FleetObservation(pose, active, m.pos, m.seen, NO_BODIES)
 
 
 class FleetMemory(NamedTuple):
@@ -253,8 +258,11 @@ def guidance_tick(
         target[k, 0], target[k, 1] = est.pos[idx[k], n_pred, 0], est.pos[idx[k], n_pred, 1]
         target_vel[k, 0], target_vel[k, 1] = vel[k, n_pred, 0], vel[k, n_pred, 1]
 
-    # Coherent motion (eq. 16) and diffusion of v^g (eq. 17), per cluster by construction.
+    # Coherent motion (eq. 16) and diffusion of v^g (eq. 17), per cluster by construction;
+    # the bodies out of the network repel as neighbours do within r.
     delta = spacing_potential(graph, s.r, s.social_range, s.cohesion)
+    if obs.bodies.shape[0] > 0:
+        delta = delta + body_separation(pos, obs.bodies, s.r)
     vg = atc_velocity(graph, edge_w, self_w, mem.vg[idx], mem.v_prev[idx], f.mu)
 
     # Algorithm 1 by zone, then pursuit of the target: the pull stops inside the disc the
@@ -363,6 +371,7 @@ def fleet_guidance(
         np.ascontiguousarray(obs.active, dtype=bool),
         np.ascontiguousarray(obs.meas_pos, dtype=np.float64),
         np.ascontiguousarray(obs.meas_seen, dtype=bool),
+        np.ascontiguousarray(np.reshape(obs.bodies, (-1, 2)), dtype=np.float64),
     )
     prm = record_of(params)[0]
     if params.spacing.min_samples <= 1:

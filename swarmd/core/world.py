@@ -107,7 +107,7 @@ def observe(world: World, prm: Any, noise: FloatArray) -> FleetObservation:
         world.fleet_pose, world.fleet_active, truth, np.ones(truth.shape[0], np.bool_),
         prm.fleet.sensing_range, e.range_sd, e.bearing_sd, noise,
     )  # fmt: skip
-    return FleetObservation(world.fleet_pose, world.fleet_active, m.pos, m.seen)
+    return FleetObservation(world.fleet_pose, world.fleet_active, m.pos, m.seen, np.zeros((0, 2)))
 
 
 @njit

@@ -99,6 +99,8 @@ class GuidanceLoop:
             free=s.takeovers.free,
             flying=s.flying.copy(),
             picture=s.contacts.picture(now, r.size),
+            velocity=r.vel.copy(),
+            pose_age=now - r.position_t,
             resumed=resumed,
         )
 

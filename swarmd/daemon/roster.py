@@ -135,6 +135,7 @@ class Roster:
         self.lon = np.zeros(n)
         self.amsl = np.zeros(n)
         self.rel_alt = np.zeros(n)  # m above home
+        self.vel = np.zeros((n, 2))  # world east, north m/s, with the position
         self.position_t = np.full(n, -math.inf)
         self.position_ms = np.full(n, -1, dtype=np.int64)
         self.yaw = np.zeros(n)
@@ -261,6 +262,7 @@ class Roster:
         self.lat[i], self.lon[i] = lat, lon
         self.amsl[i] = mav.integer(msg, "alt") * 1e-3
         self.rel_alt[i] = mav.integer(msg, "relative_alt") * 1e-3
+        self.vel[i] = (mav.integer(msg, "vy") * 0.01, mav.integer(msg, "vx") * 0.01)  # NED cm/s
         self.position_t[i] = now
 
     def _attitude(self, i: int, msg: mav.Message, now: float) -> None:
@@ -369,6 +371,7 @@ _STATE = (
     "lon",
     "amsl",
     "rel_alt",
+    "vel",
     "position_t",
     "position_ms",
     "yaw",

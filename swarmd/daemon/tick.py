@@ -2,7 +2,8 @@
 in, the setpoints of every vehicle and what changed out. Which vehicles fly in the network
 (fresh telemetry, brought up, armed in OFFBOARD, no operator's, not terminated); the fleet guidance
 on them (the core's compiled laws, those the offline simulator flies) with each rejoining
-vehicle's memory restarted at its pose; (u1, u2) as body-frame setpoints, zero velocity
+vehicle's memory restarted at its pose, and the vehicles out of the network but still in the air
+kept in their separation as bodies (`bodies`); (u1, u2) as body-frame setpoints, zero velocity
 outside the network, the altitude held by the vertical speed; who left or rejoined; whether
 the mission ends.
 
@@ -37,6 +38,14 @@ from swarmd.record.metrics import warm_up as warm_metrics
 
 ALT_GAIN = 0.5  # 1/s: vertical speed per metre of altitude error
 ALT_SPEED = 1.0  # m/s: the most the altitude hold asks for
+# A vehicle out of the network is a body in the air while its newest position is at most
+# BODY_HORIZON old: after that it is presumed gone (landed, crashed or flown off), rather than
+# kept as a phantom the fleet avoids for the rest of the mission. Its position is moved on by
+# its last velocity for at most RECKON_CAP: a vehicle that lost its setpoints holds after
+# COM_OF_LOSS_T (PX4's default, 1 s), and one still hearing swarmd is sent zero velocity.
+BODY_HORIZON = 5.0  # s
+RECKON_CAP = 1.0  # s
+ON_GROUND = 0.5  # m above home: below it, a vehicle is on the ground, no body in the air
 
 Guidance = Callable[
     [FleetObservation, FleetMemory, float, WorldParams],
@@ -65,6 +74,8 @@ class Snapshot:
     free: BoolArray  # no operator holds it
     flying: BoolArray  # brought up at least once
     picture: Picture
+    velocity: FloatArray  # (N, 2) world east, north m/s, with the newest position
+    pose_age: FloatArray  # (N,) s since the newest position was received (inf: never)
     resumed: bool = False  # the first tick after a hold
 
 
@@ -113,6 +124,7 @@ class TickOut:
     are worked out when asked, so that the daemon can send the setpoints first."""
 
     active: BoolArray  # flown in the network this tick
+    bodies: BoolArray  # out of the network, kept in the separation of those in it
     setpoints: Setpoints
     mode: IntArray  # (N,) FleetMode after the tick
     info: FleetInfo
@@ -138,6 +150,22 @@ def setpoints(
     err = altitude - rel_alt
     down = -np.clip(ALT_GAIN * err, -ALT_SPEED, ALT_SPEED)
     return Setpoints(np.where(active, u1, 0.0), np.where(active, -u2, 0.0), down)
+
+
+def bodies(s: Snapshot, active: BoolArray) -> BoolArray:
+    """The vehicles out of the network still in the air: brought up, not terminated, off the
+    ground, their newest position at most BODY_HORIZON old."""
+    return (
+        s.flying & ~s.terminated & ~active & (s.rel_alt >= ON_GROUND) & (s.pose_age <= BODY_HORIZON)
+    )
+
+
+def reckoned(s: Snapshot, rows: BoolArray) -> FloatArray:
+    """(B, 2) where the vehicles `rows` are: the newest position moved on by the velocity
+    reported with it, for its age (at most RECKON_CAP)."""
+    ahead = np.clip(s.pose_age[rows], 0.0, RECKON_CAP)
+    out: FloatArray = s.pose[rows, :2] + s.velocity[rows] * ahead[:, None]
+    return out
 
 
 def hold_setpoints(rel_alt: FloatArray, altitude: float) -> Setpoints:
@@ -171,10 +199,14 @@ class Tick:
         if back.any():
             memory = restart(memory, back, s.pose)
         # Each vehicle's measurements of the contacts are its own ADSB_VEHICLE reports.
-        obs = FleetObservation(s.pose, active, s.picture.meas_pos, s.picture.meas_seen)
+        body = bodies(s, active)
+        obs = FleetObservation(
+            s.pose, active, s.picture.meas_pos, s.picture.meas_seen, reckoned(s, body)
+        )
         u1, u2, memory, info = self.guidance(obs, memory, s.elapsed, p)
         out = TickOut(
             active,
+            body,
             setpoints(active, u1, u2, s.rel_alt, self.altitude),
             memory.mode,
             info,

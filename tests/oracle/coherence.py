@@ -1,4 +1,5 @@
-"""Coherent motion: the spacing goal (eq. 15) and the separation/cohesion potential (eq. 16)."""
+"""Coherent motion: the spacing goal (eq. 15) and the separation/cohesion potential (eq. 16),
+between neighbours and from the bodies out of the network."""
 
 from __future__ import annotations
 
@@ -43,6 +44,16 @@ def spacing_potential(
         far.j[alone_j], minlength=graph.n
     )
     return total / np.maximum(count + far_count, 1)[:, None]
+
+
+def body_separation(pos: FloatArray, bodies: FloatArray, r: float) -> FloatArray:
+    """Eq. (16)'s repulsive springs (d - r) u(x_b - x_i) from every body b closer than r, summed
+    whole (not averaged: a body is no neighbour), one (n, 2) row per UAV at `pos`."""
+    offset = np.reshape(bodies, (1, -1, 2)) - pos[:, None, :]  # (n, B, 2)
+    d = np.linalg.norm(offset, axis=2)
+    gain = np.where((d < r) & (d > 1e-9), 1.0 - r / np.maximum(d, 1e-9), 0.0)
+    out: FloatArray = (gain[..., None] * offset).sum(axis=1)
+    return out
 
 
 def in_spacing_band(nearest: FloatArray, r: float, eps: float) -> BoolArray:

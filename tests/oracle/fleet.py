@@ -10,7 +10,7 @@ active network is split into more than one cluster; FORAGING otherwise.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -18,7 +18,7 @@ from swarmd.core.modes import FleetMode
 from swarmd.core.params import WorldParams
 from tests.oracle.arrival import arrival
 from tests.oracle.clustering import dbscan_labels
-from tests.oracle.coherence import spacing_potential
+from tests.oracle.coherence import body_separation, spacing_potential
 from tests.oracle.diffusion import atc_group_velocity
 from tests.oracle.estimates import finite_difference
 from tests.oracle.evasion import escape_heading, escape_reference
@@ -38,6 +38,8 @@ class FleetObservation:
     pred_pos: FloatArray  # (P, 2)
     pred_seen: BoolArray  # (P,) position known this tick
     target: FloatArray  # (2,) known to all (Section II)
+    # (B, 2) bodies in the air out of the network: only in the separation (eq. 16's repulsion)
+    bodies: FloatArray = field(default_factory=lambda: np.zeros((0, 2)))
 
 
 @dataclass(frozen=True, slots=True, eq=False)
@@ -151,7 +153,7 @@ def fleet_guidance(
     # Coherent motion (eq. 16) and diffusion of v^g (eq. 17), per cluster by construction.
     delta = spacing_potential(
         graph, spacing.r, graph.dist <= spacing.social_range, spacing.cohesion
-    )
+    ) + body_separation(pos, obs.bodies, spacing.r)
     vg = atc_group_velocity(graph, sel(mem.vg), sel(mem.v_prev), fleet.mu)
 
     # Algorithm 1 by zone, then pursuit of the target.

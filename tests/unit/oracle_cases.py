@@ -214,6 +214,10 @@ def random_fleet(
         esc_step=rng.integers(0, 8, n).astype(np.float64),
         estimates=Estimates(est_pos, est_age),
     )
+    if n and rng.random() < 0.5:  # bodies out of the network, some within r of the fleet
+        near = pos[rng.integers(0, n, int(rng.integers(1, 4)))]
+        bodies = near + rng.normal(0.0, params.spacing.r, near.shape)
+        obs = obs._replace(bodies=bodies)
     return obs, mem
 
 
@@ -311,8 +315,9 @@ def oracle_observation(obs: FleetObservation) -> oracle_fleet.FleetObservation:
     if not seen[p]:
         pos[p] = 0.0
     return oracle_fleet.FleetObservation(
-        obs.pose.copy(), obs.active.copy(), pos[:p].copy(), seen[:p].copy(), pos[p].copy()
-    )
+        obs.pose.copy(), obs.active.copy(), pos[:p].copy(), seen[:p].copy(), pos[p].copy(),
+        obs.bodies.copy(),
+    )  # fmt: skip
 
 
 def in_product_terms(

@@ -9,7 +9,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from swarmd.core.coherence import in_spacing_band, spacing_potential
+from swarmd.core.coherence import body_separation, in_spacing_band, spacing_potential
 from swarmd.core.neighbours import radius_graph
 
 
@@ -145,3 +145,41 @@ def test_spacing_band_of_eq_15() -> None:
     np.testing.assert_array_equal(
         in_spacing_band(nearest, 4.0, 0.5), [False, True, True, True, False, False]
     )
+
+
+@settings(max_examples=80, deadline=None)
+@given(
+    st.integers(1, 20),
+    st.integers(0, 2**32 - 1),
+    st.floats(0.5, 6.0, allow_nan=False),
+)
+def test_a_body_repels_within_r_by_the_neighbours_spring_and_never_attracts(
+    n: int, seed: int, r: float
+) -> None:
+    """One body: within r each UAV gets eq. (16)'s spring to it whole, (d - r) u, pointing away
+    from it; at r and beyond nothing (a body never pulls)."""
+    rng = np.random.default_rng(seed)
+    pos = rng.uniform(-2.0 * r, 2.0 * r, (n, 2))
+    body = rng.uniform(-r, r, (1, 2))
+    out = body_separation(pos, body, r)
+    offset = body[0] - pos
+    d = np.linalg.norm(offset, axis=1)
+    for k in range(n):
+        if d[k] >= r or d[k] <= 1e-9:
+            np.testing.assert_array_equal(out[k], 0.0)
+        else:
+            np.testing.assert_allclose(out[k], (d[k] - r) * offset[k] / d[k], atol=1e-12)
+            assert out[k] @ offset[k] < 0.0
+    # Two UAVs alone, one flown and one a body: the same push as between neighbours.
+    pair = np.array([[0.0, 0.0], [0.3 * r, 0.4 * r]])
+    np.testing.assert_allclose(
+        body_separation(pair[:1], pair[1:], r)[0], delta(pair, r, 2.0 * r)[0], atol=1e-12
+    )
+
+
+def test_bodies_add_up_and_no_body_adds_nothing() -> None:
+    pos = np.array([[0.0, 0.0], [10.0, 0.0]])
+    bodies = np.array([[1.0, 0.0], [0.0, -2.0]])
+    np.testing.assert_allclose(body_separation(pos, bodies, 4.0)[0], [-3.0, 2.0])
+    np.testing.assert_array_equal(body_separation(pos, bodies, 4.0)[1], 0.0)
+    np.testing.assert_array_equal(body_separation(pos, np.zeros((0, 2)), 4.0), 0.0)

@@ -81,12 +81,15 @@ def test_a_tick_flies_the_network_and_leaves_out_a_vehicle_out_of_offboard() -> 
     picture = Picture(np.zeros((0, 2)), np.zeros(0, dtype=bool), np.zeros(0),
                       np.array([200.0, 200.0]), False, np.zeros((n, 1, 2)),
                       np.zeros((n, 1), dtype=bool))  # fmt: skip
-    snap = Snapshot(0.0, 0.1, pose, np.full(n, 3.0), yes, yes, ~yes, yes, yes, picture)
+    still = (np.zeros((n, 2)), np.zeros(n))  # velocity, pose age: fresh, at rest
+    snap = Snapshot(0.0, 0.1, pose, np.full(n, 3.0), yes, yes, ~yes, yes, yes, picture, *still)
     out, carry = sortie.tick(snap, Carry.initial(pose, 0, np.array([200.0, 200.0])))
     assert out.active.tolist() == [True, True, True, True]
     assert out.end is None
     assert out.changes == ()
-    snap2 = Snapshot(0.1, 0.1, pose, np.full(n, 3.0), yes, offboard, ~yes, yes, yes, picture)
+    snap2 = Snapshot(
+        0.1, 0.1, pose, np.full(n, 3.0), yes, offboard, ~yes, yes, yes, picture, *still
+    )
     out2, _ = sortie.tick(snap2, carry)
     assert out2.active.tolist() == [True, True, False, True]
     assert out2.setpoints.forward[2] == 0.0
@@ -94,5 +97,5 @@ def test_a_tick_flies_the_network_and_leaves_out_a_vehicle_out_of_offboard() -> 
     assert out2.setpoints.forward[out2.active].any()
     ((change),) = out2.changes
     assert (change.index, change.kind) == (2, "left_network")
-    last = Snapshot(9.9, 0.1, pose, np.full(n, 3.0), yes, yes, ~yes, yes, yes, picture)
+    last = Snapshot(9.9, 0.1, pose, np.full(n, 3.0), yes, yes, ~yes, yes, yes, picture, *still)
     assert sortie.tick(last, carry)[0].end == "duration"

@@ -539,6 +539,16 @@ def test_poses_are_the_world_poses_sim_autopilot_reported(poses: list[Pose]) -> 
         assert -math.pi < heading <= math.pi
 
 
+def test_the_velocity_comes_with_the_position_in_the_world_frame() -> None:
+    """GLOBAL_POSITION_INT's vx (north) and vy (east), cm/s, as world (east, north) m/s: where a
+    vehicle out of the network is reckoned to be (swarmd.daemon.tick.reckoned)."""
+    r = fleet(1)
+    msg = position(1_000)
+    msg.vx, msg.vy = 150, -50
+    r.handle(0, ADDR, wire(msg, 1), 1.0)
+    np.testing.assert_allclose(r.vel[0], [-0.5, 1.5])
+
+
 def test_poses_are_zero_for_a_vehicle_not_fully_heard() -> None:
     r = fleet(1, 2, 3)
     pose = Pose(120.0, -80.0, 1.0, 20.0)

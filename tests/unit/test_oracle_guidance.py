@@ -1,8 +1,8 @@
 """The product's whole guidance tick (swarmd.core.fleet.fleet_guidance) equals the oracle's on
 random states and random parameters: every command, every field of the new memory and every
-diagnostic, for fleets split or whole, partly inactive, with predators near and far, seen and
-not, escapes starting, running and ending, both evasion planners, both kinds of target, and
-DBSCAN with min_samples 1 and above."""
+diagnostic, for fleets split or whole, partly inactive, with bodies out of the network among
+them, with predators near and far, seen and not, escapes starting, running and ending, both
+evasion planners, both kinds of target, and DBSCAN with min_samples 1 and above."""
 
 from __future__ import annotations
 
@@ -44,7 +44,8 @@ def test_the_guidance_tick_equals_the_oracle(seed: int, n: int, p: int) -> None:
 
 def test_the_random_ticks_reach_every_branch() -> None:
     """The draws of the test above do reach what it claims: splits, every mode, escapes
-    starting and running, inactive UAVs, both planners, both targets, min_samples > 1."""
+    starting and running, inactive UAVs, both planners, both targets, min_samples > 1, bodies
+    out of the network within r of an active UAV."""
     seen: dict[str, int] = {}
 
     def count(key: str, hit: bool) -> None:
@@ -68,6 +69,8 @@ def test_the_random_ticks_reach_every_branch() -> None:
         count("min_samples > 1", prm.spacing.min_samples > 1 and info.n_clusters > 0)
         count("unprimed", bool((~mem.tracker.primed & obs.active).any()))
         count("speed saturated", bool(np.isclose(u1, prm.fleet.speed_max).any()))
+        gap = obs.bodies[None, :, :] - obs.pose[obs.active, None, :2]
+        count("body within r", bool((np.linalg.norm(gap, axis=2) < prm.spacing.r).any()))
     assert all(v >= 3 for v in seen.values()), seen
 
 
