@@ -39,11 +39,13 @@ from swarmd.record.metrics import warm_up as warm_metrics
 ALT_GAIN = 0.5  # 1/s: vertical speed per metre of altitude error
 ALT_SPEED = 1.0  # m/s: the most the altitude hold asks for
 # A vehicle out of the network is a body in the air while its newest position is at most
-# BODY_HORIZON old: after that it is presumed gone (landed, crashed or flown off), rather than
-# kept as a phantom the fleet avoids for the rest of the mission. Its position is moved on by
+# BODY_HORIZON old: long enough for the outages that loss makes (a heartbeat or some positions
+# lost: seconds; the vehicle leaves the network only after the 1.5 s pose timeout), short
+# enough that one gone for good (crashed, landed away) is not a phantom the fleet avoids for
+# the rest of the mission. Its position is moved on by
 # its last velocity for at most RECKON_CAP: a vehicle that lost its setpoints holds after
 # COM_OF_LOSS_T (PX4's default, 1 s), and one still hearing swarmd is sent zero velocity.
-BODY_HORIZON = 5.0  # s
+BODY_HORIZON = 10.0  # s
 RECKON_CAP = 1.0  # s
 ON_GROUND = 0.5  # m above home: below it, a vehicle is on the ground, no body in the air
 

@@ -4,13 +4,17 @@ in the separation of those flying while its telemetry says where it is."""
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import numpy as np
+import pytest
 
+from swarmd.daemon import tick as tick_module
 from swarmd.daemon.contacts import Picture
 from swarmd.daemon.tick import BODY_HORIZON, ON_GROUND, RECKON_CAP, Carry, Snapshot, Tick
-from swarmd.mission import world_params
-from tests.integration.small import small_mission
+from swarmd.mission import Mission, mission_from_data, world_params
+from tests.fakes import Harness
+from tests.integration.small import small_mission, small_mission_data
 
 MISSION = small_mission("tick", 60.0)
 PARAMS = world_params(MISSION)
@@ -136,3 +140,42 @@ def test_who_is_no_longer_a_body() -> None:
     v, body = stale_tick(ahead, still, 0.0, free=np.array([True, False]), fresh=two)
     assert body.tolist() == [False, True]
     assert v[0] < 0.0
+
+
+def column_mission() -> Mission:
+    """Two vehicles 6 m apart in a column heading east, the target far ahead of both."""
+    data = small_mission_data("column", 60.0, count=2)
+    data["fleet"]["layout"] = {"kind": "grid", "center": [0, 0], "spacing": 6, "heading_deg": 0}
+    data["target"] = {"position": [200, 0]}
+    return mission_from_data(data)
+
+
+def closest_after_silence(harness: type[Harness], monkeypatch: pytest.MonkeyPatch) -> float:
+    """The leading vehicle's telemetry stops (its downlink lost: it still flies what it is
+    sent, zero velocity once out of the network) while the one behind flies on to the target:
+    the closest the two come in the 7 s after."""
+    seen: dict[str, float] = {}
+
+    async def script(h: Harness) -> None:
+        await h.sleep(1.0)
+        talk = h.fleet._telemetry  # the fake's one telemetry burst, silenced
+        monkeypatch.setattr(h.fleet, "_telemetry", lambda v: [] if v.sysid == 2 else talk(v))
+        closest = math.inf
+        for _ in range(140):
+            a, b = h.fleet.vehicle(1), h.fleet.vehicle(2)
+            closest = min(closest, math.hypot(a.x - b.x, a.y - b.y))
+            await h.sleep(0.05)
+        seen["closest"] = closest
+
+    harness(column_mission()).fly(script)
+    return seen["closest"]
+
+
+def test_a_vehicle_whose_telemetry_stops_is_not_flown_into(
+    daemon_harness: type[Harness], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Live, on the in-memory fleet: kept as a body, the silent vehicle is never within r/2 of
+    the one closing in on it; with no bodies (the horizon at -1 s), it is flown into."""
+    assert closest_after_silence(daemon_harness, monkeypatch) >= R / 2
+    monkeypatch.setattr(tick_module, "BODY_HORIZON", -1.0)
+    assert closest_after_silence(daemon_harness, monkeypatch) < R / 2
