@@ -82,8 +82,8 @@ def body_separation(pos: FloatArray, bodies: FloatArray, r: float) -> FloatArray
     """The repulsive half of eq. (16)'s springs from each body within r, one (n, 2) row per UAV
     at `pos`: sum_b (d_b - r) u(x_b - x_i) over the bodies b closer than r, pointing away from
     each. A body is not a neighbour: it never attracts, and its spring is added whole rather
-    than averaged into delta_i, since it does not move apart in turn (a neighbour's guidance
-    takes half of each separation; nothing flies a body's)."""
+    than averaged into delta_i, since it does not move apart in turn (two neighbours each fly
+    their share of the separation; a body flies none of it)."""
     n, m = pos.shape[0], bodies.shape[0]
     out = np.zeros((n, 2))
     for k in range(n):

@@ -42,9 +42,9 @@ ALT_SPEED = 1.0  # m/s: the most the altitude hold asks for
 # BODY_HORIZON old: long enough for the outages that loss makes (a heartbeat or some positions
 # lost: seconds; the vehicle leaves the network only after the 1.5 s pose timeout), short
 # enough that one gone for good (crashed, landed away) is not a phantom the fleet avoids for
-# the rest of the mission. Its position is moved on by
-# its last velocity for at most RECKON_CAP: a vehicle that lost its setpoints holds after
-# COM_OF_LOSS_T (PX4's default, 1 s), and one still hearing swarmd is sent zero velocity.
+# the rest of the mission. Its position is moved on by its last velocity for at most
+# RECKON_CAP: a vehicle that lost its setpoints holds after COM_OF_LOSS_T (PX4's default, 1 s),
+# and one still hearing swarmd is sent zero velocity.
 BODY_HORIZON = 10.0  # s
 RECKON_CAP = 1.0  # s
 ON_GROUND = 0.5  # m above home: below it, a vehicle is on the ground, no body in the air
@@ -200,7 +200,8 @@ class Tick:
         back = active & ~carry.was_active & carry.ever_active
         if back.any():
             memory = restart(memory, back, s.pose)
-        # Each vehicle's measurements of the contacts are its own ADSB_VEHICLE reports.
+        # Each vehicle's measurements of the contacts are its own ADSB_VEHICLE reports; the
+        # vehicles out of the network but in the air are bodies, where they are reckoned to be.
         body = bodies(s, active)
         obs = FleetObservation(
             s.pose, active, s.picture.meas_pos, s.picture.meas_seen, reckoned(s, body)
