@@ -75,6 +75,8 @@ def fly_toward(stale_at: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def test_a_stale_vehicle_ahead_pushes_its_neighbour_away() -> None:
+    """Out of the network with its telemetry stale, a vehicle within r/2 ahead still repels the
+    one flying at it (before, the neighbour's command was as if it were not there)."""
     ahead = np.array([0.5 * R, 0.0])  # within r/2, straight ahead of vehicle 0
     v_near, fwd_near = fly_toward(ahead)
     v_gone, fwd_gone = fly_toward(np.array([100.0, 100.0]))  # far: nobody to avoid
