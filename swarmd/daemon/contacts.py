@@ -6,17 +6,20 @@ Identification is by ICAO address, as sim_autopilot's perception assigns them: p
 counted and left out of the guidance.
 
 Each vehicle's own reports are its measurements (Section V-B): at a tick, vehicle k has
-measured contact q if a report of q from it arrived since the tick before (within `timeout`),
-at the report's position moved on by the reported velocity for the report's age. Each report is
-one measurement, taken by the tick's reading (`measure`) once: the same report moved on again
-at the next ticks would be a prediction passed off as a measurement (for up to the timeout, a
-stream that stopped kept measuring its contact where it would have flown straight on: the
-demo's estimates were 5.7 m off), and between reports the estimator holds what it has. The
-guidance runs each vehicle's estimator on them (swarmd.core.estimates), the same as offline.
-Beside them, the newest report of each contact from any vehicle makes the fleet's picture, for
-the flight log and the metrics; a predator no vehicle has reported for `timeout` is not seen
-there. The target's position is known a priori (Section II): the mission's until reported,
-then the last report's.
+measured contact q if its newest report of q is at most one report period old (the interval
+between its last two reports of q, plus the reception jitter JITTER_S; at most `timeout`), at
+the report's position moved on by the reported velocity for the report's age. The period
+follows the stream: a report that is not followed by the next is not measured again and again,
+moved on as if current, for the whole timeout (a stream that stopped kept measuring its
+contact where it would have flown straight on: the demo's estimates peaked 5.7 m off), and one
+report lost or late leaves no tick without a measurement (with the missions' `memory` 0, a
+threat not measured at a tick is not acted on: counted once per report, on the tick after it
+arrived, the attack mission lost 14 of 25 UAVs live instead of 1). The guidance runs each
+vehicle's estimator on them (swarmd.core.estimates), the same as offline. Beside them, the
+newest report of each contact from any vehicle makes the fleet's picture, for the flight log
+and the metrics; a predator no vehicle has reported for `timeout` is not seen there. The
+target's position is known a priori (Section II): the mission's until reported, then the last
+report's.
 
 ADSB_VEHICLE is accepted unsigned (as PX4 does for traffic), so a report must be plausible
 to count: its reported speed at most `speed` (the mission's fastest contact, with slack), and
@@ -76,12 +79,13 @@ class _Reports:
         self.amsl = np.zeros(shape)
         self.vel = np.zeros((*shape, 2))  # east, north m/s
         self.t = np.full(shape, -math.inf)
+        self.period = np.zeros(shape)  # s between the newest report and the one before
 
     def grown(self, vehicles: int) -> _Reports:
         """The same reports with room for `vehicles` rows (the first axis)."""
         out = _Reports((vehicles, *self.t.shape[1:]))
         k = self.t.shape[0]
-        for name in ("lat", "lon", "amsl", "vel", "t"):
+        for name in ("lat", "lon", "amsl", "vel", "t", "period"):
             getattr(out, name)[:k] = getattr(self, name)
         return out
 
@@ -91,6 +95,8 @@ class _Reports:
     ) -> None:  # fmt: skip
         if now < self.t[at]:
             return  # an older report than the one held
+        if np.isfinite(self.t[at]):
+            self.period[at] = now - self.t[at]
         self.lat[at], self.lon[at], self.amsl[at], self.t[at] = lat, lon, amsl, now
         self.vel[at] = vel
 
@@ -98,6 +104,18 @@ class _Reports:
         self, geodesy: Geodesy, now: float, timeout: float
     ) -> tuple[FloatArray, BoolArray]:
         """Every report brought to `now` (NaN where none), and which are within the timeout."""
+        return self.brought(geodesy, now, timeout, np.full(self.t.shape, timeout))
+
+    def current(self, geodesy: Geodesy, now: float, timeout: float) -> tuple[FloatArray, BoolArray]:
+        """`positions`, and which are at most one report period (plus JITTER_S) old."""
+        window = np.minimum(self.period + JITTER_S, timeout)
+        return self.brought(geodesy, now, timeout, window)
+
+    def brought(
+        self, geodesy: Geodesy, now: float, timeout: float, window: FloatArray
+    ) -> tuple[FloatArray, BoolArray]:
+        """Every report brought to `now` (moved on for at most `timeout`), and which are at
+        most `window` old."""
         age = now - self.t
         known = np.isfinite(self.t)
         pos = np.full((*self.t.shape, 2), np.nan)
@@ -105,7 +123,7 @@ class _Reports:
             pos[known] = geodesy.world(self.lat[known], self.lon[known], self.amsl[known])
             ahead = np.clip(age[known], 0.0, timeout)
             pos[known] += self.vel[known] * ahead[:, None]
-        return pos, age <= timeout
+        return pos, age <= window
 
 
 class Contacts:
@@ -130,7 +148,6 @@ class Contacts:
         self.target_prior = np.asarray(target, dtype=np.float64).copy()
         self.newest = _Reports((rows,))
         self.own = _Reports((0, rows))  # per vehicle, grown as vehicles report
-        self.taken: FloatArray = np.full((0, rows), -math.inf)  # per vehicle: newest measured
         self.reports = 0
         self.unknown = 0  # traffic that is neither a predator nor the target
         self.invalid = 0  # reports without valid coordinates
@@ -174,8 +191,8 @@ class Contacts:
                 self.implausible += 1
                 return False
             vel = (speed * math.sin(track), speed * math.cos(track))
-        if vehicle >= 0:
-            self._grow(vehicle + 1)
+        if vehicle >= 0 and vehicle >= self.own.t.shape[0]:
+            self.own = self.own.grown(vehicle + 1)
         own = (vehicle, row)
         if not self._plausible(self.own if vehicle >= 0 else self.newest,
                                own if vehicle >= 0 else (row,), lat, lon, now):  # fmt: skip
@@ -202,34 +219,17 @@ class Contacts:
         reach = self.speed * (abs(now - t) + JITTER_S) + REPORT_ERROR_M
         return math.hypot(north, east) <= reach
 
-    def _grow(self, vehicles: int) -> None:
-        """Room for the own reports of vehicles 0 .. vehicles - 1."""
-        k = self.own.t.shape[0]
-        if k < vehicles:
-            self.own = self.own.grown(vehicles)
-            taken: FloatArray = np.full(self.own.t.shape, -math.inf)
-            taken[:k] = self.taken
-            self.taken = taken
-
-    def measure(self, now: float, vehicles: int) -> Picture:
-        """The tick's reading: `picture`, whose measurements are then taken (each report is
-        measured by one tick; the next measures only the reports that arrive after this)."""
-        pic = self.picture(now, vehicles)
-        self.taken[:vehicles] = np.maximum(self.taken[:vehicles], self.own.t[:vehicles])
-        return pic
-
     def picture(self, now: float, vehicles: int = 0) -> Picture:
         """Every contact brought to `now` (one vectorised conversion for all of them): the
-        fleet's picture, and the measurements of vehicles 0 .. vehicles - 1 (their reports not
-        taken yet by a tick's `measure`). Takes nothing: a look, not a tick's reading."""
+        fleet's picture, and the measurements of vehicles 0 .. vehicles - 1."""
         pos, seen = self.newest.positions(self.geodesy, now, self.timeout)
         vel = self.newest.vel
         heading = np.arctan2(vel[:, 1], vel[:, 0])
         p = self.n_predators
         target = pos[p] if np.isfinite(self.newest.t[p]) else self.target_prior
-        self._grow(vehicles)
-        meas, measured = self.own.positions(self.geodesy, now, self.timeout)
-        measured &= self.own.t > self.taken
+        if self.own.t.shape[0] < vehicles:
+            self.own = self.own.grown(vehicles)
+        meas, measured = self.own.current(self.geodesy, now, self.timeout)
         meas, measured = meas[:vehicles], measured[:vehicles]
         return Picture(
             pos[:p], seen[:p], heading[:p], target.copy(), bool(seen[p]),

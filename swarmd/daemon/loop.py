@@ -98,7 +98,7 @@ class GuidanceLoop:
             terminated=r.terminated.copy(),
             free=s.takeovers.free,
             flying=s.flying.copy(),
-            picture=s.contacts.measure(now, r.size),
+            picture=s.contacts.picture(now, r.size),
             velocity=r.vel.copy(),
             pose_age=now - r.position_t,
             resumed=resumed,

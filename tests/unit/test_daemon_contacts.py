@@ -151,30 +151,38 @@ def test_each_vehicle_measures_what_it_reported_itself() -> None:
     assert not c.picture(10.0 + TIMEOUT + 0.1, vehicles=4).meas_seen.any()
 
 
-def test_a_report_is_one_measurement_taken_by_the_first_tick_after_it() -> None:
-    """A vehicle's own report is its measurement once: in the first tick's reading after it
-    arrived (`measure`), not at the ticks after it, moved on by its velocity as if it were new
-    (for up to the 2 s timeout the demo's estimates were 5.7 m off); the next report is measured
-    again. Another vehicle's reading is its own, and a `picture` takes nothing."""
+def test_a_report_is_measured_for_one_period_of_its_stream_not_the_timeout() -> None:
+    """A vehicle's own report is its measurement for one report period of its stream (the
+    interval between its last two reports, plus JITTER_S), not for the whole timeout, moved on
+    by its velocity as if it were new (for up to 2 s the demo's estimates were 5.7 m off); the
+    fleet's picture still shows the contact for the timeout. A slower stream counts longer."""
     c = contacts()
     east = {"heading_cdeg": 9000, "speed_cms": 200}
     report(c, ICAO_PREDATOR, 0.0, 0.0, 10.0, vehicle=0, **east)
+    report(c, ICAO_PREDATOR, 0.2, 0.0, 10.1, vehicle=0, **east)  # 10 Hz, then it stops
     report(c, ICAO_PREDATOR, 5.0, 0.0, 10.0, vehicle=1)
-    assert c.picture(10.05, 2).meas_seen[:, 0].tolist() == [True, True]
-    first = c.measure(10.05, 2)
-    assert first.meas_seen[:, 0].tolist() == [True, True]
-    assert first.meas_pos[0, 0] == pytest.approx([0.1, 0.0], abs=0.02)
-    for t in (10.15, 10.25, 11.0):
-        later = c.measure(t, 2)
-        assert not later.meas_seen.any(), t
-        assert later.pred_seen[0]  # the fleet's picture still shows it (within the timeout)
-    report(c, ICAO_PREDATOR, 2.6, 0.0, 11.3, vehicle=0, **east)
-    again = c.measure(11.35, 2)
-    assert again.meas_seen[:, 0].tolist() == [True, False]
-    assert again.meas_pos[0, 0] == pytest.approx([2.7, 0.0], abs=0.02)
-    assert not c.measure(11.45, 2).meas_seen.any()
-    report(c, ICAO_PREDATOR, 5.0, 0.0, 11.5, vehicle=3)  # a vehicle first heard now
-    assert c.measure(11.55, 4).meas_seen[:, 0].tolist() == [False, False, False, True]
+    report(c, ICAO_PREDATOR, 5.0, 0.0, 11.0, vehicle=1)  # 1 Hz, then it stops
+    window = 0.1 + JITTER_S
+    held = c.picture(10.1 + window - 0.01, vehicles=2)
+    assert held.meas_seen[:, 0].tolist() == [True, True]
+    assert held.meas_pos[0, 0] == pytest.approx([0.2 + 2.0 * (window - 0.01), 0.0], abs=0.02)
+    gone = c.picture(10.1 + window + 0.01, vehicles=2)
+    assert gone.meas_seen[:, 0].tolist() == [False, True]
+    assert gone.pred_seen[0]  # the fleet's picture: within the timeout
+    assert c.picture(11.0 + 1.0 + JITTER_S - 0.01, vehicles=2).meas_seen[:, 0].tolist() == [
+        False,
+        True,
+    ]
+    assert not c.picture(11.0 + 1.0 + JITTER_S + 0.01, vehicles=2).meas_seen.any()
+    report(c, ICAO_PREDATOR, 3.0, 0.0, 11.5, vehicle=0)  # back after 1.4 s: counted again
+    assert c.picture(11.6, vehicles=2).meas_seen[0, 0]
+
+
+def test_a_first_report_is_measured_for_the_jitter_allowance() -> None:
+    c = contacts()
+    report(c, ICAO_TARGET, 50.0, -20.0, 10.0, vehicle=0)
+    assert c.picture(10.0 + JITTER_S - 0.01, vehicles=1).meas_seen[0, N_PRED]
+    assert not c.picture(10.0 + JITTER_S + 0.01, vehicles=1).meas_seen[0, N_PRED]
 
 
 def test_the_newest_report_wins_and_an_older_one_does_not_overwrite() -> None:
