@@ -13,8 +13,9 @@ networks, each with its own id space. Network k sends to the --connect port + k.
 
 All time comes from one Clock (swarmd.clock), which may run faster than the wall clock:
 physics, telemetry, timeouts and time_boot_ms are simulated seconds. The mission's link faults
-(sim_autopilot.faults) are timed from the first vehicle entering OFFBOARD and applied to the
-vehicles' sockets at every physics tick.
+(sim_autopilot.faults), and the command line's from the start, are applied to the vehicles'
+sockets, the vehicles and the world at every physics tick (sim_autopilot.injection); mission
+faults are timed from the first vehicle entering OFFBOARD.
 """
 
 from __future__ import annotations
@@ -29,6 +30,7 @@ import numpy as np
 
 from sim_autopilot import control, faults, perception, state
 from sim_autopilot.frames import Origin, Pose, with_geodetic
+from sim_autopilot.injection import FaultInjector
 from sim_autopilot.px4 import Mode
 from sim_autopilot.runner import SimVehicle
 from sim_autopilot.transport import Addr, UdpEndpoint
@@ -93,6 +95,7 @@ class FleetHost:
         rate_hz: float = 50.0,
         signing_key: bytes | None = None,
         time_scale: float = 1.0,
+        link_faults: tuple[faults.Scheduled, ...] = (),
     ) -> None:
         self.mission = mission
         self.clock = Clock(time_scale)  # the only source of time: simulated seconds
@@ -111,13 +114,14 @@ class FleetHost:
         self.vehicles: list[SimVehicle] = []
         self.endpoints: list[UdpEndpoint] = []
         self.stats = Stats()
-        self.faults = faults.schedule(mission)
+        self.faults = faults.schedule(mission) + link_faults  # the command line's: from BOOT
         self.mission_start: float | None = None  # clock time of the first OFFBOARD entry
         self.silent: frozenset[int] = frozenset()  # fleet indices whose link is down now
         self._next_perception = 0.0
         self._next_target = 0.0
         self._pred_prev = self.world.adversaries.pred_pose[:, :2].copy()
         self._target_prev = self.world.adversaries.target_pose[:2].copy()
+        self.injector = FaultInjector(self)
 
     def _vehicle(self, slot: Slot, endpoint: UdpEndpoint, now: float) -> SimVehicle:
         x, y, heading = (float(v) for v in self.world.fleet_pose[slot.index])
@@ -196,7 +200,9 @@ class FleetHost:
         return f"vehicle {index} (sysid {slot.sysid}{net})"
 
     def _apply_faults(self, now: float) -> None:
-        """Silence the links the schedule says are silent at `now`, restore the others."""
+        """Silence the links the schedule says are silent at `now`, restore the others; then
+        the other faults (impairments, deaths) by the injector."""
+        self.injector.apply(now)
         silent = faults.silent(self.faults, self.mission_time(now))
         if silent == self.silent:
             return
@@ -272,6 +278,8 @@ class FleetHost:
         out["fault_dropped_in"] = fault_in
         out["fault_dropped_out"] = fault_out
         out["silent_links"] = len(self.silent)
+        out["fault_duplicated"] = sum(e.fault_duplicated for e in self.endpoints)
+        out["deaths"], out["boots"] = self.injector.deaths, self.injector.boots
         return out
 
     def contacts(self, dt: float) -> list[perception.Contact]:

@@ -5,13 +5,21 @@ vehicle accepts (`heard`, told by the runner once parsed; signed, with signing o
 a frame refused makes no peer, so no stranger is streamed the vehicle's telemetry for one
 datagram of garbage, nor (with signing) for anything it could forge. A silent
 endpoint (a link fault) drops and counts every datagram either way, as a radio out of range
-would."""
+would. An impaired endpoint passes each datagram, either way, through its direction's chain of
+channels (sim_autopilot.faults.fates: lost, delayed on the simulated clock, duplicated), so the
+far end sees a real lossy link; a closed one (a dead process) has no socket until reopened on
+the same port, as a restarted PX4 SITL binds its port again."""
 
 from __future__ import annotations
 
 import asyncio
+from collections.abc import Callable
 from types import TracebackType
 from typing import Protocol
+
+import numpy as np
+
+from sim_autopilot.faults import Channel, fates
 
 Addr = tuple[str, int]
 
@@ -71,14 +79,24 @@ class UdpEndpoint:
         self.dropped = 0
         self.send_errors = 0
         self.silent = False  # a link fault: nothing arrives, nothing leaves
-        self.fault_dropped_in = 0
-        self.fault_dropped_out = 0
+        self.fault_dropped_in = 0  # by silence or loss, to the vehicle
+        self.fault_dropped_out = 0  # from it
+        self.fault_duplicated = 0  # extra copies delivered, either way
+        # The impairment, set by the fault injector: each direction's chain and generator;
+        # delays are simulated seconds, `time_scale` of them per wall second.
+        self.chain_in: tuple[Channel, ...] = ()
+        self.chain_out: tuple[Channel, ...] = ()
+        self.rng_in = np.random.default_rng(0)
+        self.rng_out = np.random.default_rng(1)
+        self.time_scale = 1.0
+        self._bound: Addr | None = None  # the port taken at first open, kept across reopening
 
     async def __aenter__(self) -> UdpEndpoint:
         loop = asyncio.get_running_loop()
         self._transport, _ = await loop.create_datagram_endpoint(
-            lambda: _Protocol(self), local_addr=self._bind
+            lambda: _Protocol(self), local_addr=self._bound or self._bind
         )
+        self._bound = self.address
         return self
 
     async def __aexit__(
@@ -87,9 +105,27 @@ class UdpEndpoint:
         exc: BaseException | None,
         tb: TracebackType | None,
     ) -> None:
+        self.close()
+
+    def close(self) -> None:
+        """Close the socket (a dead process): nothing is received or sent, the datagrams
+        waiting and the peers heard are forgotten."""
         if self._transport is not None:
             self._transport.close()
             self._transport = None
+        self._peers.clear()
+        while not self._queue.empty():
+            self._queue.get_nowait()
+
+    @property
+    def closed(self) -> bool:
+        """Whether the socket is closed."""
+        return self._transport is None
+
+    async def reopen(self) -> None:
+        """Bind the port of the first opening again (a restarted process)."""
+        if self._transport is None:
+            await self.__aenter__()
 
     @property
     def address(self) -> Addr:
@@ -105,9 +141,30 @@ class UdpEndpoint:
         fixed = (() if self.remote is None else (self.remote,)) + self.also
         return fixed + tuple(p for p in self._peers if p not in fixed)
 
+    def _later(self, delays: tuple[float, ...], call: Callable[[bytes, Addr], None],
+               data: bytes, addr: Addr) -> None:  # fmt: skip
+        """`call(data, addr)` once per delay (simulated s), at once for none."""
+        self.fault_duplicated += max(0, len(delays) - 1)
+        for delay in delays:
+            if delay <= 0.0:
+                call(data, addr)
+            else:
+                asyncio.get_running_loop().call_later(delay / self.time_scale, call, data, addr)
+
     def _received(self, data: bytes, addr: Addr) -> None:
         if self.silent:  # never arrived: nor is its sender heard from
             self.fault_dropped_in += 1
+            return
+        if self.chain_in:
+            delays = fates(self.rng_in, self.chain_in)
+            if not delays:
+                self.fault_dropped_in += 1
+            self._later(delays, self._enqueue, data, addr)
+            return
+        self._enqueue(data, addr)
+
+    def _enqueue(self, data: bytes, addr: Addr) -> None:
+        if self._transport is None:  # arrived after the process died
             return
         try:
             self._queue.put_nowait((data, addr))
@@ -126,9 +183,20 @@ class UdpEndpoint:
         return await self._queue.get()
 
     def send(self, data: bytes, addr: Addr) -> None:
+        if self._transport is None:  # a dead process sends nothing
+            return
         if self.silent:
             self.fault_dropped_out += 1
             return
+        if self.chain_out:
+            delays = fates(self.rng_out, self.chain_out)
+            if not delays:
+                self.fault_dropped_out += 1
+            self._later(delays, self._sendto, data, addr)
+            return
+        self._sendto(data, addr)
+
+    def _sendto(self, data: bytes, addr: Addr) -> None:
         if self._transport is not None:
             self._transport.sendto(data, addr)
 

@@ -8,11 +8,25 @@ from swarmd.mission.convert import (
     world_params,
 )
 from swarmd.mission.load import load_mission, mission_from_data, parse_mission
-from swarmd.mission.model import LinkSilence, Mission, mission_json_schema
+from swarmd.mission.model import (
+    Duplication,
+    Fault,
+    Latency,
+    LinkSilence,
+    Mission,
+    PacketLoss,
+    ProcessDeath,
+    mission_json_schema,
+)
 
 __all__ = [
+    "Duplication",
+    "Fault",
+    "Latency",
     "LinkSilence",
     "Mission",
+    "PacketLoss",
+    "ProcessDeath",
     "fleet_poses",
     "load_mission",
     "mission_from_data",

@@ -17,13 +17,16 @@ from pydantic import ValidationError
 from pydantic_core import ErrorDetails
 
 from swarmd.errors import MissionError
-from swarmd.mission.model import LAYOUT_KINDS, RULE_ERROR, Mission, show
+from swarmd.mission.model import FAULT_KINDS, LAYOUT_KINDS, RULE_ERROR, Mission, show
 
 ROOT = "mission"
 """How a problem with the top-level object names its path."""
 
-_TAGGED_UNIONS = {"layout": frozenset(LAYOUT_KINDS)}
-"""Keys holding a discriminated union: pydantic adds the tag to the location; we drop it."""
+_TAGGED_UNIONS = {"layout": frozenset(LAYOUT_KINDS), "faults": frozenset(FAULT_KINDS)}
+"""Keys holding a discriminated union (or a list of them): pydantic adds the tag to the
+location, after the item's index for a list; we drop it."""
+_RULE_TAGGED_UNIONS = {"faults": _TAGGED_UNIONS["faults"]}
+"""The unions whose members raise rule errors of their own (a fault's window)."""
 
 
 def format_path(loc: Iterable[str | int]) -> str:
@@ -37,7 +40,9 @@ def format_path(loc: Iterable[str | int]) -> str:
     return out or ROOT
 
 
-def _clean_loc(loc: tuple[str | int, ...]) -> tuple[str | int, ...]:
+def _clean_loc(
+    loc: tuple[str | int, ...], unions: dict[str, frozenset[str]]
+) -> tuple[str | int, ...]:
     """Drop the union tag pydantic inserts after a discriminated-union key."""
     out: list[str | int] = []
     skip_tag_of: frozenset[str] | None = None
@@ -45,7 +50,10 @@ def _clean_loc(loc: tuple[str | int, ...]) -> tuple[str | int, ...]:
         if skip_tag_of is not None and part in skip_tag_of:
             skip_tag_of = None
             continue
-        skip_tag_of = _TAGGED_UNIONS.get(part) if isinstance(part, str) else None
+        if skip_tag_of is not None and isinstance(part, int):  # an item of a list of unions
+            out.append(part)
+            continue
+        skip_tag_of = unions.get(part) if isinstance(part, str) else None
         out.append(part)
     return tuple(out)
 
@@ -157,8 +165,10 @@ _LINES: dict[str, Callable[[_Error], str]] = {
 def format_error(error: ErrorDetails) -> str:
     """One pydantic error as one problem line."""
     kind = error["type"]
-    # Rule errors are raised by our validators outside the union, so they carry no tag.
-    loc = tuple(error["loc"]) if kind == RULE_ERROR else _clean_loc(tuple(error["loc"]))
+    # Our rule errors carry a tag only when raised inside a union member (a fault's window);
+    # a layout's rules are raised outside it, and a layout's fields may be named as its tags.
+    unions = _RULE_TAGGED_UNIONS if kind == RULE_ERROR else _TAGGED_UNIONS
+    loc = _clean_loc(tuple(error["loc"]), unions)
     e = _Error(loc, dict(error.get("ctx") or {}), error["input"], error["msg"])
     line = _LINES.get(kind)
     return line(e) if line is not None else f"{e.path}: {e.msg}, got {show(e.value)}"

@@ -583,6 +583,115 @@ class LinkSilence(_Model):
         return self
 
 
+_VEHICLE_OR_ALL = (
+    "Fleet index of the vehicle whose link is impaired, >= 0, < fleet.count; null = all links."
+)
+_FROM = f"When the impairment starts, {_MISSION_TIME}; >= 0 (default 0)."
+_UNTIL = f"When it ends, {_MISSION_TIME}; > start_s; null (default) = never."
+Direction = Literal["both", "to_vehicle", "from_vehicle"]
+_DIRECTION = (
+    "Which way the impairment acts: 'to_vehicle' (what swarmd or a ground station sends), "
+    "'from_vehicle' (what the vehicle sends) or 'both' (default; each direction drawn apart)."
+)
+MAX_LATENCY_MS = 10_000.0  # beyond 10 s no MAVLink link or PX4 timeout is meaningful
+
+
+class _Window(_Model):
+    """A fault's half-open window [start_s, end_s) in mission seconds."""
+
+    start_s: float = Field(default=0.0, ge=0, description=_FROM)
+    end_s: float | None = Field(default=None, description=_UNTIL)
+
+    @model_validator(mode="after")
+    def _check_window(self) -> Self:
+        """The fault ends after it starts, if it does."""
+        errors: list[InitErrorDetails] = []
+        if self.end_s is not None and self.end_s <= self.start_s:
+            text = f"must be > start_s ({self.start_s!r}), got {show(self.end_s)}"
+            errors.append(_rule(("end_s",), text, self.end_s))
+        _raise_if_any(type(self).__name__, errors)
+        return self
+
+
+class PacketLoss(_Window):
+    """Datagrams dropped at random on one vehicle's link or all links, a probability per
+    direction (sim-autopilot's transport; the offline simulator ignores it)."""
+
+    kind: Literal["packet_loss"] = Field(description="Fault kind: 'packet_loss'.")
+    vehicle: int | None = Field(default=None, ge=0, description=_VEHICLE_OR_ALL)
+    to_vehicle: Unit = Field(
+        default=0.0, description="Probability that a datagram to the vehicle is lost, in [0, 1]."
+    )
+    from_vehicle: Unit = Field(
+        default=0.0,
+        description="Probability that a datagram from the vehicle is lost, in [0, 1].",
+    )
+
+
+class Latency(_Window):
+    """Each datagram delayed by a random time: 'normal' draws mean_ms + N(0, jitter_ms), cut
+    at 0; 'uniform' draws from [mean_ms - jitter_ms, mean_ms + jitter_ms]. With jitter,
+    datagrams overtake each other (reordering) as on a real network."""
+
+    kind: Literal["latency"] = Field(description="Fault kind: 'latency'.")
+    vehicle: int | None = Field(default=None, ge=0, description=_VEHICLE_OR_ALL)
+    mean_ms: float = Field(
+        ge=0, le=MAX_LATENCY_MS, description=f"Mean one-way delay, ms, in [0, {MAX_LATENCY_MS:g}]."
+    )
+    jitter_ms: float = Field(
+        default=0.0,
+        ge=0,
+        le=MAX_LATENCY_MS,
+        description="Standard deviation ('normal') or half-width ('uniform') of the delay, ms.",
+    )
+    distribution: Literal["normal", "uniform"] = Field(
+        default="normal", description="How the delay is drawn: 'normal' (default) or 'uniform'."
+    )
+    direction: Direction = Field(default="both", description=_DIRECTION)
+
+    @model_validator(mode="after")
+    def _check(self) -> Self:
+        """A uniform delay never goes below zero."""
+        errors: list[InitErrorDetails] = []
+        if self.distribution == "uniform" and self.jitter_ms > self.mean_ms:
+            text = (
+                f"must be <= mean_ms ({self.mean_ms!r}) for a uniform delay, "
+                f"got {show(self.jitter_ms)}"
+            )
+            errors.append(_rule(("jitter_ms",), text, self.jitter_ms))
+        _raise_if_any("Latency", errors)
+        return self
+
+
+class Duplication(_Window):
+    """Each datagram delivered twice with a probability (each copy delayed on its own)."""
+
+    kind: Literal["duplication"] = Field(description="Fault kind: 'duplication'.")
+    vehicle: int | None = Field(default=None, ge=0, description=_VEHICLE_OR_ALL)
+    probability: Unit = Field(description="Probability that a datagram is duplicated, in [0, 1].")
+    direction: Direction = Field(default="both", description=_DIRECTION)
+
+
+class ProcessDeath(_Window):
+    """One vehicle's autopilot process dies at start_s (its socket closed: nothing sent or
+    received) and, unless end_s is null, is restarted at end_s as PX4 SITL restarts: booted
+    afresh, disarmed on the ground at its home, parameters at their defaults. While dead its
+    body drops out of the world (no collisions, no predator hunts it); a vehicle that died in the
+    air is lost there, and the one that boots is a new vehicle at home."""
+
+    kind: Literal["process_death"] = Field(description="Fault kind: 'process_death'.")
+    vehicle: int = Field(ge=0, description="Fleet index of the vehicle, >= 0; < fleet.count.")
+
+
+Fault = Annotated[
+    LinkSilence | PacketLoss | Latency | Duplication | ProcessDeath,
+    Field(discriminator="kind"),
+]
+FAULT_KINDS: tuple[str, ...] = tuple(
+    get_args(m.model_fields["kind"].annotation)[0] for m in get_args(get_args(Fault)[0])
+)
+
+
 MIN_DT = 0.01  # s: the fastest tick the live daemon keeps
 MAX_DT = 0.5  # s: PX4's OFFBOARD needs setpoints at 2 Hz or more
 MAX_TICKS = 1_000_000  # duration / dt: a day and more at the paper's dt, within memory to record
@@ -650,11 +759,13 @@ class Mission(_Model):
         default=Estimation(),
         description="Sensor noise and the diffusion of the adversaries' estimates (Section V-B).",
     )
-    faults: tuple[LinkSilence, ...] = Field(
+    faults: tuple[Fault, ...] = Field(
         default=(),
         description=(
-            "Link faults sim-autopilot applies to the live mission (times in mission seconds from "
-            "the first vehicle entering OFFBOARD); the offline simulator ignores them."
+            "Faults sim-autopilot applies to the live mission (times in mission seconds from "
+            "the first vehicle entering OFFBOARD): link silence, packet loss, latency, "
+            "duplication, a vehicle process that dies (and restarts); the offline simulator "
+            "ignores them."
         ),
     )
 
@@ -717,7 +828,7 @@ class Mission(_Model):
             errors.append(_rule(("predators", "r_down"), text, self.predators.r_down))
         count = self.fleet.count
         for i, fault in enumerate(self.faults):
-            if fault.vehicle >= count:
+            if fault.vehicle is not None and fault.vehicle >= count:
                 text = f"must be < fleet.count ({count}), got {fault.vehicle}"
                 errors.append(_rule(("faults", i, "vehicle"), text, fault.vehicle))
         _raise_if_any("Mission", errors)

@@ -452,6 +452,61 @@ def test_a_link_fault_silences_a_vehicle_both_ways_while_it_flies_on(
     ]
 
 
+def test_a_dead_process_closes_its_socket_and_boots_on_the_ground_at_home(
+    caplog: pytest.LogCaptureFixture,
+) -> None:
+    """Vehicle 1's process dies 0.5 s into the mission and restarts at 2.5 s: while dead its
+    socket is closed (nothing heard from it) and its body is out of the world; it boots as PX4
+    SITL does, a new vehicle, disarmed in POSCTL on the ground at its home, on the same port."""
+    caplog.set_level(logging.INFO, logger="sim_autopilot.injection")
+    faults = [{"kind": "process_death", "vehicle": 1, "start_s": 0.5, "end_s": 2.5}]
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sock.bind(("127.0.0.1", 0))
+    gcs = Station(sock)
+    with sock, hosted(mission(2, faults=faults), gcs.port, ids_per_network=254) as host:
+        gcs.wait(lambda: gcs.sysids() == {1, 2})
+        daemon = Streamer(gcs, {m.get_srcSystem(): a for m, a in gcs.of("HEARTBEAT")})
+        port = host.endpoints[1].address
+        home = host.world.fleet_pose[1].copy()
+        arm = dialect.MAVLink_command_long_message(2, 1, ARM, 0, 1, 0, 0, 0, 0, 0, 0)
+        offboard = dialect.MAVLink_command_long_message(0, 1, SET_MODE, 0, 1, 6, 0, 0, 0, 0, 0)
+        sock.sendto(arm.pack(gcs.mav), daemon.addrs[2])
+        daemon.until(lambda: any(m.command == ARM for m in _from(gcs, "COMMAND_ACK", 2)))
+        for addr in daemon.addrs.values():
+            sock.sendto(offboard.pack(gcs.mav), addr)
+        daemon.until(lambda: host.injector.dead == {1})
+        assert host.endpoints[1].closed
+        assert not host.world.fleet_active[1]
+        assert host.world.fleet_active[0]
+        daemon.during(0.1)  # what left before the death, still on its way
+        gcs.heard.clear()
+        daemon.during(1.0)
+        assert host.injector.dead == {1}
+        assert gcs.sysids() == {1}  # vehicle 1 says nothing at all
+        daemon.until(lambda: host.injector.dead == frozenset(), timeout=3.0)
+        gcs.heard.clear()
+        daemon.until(lambda: 2 in gcs.sysids())
+        assert host.endpoints[1].address == port
+        assert host.world.fleet_active[1]
+        assert host.world.fleet_pose[1].tolist() == home.tolist()
+        v1 = host.vehicles[1]
+        assert v1.state.terminated is None
+        assert not v1.state.armed
+        assert v1.pose.alt == 0.0
+        beats = _from(gcs, "HEARTBEAT", 2)
+        assert all(main_mode(m) == MAIN_MODE_POSCTL for m in beats)
+        assert not any(m.base_mode & dialect.MAV_MODE_FLAG_SAFETY_ARMED for m in beats)
+        gcs.wait(lambda: bool(_from(gcs, "ATTITUDE", 2)))
+        assert _from(gcs, "ATTITUDE", 2)[0].time_boot_ms < 2000  # booted anew
+        stats = host.report()
+        assert (stats["deaths"], stats["boots"]) == (1, 1)
+    lines = [r.getMessage() for r in caplog.records if r.name == "sim_autopilot.injection"]
+    assert lines == [
+        "vehicle 1 (sysid 2): process died (mission fault)",
+        "vehicle 1 (sysid 2): process restarted, on the ground at home (mission fault over)",
+    ]
+
+
 def _from(gcs: Station, kind: str, sysid: int) -> list[Any]:
     return [m for m, _ in gcs.of(kind) if m.get_srcSystem() == sysid]
 
@@ -504,3 +559,50 @@ def test_the_command_line_names_its_time_scale_and_reports_fault_drops(tmp_path:
     assert lines[0].startswith("sim-autopilot: udp-fleet: 2 vehicles")
     assert lines[0].endswith(", time scale 4x")
     assert "fault_dropped=0" in lines[-1]
+
+
+def test_the_command_line_impairs_every_link_with_loss_and_latency(tmp_path: Path) -> None:
+    """`--loss 0.5 --latency-ms 150`: a ping crosses the link twice, so about a quarter are
+    answered, each after two delays at least; the stats line counts the datagrams dropped."""
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sock.bind(("127.0.0.1", 0))
+    gcs = Station(sock)
+    path = tmp_path / "udp-fleet.json"
+    path.write_text(mission(1).model_dump_json())
+    with sock:
+        sim = subprocess.Popen(
+            [sys.executable, "-m", "sim_autopilot.cli", "--mission", str(path),
+             "--connect", f"udp:127.0.0.1:{gcs.port}", "--loss", "0.5", "--latency-ms", "150"],
+            stderr=subprocess.PIPE,
+            text=True,
+        )  # fmt: skip
+        try:
+            gcs.wait(lambda: bool(gcs.of("HEARTBEAT")), timeout=20.0)
+            addr = gcs.of("HEARTBEAT")[0][1]
+            sent: dict[int, float] = {}
+            rtt: dict[int, float] = {}
+            n = 120
+            for seq in range(1, n + 1):
+                sent[seq] = time.monotonic()
+                sock.sendto(dialect.MAVLink_ping_message(seq, seq, 0, 0).pack(gcs.mav), addr)
+                end = time.monotonic() + 0.02
+                while time.monotonic() < end:
+                    gcs.pump(0.02)
+                    for m, _ in gcs.of("PING"):
+                        rtt.setdefault(m.seq, time.monotonic() - sent[m.seq])
+            end = time.monotonic() + 1.0
+            while time.monotonic() < end:
+                gcs.pump(0.02)
+                for m, _ in gcs.of("PING"):
+                    rtt.setdefault(m.seq, time.monotonic() - sent[m.seq])
+        finally:
+            sim.send_signal(signal.SIGTERM)
+            _, err = sim.communicate(timeout=10.0)
+    assert sim.returncode == 0
+    lines = err.splitlines()
+    assert lines[0].endswith(", links impaired: loss 0.5, latency 150 ms")
+    assert 0.1 * n <= len(rtt) <= 0.45 * n  # 0.25 expected: 0.5 each way
+    assert min(rtt.values()) >= 0.3  # 150 ms out, 150 ms back
+    stats = dict(kv.split("=") for kv in lines[-1].split(": ", 1)[1].split(", "))
+    assert int(stats["fault_dropped_in"]) > 0
+    assert int(stats["fault_dropped_out"]) > 0

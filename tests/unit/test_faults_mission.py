@@ -1,4 +1,4 @@
-"""Link faults in the mission file: their shape, every rule's problem line, the schema."""
+"""Faults in the mission file: their shape, every rule's problem line, the schema."""
 
 from __future__ import annotations
 
@@ -12,7 +12,16 @@ from hypothesis import strategies as st
 
 from swarmd.cli.main import main as swarmd_main
 from swarmd.errors import MissionError
-from swarmd.mission import LinkSilence, mission_from_data, mission_json_schema, parse_mission
+from swarmd.mission import (
+    Duplication,
+    Latency,
+    LinkSilence,
+    PacketLoss,
+    ProcessDeath,
+    mission_from_data,
+    mission_json_schema,
+    parse_mission,
+)
 from swarmd.sim.runner import simulate
 
 
@@ -58,7 +67,11 @@ PROBLEMS = [
     (silence(start=-0.5), "faults[0].start_s: must be >= 0.0, got -0.5"),
     (silence(start=5, end=5), "faults[0].end_s: must be > start_s (5.0), got 5.0"),
     (silence(start=5, end=3), "faults[0].end_s: must be > start_s (5.0), got 3.0"),
-    (silence(kind="link_flap"), "faults[0].kind: must be one of 'link_silence', got 'link_flap'"),
+    (
+        silence(kind="link_flap"),
+        "faults[0].kind: must be one of 'link_silence', 'packet_loss', 'latency', "
+        "'duplication', 'process_death', got 'link_flap'",
+    ),
     (silence(drop=0.5), "faults[0].drop: unknown key"),
     (
         {"kind": "link_silence", "vehicle": 1, "start_s": 1},
@@ -118,7 +131,9 @@ def test_the_schema_describes_faults_and_their_clock(capsys: pytest.CaptureFixtu
     assert schema == mission_json_schema()
     faults = schema["properties"]["faults"]
     assert faults["default"] == []
-    assert faults["items"] == {"$ref": "#/$defs/LinkSilence"}
+    kinds = ["LinkSilence", "PacketLoss", "Latency", "Duplication", "ProcessDeath"]
+    assert faults["items"]["oneOf"] == [{"$ref": f"#/$defs/{k}"} for k in kinds]
+    assert faults["items"]["discriminator"]["propertyName"] == "kind"
     assert "offline simulator ignores" in faults["description"]
     fault = schema["$defs"]["LinkSilence"]
     assert set(fault["required"]) == {"kind", "vehicle", "start_s", "end_s"}
@@ -147,3 +162,57 @@ def test_the_offline_simulator_flies_a_faulty_mission_as_if_it_had_none() -> Non
     assert {k: v for k, v in faulty_run.metrics.items() if k not in drop} == {
         k: v for k, v in clean_run.metrics.items() if k not in drop
     }
+
+
+def test_every_kind_reads_with_its_defaults_and_round_trips() -> None:
+    m = mission_from_data(
+        with_faults(
+            [
+                {"kind": "packet_loss", "to_vehicle": 0.2},
+                {"kind": "latency", "vehicle": 2, "mean_ms": 100, "jitter_ms": 50, "end_s": 9},
+                {"kind": "duplication", "probability": 0.05, "direction": "from_vehicle"},
+                {"kind": "process_death", "vehicle": 1, "start_s": 3, "end_s": 8},
+            ]
+        )
+    )
+    assert m.faults == (
+        PacketLoss(kind="packet_loss", vehicle=None, start_s=0, end_s=None, to_vehicle=0.2),
+        Latency(kind="latency", vehicle=2, mean_ms=100.0, jitter_ms=50.0, end_s=9.0),
+        Duplication(kind="duplication", probability=0.05, direction="from_vehicle"),
+        ProcessDeath(kind="process_death", vehicle=1, start_s=3.0, end_s=8.0),
+    )
+    latency = m.faults[1]
+    assert isinstance(latency, Latency)
+    assert (latency.distribution, latency.direction, latency.start_s) == ("normal", "both", 0.0)
+    assert parse_mission(m.model_dump_json()) == m
+
+
+NEW_PROBLEMS = [
+    ({"kind": "packet_loss", "to_vehicle": 1.5}, "faults[1].to_vehicle: must be <= 1.0, got 1.5"),
+    (
+        {"kind": "packet_loss", "vehicle": 25},
+        "faults[1].vehicle: must be < fleet.count (25), got 25",
+    ),
+    (
+        {"kind": "packet_loss", "start_s": 4, "end_s": 4},
+        "faults[1].end_s: must be > start_s (4.0), got 4.0",
+    ),
+    ({"kind": "latency"}, "faults[1]: required key 'mean_ms' is missing"),
+    ({"kind": "latency", "mean_ms": -1}, "faults[1].mean_ms: must be >= 0.0, got -1"),
+    ({"kind": "latency", "mean_ms": 2e4}, "faults[1].mean_ms: must be <= 10000.0, got 20000.0"),
+    (
+        {"kind": "latency", "mean_ms": 10, "jitter_ms": 20, "distribution": "uniform"},
+        "faults[1].jitter_ms: must be <= mean_ms (10.0) for a uniform delay, got 20.0",
+    ),
+    (
+        {"kind": "duplication", "probability": 0.1, "direction": "up"},
+        "faults[1].direction: must be one of 'both', 'to_vehicle', 'from_vehicle', got 'up'",
+    ),
+    ({"kind": "process_death", "start_s": 1}, "faults[1]: required key 'vehicle' is missing"),
+    ({"kind": "process_death", "vehicle": None}, "faults[1].vehicle: must be an integer, got null"),
+]
+
+
+@pytest.mark.parametrize(("fault", "line"), NEW_PROBLEMS, ids=[line for _, line in NEW_PROBLEMS])
+def test_each_new_kind_names_its_broken_rule(fault: dict[str, Any], line: str) -> None:
+    assert problems(with_faults([silence(0, 1, 2), fault])) == [line]

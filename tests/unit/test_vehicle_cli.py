@@ -21,6 +21,12 @@ MISSION = str(Path(__file__).resolve().parents[2] / "missions" / "fig11-spread.j
         (["--gcs", "nonsense"], "--gcs"),
         (["--rate", "0"], "--rate"),
         (["--ids-per-network", "255"], "--ids-per-network"),
+        (["--loss", "1.5"], "--loss: must be in [0, 1], got 1.5"),
+        (["--loss", "nan"], "--loss: must be in [0, 1], got nan"),
+        (["--duplicate", "often"], "--duplicate: must be a number, got 'often'"),
+        (["--latency-ms", "-5"], "--latency-ms: must be in [0, 10000] ms, got -5"),
+        (["--latency-ms", "20000"], "--latency-ms: must be in [0, 10000] ms, got 20000"),
+        (["--jitter-ms", "10"], "--jitter-ms needs --latency-ms"),
     ],
 )
 def test_bad_flags_are_usage_errors(
