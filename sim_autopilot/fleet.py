@@ -33,7 +33,7 @@ from sim_autopilot.frames import Origin, Pose, with_geodetic
 from sim_autopilot.injection import FaultInjector
 from sim_autopilot.px4 import Mode
 from sim_autopilot.runner import SimVehicle
-from sim_autopilot.transport import Addr, UdpEndpoint
+from sim_autopilot.transport import Addr, UdpEndpoint, local_address
 from swarmd.cli.types import IDS_PER_NETWORK
 from swarmd.clock import Clock
 from swarmd.core.plant import disc_disturbance
@@ -142,9 +142,10 @@ class FleetHost:
         """Open every vehicle's socket and serve until cancelled."""
         async with contextlib.AsyncExitStack() as stack:
             endpoints = []
+            bind = local_address(self.connect)  # not the remote's own: swarmd may be elsewhere
             for slot in self.slots:
                 endpoint = UdpEndpoint(
-                    (self.connect[0], 0),
+                    (bind, 0),
                     network_address(self.connect, slot.network),
                     also=() if self.gcs is None else (self.gcs,),
                 )

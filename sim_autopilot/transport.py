@@ -13,6 +13,7 @@ the same port, as a restarted PX4 SITL binds its port again."""
 from __future__ import annotations
 
 import asyncio
+import socket
 from collections.abc import Callable
 from types import TracebackType
 from typing import Protocol
@@ -25,6 +26,19 @@ Addr = tuple[str, int]
 
 MAX_PEERS = 8  # peers heard from, beyond the fixed remote; the least recently heard goes first
 QUEUE_SIZE = 256  # datagrams waiting to be handled; beyond this they are dropped and counted
+
+
+def local_address(remote: Addr) -> str:
+    """The address of this host the kernel would send from to reach `remote` (its route's
+    source): where a vehicle's socket binds, so that it works as well on loopback as from
+    another host (binding to the remote's own address fails there). Nothing is sent."""
+    family = socket.AF_INET6 if ":" in remote[0] else socket.AF_INET
+    with socket.socket(family, socket.SOCK_DGRAM) as probe:
+        try:
+            probe.connect(remote)
+        except OSError:  # no route now: let the bind say so, as before
+            return remote[0]
+        return str(probe.getsockname()[0])
 
 
 class Transport(Protocol):

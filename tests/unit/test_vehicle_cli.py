@@ -9,6 +9,7 @@ import pytest
 
 from sim_autopilot.cli import main, udp_address
 from sim_autopilot.fleet import network_address, slots
+from sim_autopilot.transport import local_address
 
 MISSION = str(Path(__file__).resolve().parents[2] / "missions" / "fig11-spread.json")
 
@@ -86,3 +87,11 @@ def test_a_host_that_does_not_resolve_is_named(
 ) -> None:
     assert main(["--mission", MISSION, flag, "udp:no-such-host.invalid:14540"]) == 2
     assert f"{flag}: cannot resolve host 'no-such-host.invalid'" in capsys.readouterr().err
+
+
+def test_the_vehicles_bind_where_the_route_to_swarmd_leaves_this_host() -> None:
+    """Issue 12: with swarmd on another host (--connect udp:10.200.0.2:...), the vehicles bound
+    to swarmd's own address and sim-autopilot died with EADDRNOTAVAIL; on loopback they stay on
+    loopback (tests/integration/test_netns_faults.py flies the other case)."""
+    assert local_address(("127.0.0.1", 14540)) == "127.0.0.1"
+    assert local_address(("127.0.0.2", 14540)) in {"127.0.0.1", "127.0.0.2"}
