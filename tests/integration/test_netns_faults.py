@@ -143,3 +143,18 @@ def test_the_mission_gathers_across_a_lossy_network_between_two_hosts(
     assert dropped["out"] > 0
     assert dropped["in"] > 0
     assert "fault_dropped=0" in sim_err.splitlines()[-1]
+
+
+@pytest.mark.parametrize("ci", ["true", None])
+def test_missing_tools_skip_loudly_but_fail_under_ci(
+    monkeypatch: pytest.MonkeyPatch, ci: str | None
+) -> None:
+    monkeypatch.setattr(shutil, "which", lambda _: None)
+    if ci is None:
+        monkeypatch.delenv("CI", raising=False)
+    else:
+        monkeypatch.setenv("CI", ci)
+    outcome = pytest.fail.Exception if ci == "true" else pytest.skip.Exception
+    with pytest.raises(outcome, match="NETWORK NAMESPACES UNAVAILABLE") as info:
+        _require_netns()
+    assert ("a failure, not a skip" in str(info.value)) == (ci == "true")

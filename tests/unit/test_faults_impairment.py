@@ -24,6 +24,8 @@ from sim_autopilot.faults import (
     schedule,
     silent,
 )
+from sim_autopilot.fleet import FleetHost
+from sim_autopilot.transport import UdpEndpoint
 from swarmd.mission import mission_from_data
 
 unit = st.floats(0, 1, allow_nan=False)
@@ -199,3 +201,33 @@ def test_the_command_line_impairs_every_link_both_ways_from_the_start(
             )
             mean = sum(c.delay.mean for c in chain)
             assert math.isclose(mean, latency_s or 0.0, abs_tol=1e-12)
+
+
+def test_the_host_impairs_each_socket_by_the_schedule_at_mission_time() -> None:
+    """The injector's wiring, without sockets: a mission impairment acts only inside its window
+    of mission time, the command line's from the start; each link draws from its own
+    generator, fixed by the mission seed and the vehicle."""
+    mission = mission_from_data(
+        {
+            "name": "faults",
+            "seed": 5,
+            "fleet": {"count": 3, "layout": {"kind": "grid", "center": [0, 0], "spacing": 4}},
+            "faults": [
+                {"kind": "packet_loss", "vehicle": 1, "from_vehicle": 0.3, "start_s": 2, "end_s": 5}
+            ],
+        }
+    )
+    host = FleetHost(mission, ("127.0.0.1", 9), link_faults=link_faults(0.0, 40.0, None, 0.0))
+    host.endpoints = [UdpEndpoint(("127.0.0.1", 0)) for _ in range(3)]
+    latency = Channel(delay=Delay(0.04))
+    host.injector.apply(10.0)  # before the mission: only the command line's
+    assert [(e.chain_in, e.chain_out) for e in host.endpoints] == [((latency,), (latency,))] * 3
+    host.mission_start = 10.0
+    host.injector.apply(13.0)
+    assert host.endpoints[1].chain_out == (Channel(loss=0.3), latency)
+    assert host.endpoints[1].chain_in == host.endpoints[0].chain_out == (latency,)
+    host.injector.apply(15.0)
+    assert host.endpoints[1].chain_out == (latency,)
+    draws = [e.rng_out.random() for e in host.endpoints]
+    assert draws == [link_rng(5, i, "from_vehicle").random() for i in range(3)]
+    assert len(set(draws)) == 3
