@@ -13,11 +13,13 @@ networks, each with its own id space. Network k sends to the --connect port + k.
 
 All time comes from one Clock (swarmd.clock), which may run faster than the wall clock:
 physics, telemetry, timeouts and time_boot_ms are simulated seconds. The mission starts when
-the first vehicle of the fleet enters OFFBOARD: the mission's link faults (sim_autopilot.faults)
-are timed from then, and so is the world's own clock. Before it the predators and the target are
+the first vehicle of the fleet enters OFFBOARD: the mission's faults (sim_autopilot.faults) are
+timed from then, and so is the world's own clock. Before it the predators and the target are
 held at their initial poses (advanced with no speed and no disturbance, their state kept), so
 that from mission time 0 they fly as the offline simulator flies them; the fleet's vehicles move
-as their flight modes say (arming, taking off) from the start.
+as their flight modes say (arming, taking off) from the start. The mission's faults, and the
+command line's from the start, are applied to the vehicles' sockets, the vehicles and the world
+at every physics tick (sim_autopilot.injection).
 
 The world's compiled step is compiled (or loaded from the disk cache) before any vehicle's
 socket opens: no vehicle answers a heartbeat or accepts ARM before its physics can run.
@@ -36,10 +38,11 @@ import numpy as np
 
 from sim_autopilot import control, faults, perception, state
 from sim_autopilot.frames import Origin, Pose, with_geodetic
+from sim_autopilot.injection import FaultInjector
 from sim_autopilot.px4 import Mode
 from sim_autopilot.runner import SimVehicle
 from sim_autopilot.traffic import Traffic
-from sim_autopilot.transport import Addr, Transport, UdpEndpoint
+from sim_autopilot.transport import Addr, Transport, UdpEndpoint, local_address
 from swarmd import cache
 from swarmd.cli.types import IDS_PER_NETWORK
 from swarmd.clock import Clock
@@ -111,6 +114,7 @@ class FleetHost:
         rate_hz: float = 50.0,
         signing_key: bytes | None = None,
         time_scale: float = 1.0,
+        link_faults: tuple[faults.Scheduled, ...] = (),
     ) -> None:
         self.mission = mission
         self.clock = Clock(time_scale)  # the only source of time: simulated seconds
@@ -131,13 +135,14 @@ class FleetHost:
         self.endpoints: list[UdpEndpoint] = []
         self.stats = Stats()
         self.traffic = Traffic()  # what the vehicles hear and do not handle, fleet-wide
-        self.faults = faults.schedule(mission)
+        self.faults = faults.schedule(mission) + link_faults  # the command line's: from BOOT
         self.mission_start: float | None = None  # clock time of the first OFFBOARD entry
         self.silent: frozenset[int] = frozenset()  # fleet indices whose link is down now
         self._next_perception = 0.0
         self._next_target = 0.0
         self._pred_prev = self.world.adversaries.pred_pose[:, :2].copy()
         self._target_prev = self.world.adversaries.target_pose[:2].copy()
+        self.injector = FaultInjector(self)
 
     def _vehicle(self, slot: Slot, endpoint: Transport, now: float) -> SimVehicle:
         x, y, heading = (float(v) for v in self.world.fleet_pose[slot.index])
@@ -178,9 +183,10 @@ class FleetHost:
         self.warm_up()  # before any socket: nothing answers until the physics can run
         async with contextlib.AsyncExitStack() as stack:
             endpoints = []
+            bind = local_address(self.connect)  # not the remote's own: swarmd may be elsewhere
             for slot in self.slots:
                 endpoint = UdpEndpoint(
-                    (self.connect[0], 0),
+                    (bind, 0),
                     network_address(self.connect, slot.network),
                     also=() if self.gcs is None else (self.gcs,),
                 )
@@ -238,7 +244,9 @@ class FleetHost:
         return f"vehicle {index} (sysid {slot.sysid}{net})"
 
     def _apply_faults(self, now: float) -> None:
-        """Silence the links the schedule says are silent at `now`, restore the others."""
+        """Silence the links the schedule says are silent at `now`, restore the others; then
+        the other faults (impairments, deaths) by the injector."""
+        self.injector.apply(now)
         silent = faults.silent(self.faults, self.mission_time(now))
         if silent == self.silent:
             return
@@ -322,6 +330,8 @@ class FleetHost:
         out["fault_dropped_out"] = fault_out
         out["silent_links"] = len(self.silent)
         out.update(self.traffic.report())
+        out["fault_duplicated"] = sum(e.fault_duplicated for e in self.endpoints)
+        out["deaths"], out["boots"] = self.injector.deaths, self.injector.boots
         return out
 
     def contacts(self, dt: float) -> list[perception.Contact]:
