@@ -39,6 +39,7 @@ from swarmd.daemon.link import MavlinkLink
 from swarmd.daemon.roster import Roster
 from swarmd.daemon.settings import LiveResult
 from swarmd.daemon.sortie import Sortie
+from swarmd.daemon.tick import BODY_HORIZON
 from swarmd.mqtt.payloads import MissionPhase
 
 # Why a mission may end that makes it aborted rather than done.
@@ -123,6 +124,7 @@ class Finish:
         s.end.set()
         r, j, pilot = self.roster, self.journal, self.pilot
         final, reasons = s.verdict = self.judge(s)
+        s.gone = self.clock.now() - r.position_t > BODY_HORIZON
         if reasons:
             s.ended = reasons[0]
         up = np.flatnonzero(s.streaming & ~r.terminated).tolist()
@@ -200,7 +202,8 @@ class Finish:
         metrics: dict[str, Any] = {"mission": s.mission.name, "seed": s.mission.seed}
         if s.acc is not None:
             metrics.update(s.acc.result())
-            metrics.update(survivors(metrics, r.terminated))
+            gone = s.gone if s.gone.size == r.size else np.zeros(r.size, dtype=bool)
+            metrics.update(survivors(metrics, r.terminated, gone))
         if s.est is not None:
             metrics.update(s.est.result())
         metrics["shared_prey_ticks"] = None  # not observable over MAVLink

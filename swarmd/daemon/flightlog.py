@@ -149,16 +149,19 @@ def accumulate(
     )
 
 
-def survivors(metrics: dict[str, Any], terminated: BoolArray) -> dict[str, int]:
-    """Live, a survivor is a vehicle that did not report flight termination (a caught one
-    does), whether or not it was in the network at the last tick: the offline count of UAVs
+def survivors(metrics: dict[str, Any], terminated: BoolArray, gone: BoolArray) -> dict[str, int]:
+    """Live, a survivor is a vehicle that neither reported flight termination (a caught one
+    does) nor went silent for good (`gone`: nothing heard of it for the body horizon, as a dead
+    process), whether or not it was in the network at the last tick: the offline count of UAVs
     not inactive would count every vehicle out of the network at the end (a lossy link, an
     operator's) as caught. That count is kept as `in_network_at_end`."""
     n = int(terminated.size)
     lost = int(np.count_nonzero(terminated))
+    silent = int(np.count_nonzero(gone & ~terminated))
     return {
-        "survivors": n - lost,
+        "survivors": n - lost - silent,
         "inactivated": lost,
+        "gone_silent": silent,
         "in_network_at_end": int(metrics.get("survivors", 0)),
     }
 

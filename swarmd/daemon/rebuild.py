@@ -28,6 +28,7 @@ from swarmd.core.fleet import FleetInfo
 from swarmd.daemon.flightlog import Recorder, Timing, accumulate, survivors
 from swarmd.daemon.geo import Geodesy, heading_of_yaw
 from swarmd.daemon.link import SYSID
+from swarmd.daemon.tick import BODY_HORIZON
 from swarmd.daemon.ticklog import Journal
 from swarmd.errors import ConfigError
 from swarmd.mavlink import mavutil
@@ -74,7 +75,11 @@ def from_journal(journal: Journal) -> tuple[dict[str, Any], Trajectory]:
             ever |= k.active
         metrics.update(acc.result())
         if journal.ticks:
-            metrics.update(survivors(metrics, journal.ticks[-1].terminated))
+            # Gone: out of the network through the journal's last BODY_HORIZON seconds.
+            last = journal.ticks[-1]
+            recent = [k.active for k in journal.ticks if k.t >= last.t - BODY_HORIZON]
+            gone = ~np.any(recent, axis=0) & ever
+            metrics.update(survivors(metrics, last.terminated, gone))
         flown = int(ever.sum())
     unknown = [*_estimation_unknown(), *NOT_JOURNALLED]
     metrics.update(_estimation_unknown())

@@ -69,6 +69,7 @@ class Sortie:
     carry: Carry | None = None  # the guidance's memory, from the first tick on
     verdict: tuple[MissionPhase, tuple[str, ...]] | None = None  # once ended (finish.py)
     landed: int | None = None  # vehicles that reported landing at the end, if any landed
+    gone: BoolArray = field(default_factory=_none)  # at the end: nothing heard for long (tick.py)
     recorder: Recorder | None = None
     acc: MetricsAccumulator | None = None
     est: EstimationAccumulator | None = None

@@ -232,9 +232,11 @@ class Tick:
 
     def _gathered(self, s: Snapshot, active: BoolArray, mode: IntArray, info: FleetInfo) -> bool:
         """The survivors are on the target: every vehicle that can fly in the network is in
-        it (none away on a lost link or a recovery), their centroid within r of the target,
-        one cluster, no one evading. Operators' vehicles do not count."""
-        could = s.flying & ~s.terminated & s.free
+        it (none away on a lost link, a recovery or a bring-up still being tried), their
+        centroid within r of the target, one cluster, no one evading. Operators' vehicles do
+        not count, nor one not heard of for more than BODY_HORIZON (gone: a dead process, a
+        link lost for good), brought up or not."""
+        could = ~s.terminated & s.free & (s.pose_age <= BODY_HORIZON)
         if not active.any() or (could & ~active).any() or info.n_clusters != 1:
             return False
         if (mode[active] == FleetMode.EVADING).any():

@@ -181,3 +181,32 @@ def test_a_vehicle_whose_telemetry_stops_is_not_flown_into(
     assert closest_after_silence(daemon_harness, monkeypatch) >= R / 2
     monkeypatch.setattr(tick_module, "BODY_HORIZON", -1.0)
     assert closest_after_silence(daemon_harness, monkeypatch) < R / 2
+
+
+# When the survivors are on the target ------------------------------------------------------
+
+
+def at_target(flying1: bool, age1: float) -> str | None:
+    """Vehicle 0 in the network on the target; vehicle 1 out of it, brought up or not, last
+    heard `age1` s ago. Why the mission ends at the tick (None: it goes on)."""
+    pose = np.array([[TARGET[0], TARGET[1], 0.0], [TARGET[0] - R, TARGET[1], 0.0]])
+    snap = dataclasses.replace(
+        snapshot(1.0, pose, np.array([True, False]), pose_age=np.array([0.0, age1])),
+        flying=np.array([True, flying1]),
+    )
+    out, _ = tick()(snap, Carry.initial(pose, 0, TARGET))
+    return out.end
+
+
+def test_a_vehicle_still_heard_but_not_yet_up_keeps_the_mission_from_gathering() -> None:
+    """Under loss, 8 of 9 vehicles sat on the ground retrying their bring-up while the one
+    that flew reached the target: 'gathered on the target' said for 1 of 9."""
+    assert at_target(flying1=False, age1=0.2) is None
+    assert at_target(flying1=True, age1=0.2) is None  # away on a lost link: not yet either
+
+
+def test_a_vehicle_silent_past_the_body_horizon_no_longer_holds_the_gathering() -> None:
+    """A vehicle whose process died is gone once nothing was heard of it for BODY_HORIZON:
+    the others gathered; waiting for it ran the mission to its duration."""
+    assert at_target(flying1=True, age1=BODY_HORIZON + 0.5) == "gathered on the target"
+    assert at_target(flying1=False, age1=math.inf) == "gathered on the target"

@@ -13,6 +13,7 @@ import numpy as np
 from swarmd.cli.run import EXIT_FAILURE, EXIT_OK, _exit_code
 from swarmd.daemon import protocol
 from swarmd.daemon.finish import verdict
+from swarmd.daemon.tick import BODY_HORIZON
 from swarmd.mqtt.payloads import Summary
 from tests.fakes import Harness, speeds
 from tests.integration.small import small_mission, small_mission_data
@@ -250,20 +251,24 @@ def test_a_vehicle_out_of_the_network_at_the_end_is_a_survivor_a_terminated_one_
     daemon_harness: type[Harness],
 ) -> None:
     """Live, a caught vehicle reports flight termination; one whose link is silent at the
-    last tick is still in the air. The offline count (not INACTIVE at the last tick) called
-    the silent one caught, in metrics.json and in MQTT's summary."""
+    last tick is still in the air, unless nothing was heard of it for the body horizon (a dead
+    process: gone). The offline count (not INACTIVE at the last tick) called every vehicle out
+    of the network caught, in metrics.json and in MQTT's summary."""
 
     async def script(h: Harness) -> None:
         d = h.daemon
         await h.sleep(2.0)
+        h.fleet.vehicle(4).silent = True  # gone by the end
         h.fleet.vehicle(1).terminated = True
-        h.fleet.vehicle(2).silent = True
         await h.until(lambda: bool(d.roster.terminated[0]), "sysid 1 terminated")
+        await h.sleep(BODY_HORIZON)
+        h.fleet.vehicle(2).silent = True
         await h.sleep(3.0)  # sysid 2 out of the network, and a summary published since
         d.stop("test over")
 
     h = daemon_harness(small_mission("survivors", 120.0)).fly(script)
     m = h.done[0][1].metrics
-    assert (m["survivors"], m["inactivated"], m["in_network_at_end"]) == (3, 1, 2)
+    assert (m["survivors"], m["inactivated"], m["gone_silent"]) == (2, 1, 1)
+    assert m["in_network_at_end"] == 1
     summaries = [p for p in h.mqtt.published if isinstance(p, Summary) and p.survivors > 0]
-    assert summaries[-1].survivors == 3
+    assert summaries[-1].survivors == 3  # live, only the terminated are known lost
