@@ -51,6 +51,10 @@ RefusedHook = Callable[[Key, Addr, Addr], None]  # (vehicle, its address, the on
 TextHook = Callable[[int, int, str], None]  # (fleet index, severity, text)
 
 REBOOT_JUMP_MS = 10_000
+# Mission seconds a vehicle's heartbeat may be missing while its telemetry flows: two 1 Hz
+# heartbeats lost in a row (a lossy link's everyday luck) are not a lost vehicle; MAVLink's
+# heartbeat service counts a system gone on RF links after four or five.
+HEARTBEAT_LOSS = 3.5
 IGNORED = frozenset(  # streamed by a PX4 vehicle, not needed by the guidance
     {
         "SYS_STATUS",
@@ -127,6 +131,7 @@ class Roster:
         self.addr: list[Addr] = [("", 0)] * n
         # Every array below is per fleet index: _STATE names them, for assign() to carry over.
         self.heartbeat_t = np.full(n, -math.inf)
+        self.heard_t = np.full(n, -math.inf)  # any frame of its autopilot's, from its address
         self.custom_mode = np.zeros(n, dtype=np.int64)
         self.armed = np.zeros(n, dtype=bool)
         self.terminated = np.zeros(n, dtype=bool)
@@ -180,6 +185,7 @@ class Roster:
             else:
                 self.addr[i] = self.candidates[k].addr
                 self.heartbeat_t[i] = self.candidates[k].last
+                self.heard_t[i] = self.candidates[k].heard
         for name, values in old.items():
             getattr(self, name)[kept_new] = values[kept_old]
         return ordered[count:]
@@ -210,6 +216,7 @@ class Roster:
         if msg.get_srcComponent() != protocol.AUTOPILOT:
             self.counts.other_component += 1
             return
+        self.heard_t[i] = now  # its autopilot, from its own address: the link is up
         handler = _HANDLERS.get(kind)
         if handler is None:
             self.counts.unused_types[kind] += 1
@@ -334,9 +341,9 @@ class Roster:
     # Reading the fleet -------------------------------------------------------------------
 
     def fresh(self, now: float, link_timeout: float, pose_timeout: float) -> BoolArray:
-        """Vehicles whose heartbeat and pose are recent enough to fly in the network."""
+        """Vehicles linked (see `linked`) whose pose is recent enough to fly in the network."""
         return (
-            (now - self.heartbeat_t <= link_timeout)
+            self.linked(now, link_timeout)
             & (now - self.position_t <= pose_timeout)
             & (now - self.attitude_t <= pose_timeout)
         )
@@ -357,7 +364,14 @@ class Roster:
         return None if c is None else c.addr
 
     def linked(self, now: float, link_timeout: float) -> BoolArray:
-        return np.asarray(now - self.heartbeat_t <= link_timeout)
+        """Vehicles heard within `link_timeout` (any frame of their autopilot's, from their own
+        address: the 20 Hz telemetry, not only the 1 Hz heartbeat, one of which a lossy link
+        drops now and then) whose heartbeat is no older than HEARTBEAT_LOSS (or the timeout,
+        if longer): an autopilot that stops its heartbeat while its telemetry flows is faulted
+        (MAVLink's heartbeat service)."""
+        beat = max(link_timeout, HEARTBEAT_LOSS)
+        out: BoolArray = (now - self.heard_t <= link_timeout) & (now - self.heartbeat_t <= beat)
+        return out
 
     def has_pose(self) -> BoolArray:
         known: BoolArray = np.isfinite(self.position_t) & np.isfinite(self.attitude_t)
@@ -376,6 +390,7 @@ class Roster:
 
 _STATE = (
     "heartbeat_t",
+    "heard_t",
     "custom_mode",
     "armed",
     "terminated",

@@ -34,7 +34,7 @@ class Settings:
     time_scale: float = 1.0
     discovery_timeout: float = 30.0  # mission seconds to wait for the whole fleet
     signing_key: bytes | None = None
-    link_timeout: float = 1.5  # mission seconds without a heartbeat: out of the network
+    link_timeout: float = 1.5  # mission seconds with no frame from a vehicle: out (roster.linked)
     pose_timeout: float = 1.5  # mission seconds without position or attitude: same
     hold_s: float = 2.0  # mission seconds of hold before landing at the end
     tlog: Tlog | None = None

@@ -19,7 +19,7 @@ from sim_autopilot.state import initial
 from swarmd import mavlink as mav
 from swarmd.daemon.contacts import Contacts
 from swarmd.daemon.geo import Geodesy
-from swarmd.daemon.roster import REBOOT_JUMP_MS, Roster
+from swarmd.daemon.roster import HEARTBEAT_LOSS, REBOOT_JUMP_MS, Roster
 
 ORIGIN = Origin(47.397742, 8.545594, 488.0)
 GEO = Geodesy(ORIGIN.lat, ORIGIN.lon, ORIGIN.alt)
@@ -666,3 +666,26 @@ def test_a_refused_address_is_told_once_per_vehicle() -> None:
         r.handle(0, ("10.6.6.7", 1), wire(heartbeat(), 2), 0.1 * t)
     assert told == [((0, 2), ADDR, spoofer)]
     assert r.counts.wrong_address == 6
+
+
+def test_one_lost_heartbeat_does_not_take_a_vehicle_out_while_its_telemetry_flows() -> None:
+    """Under 20 % loss most of the network's leaves were one lost 1 Hz heartbeat (a 2 s gap
+    against the 1.5 s link timeout) while positions flowed at 20 Hz. The link is any frame from
+    the vehicle within the link timeout; the heartbeat may miss two in a row (HEARTBEAT_LOSS)."""
+    r = fleet(1, now=0.0)
+    _feed(r, 1, hb=10.0, pos=10.0, att=10.0, ms=1_000)
+    for k, t in enumerate((10.5, 11.0, 11.5, 12.0, 12.5)):  # the 11 s and 12 s beats lost
+        r.handle(0, ADDR, wire(position(2_000 + 100 * k), 1), t)
+        r.handle(0, ADDR, wire(attitude(2_000 + 100 * k), 1), t)
+    assert r.fresh(12.6, 1.5, 1.0)[0]
+    assert r.linked(12.6, 1.5)[0]
+    assert HEARTBEAT_LOSS >= 3.0
+    # Telemetry flowing but no heartbeat past HEARTBEAT_LOSS: a faulted autopilot, out.
+    late = 10.0 + HEARTBEAT_LOSS + 0.1
+    r.handle(0, ADDR, wire(position(9_000), 1), late)
+    r.handle(0, ADDR, wire(attitude(9_000), 1), late)
+    assert not r.fresh(late, 1.5, 1.0)[0]
+    assert not r.linked(late, 1.5)[0]
+    # Nothing at all for the link timeout: out, whatever the heartbeat's age.
+    _feed(r, 1, hb=20.0, pos=20.0, att=20.0, ms=10_000)
+    assert not r.linked(21.6, 1.5)[0]
