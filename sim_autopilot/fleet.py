@@ -15,11 +15,11 @@ All time comes from one Clock (swarmd.clock), which may run faster than the wall
 physics, telemetry, timeouts and time_boot_ms are simulated seconds. The mission starts when
 the first vehicle of the fleet enters OFFBOARD: the mission's faults (sim_autopilot.faults) are
 timed from then, and so is the world's own clock. Before it the predators and the target are
-held at their initial poses (advanced with no speed and no disturbance, their state kept), so
-that from mission time 0 they fly as the offline simulator flies them; the fleet's vehicles move
-as their flight modes say (arming, taking off) from the start. The mission's faults, and the
-command line's from the start, are applied to the vehicles' sockets, the vehicles and the world
-at every physics tick (sim_autopilot.injection).
+held at their initial poses (advanced with no speed and no disturbance, their state kept, and
+no catch counted), so that from mission time 0 they fly as the offline simulator flies them;
+the fleet's vehicles move as their flight modes say (arming, taking off) from the start. The
+mission's faults, and the command line's from the start, are applied to the vehicles' sockets,
+the vehicles and the world at every physics tick (sim_autopilot.injection).
 
 The world's compiled step is compiled (or loaded from the disk cache) before any vehicle's
 socket opens: no vehicle answers a heartbeat or accepts ARM before its physics can run.
@@ -279,9 +279,11 @@ class FleetHost:
         disturbance[:n][~airborne] = 0.0
         if self.mission_start is None:  # the world's clock has not started: adversaries held
             disturbance[n:] = 0.0
-            still = self.world.adversaries
+            still, alive = self.world.adversaries, self.world.fleet_active.copy()
             self.world, caught = advance(self.world, u1, u2, self._held_params, dt, disturbance)
-            self.world = self.world._replace(k=0, t=0.0, adversaries=still)
+            # Nor does anything catch: no vehicle is lost before the mission.
+            self.world = self.world._replace(k=0, t=0.0, adversaries=still, fleet_active=alive)
+            caught[:] = -1
         else:
             self.world, caught = advance(self.world, u1, u2, self.params, dt, disturbance)
         self.stats.ticks += 1

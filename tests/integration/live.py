@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import subprocess
+import time
 from typing import Any
 
 from sim_autopilot.fleet import FleetHost
@@ -14,6 +16,22 @@ from swarmd.daemon.settings import LiveResult, Settings
 from swarmd.mission import Mission
 
 SCALE = 5.0
+
+
+def wait_for_line(proc: subprocess.Popen[str], text: str, timeout: float = 90.0) -> str:
+    """Read a process's stderr until a line contains `text`; what was read (AssertionError
+    with it all if the line never came within `timeout` wall seconds or the process ended)."""
+    assert proc.stderr is not None
+    seen: list[str] = []
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        line = proc.stderr.readline()
+        if not line and proc.poll() is not None:
+            break
+        seen.append(line)
+        if text in line:
+            return "".join(seen)
+    raise AssertionError(f"{text!r} never appeared:\n" + "".join(seen))
 
 
 async def fly(

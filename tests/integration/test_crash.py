@@ -20,27 +20,13 @@ from swarmd.daemon.geo import Geodesy
 from swarmd.daemon.ticklog import read
 from swarmd.mavlink import mavutil
 from swarmd.mission import load_mission
+from tests.integration.live import wait_for_line
 
 pytestmark = pytest.mark.integration
 
 ROOT = Path(__file__).resolve().parents[2]
 MISSION = ROOT / "missions" / "fig12-close.json"
 SCALE = "5"
-
-
-def _wait_for(proc: subprocess.Popen[str], text: str, timeout: float = 90.0) -> str:
-    """Read the process's stderr until a line contains `text`."""
-    assert proc.stderr is not None
-    seen = []
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        line = proc.stderr.readline()
-        if not line and proc.poll() is not None:
-            break
-        seen.append(line)
-        if text in line:
-            return "".join(seen)
-    raise AssertionError(f"{text!r} never appeared:\n" + "".join(seen))
 
 
 def _swarmd(port: int, out: Path) -> list[str]:
@@ -82,7 +68,7 @@ def test_a_killed_swarmd_is_rebuilt_from_disk_and_a_restart_finishes_in_its_own_
             _swarmd(port, out), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
         )
         try:
-            _wait_for(run, "mission starts")
+            wait_for_line(run, "mission starts")
             time.sleep(2.0)
         finally:
             run.kill()  # SIGKILL: no handler, no flush, no outputs

@@ -27,6 +27,7 @@ from pymavlink.dialects.v20 import all as dialect
 
 from sim_autopilot.fleet import FleetHost
 from sim_autopilot.px4 import Mode
+from swarmd.daemon.demo import FLEET_READY
 from swarmd.mission import Mission, mission_from_data
 
 pytestmark = pytest.mark.integration
@@ -197,7 +198,17 @@ def test_a_caught_vehicle_reports_its_predator_and_terminates() -> None:
     m = mission(2, predators=[[0.0, -6.0]])
     with sock, hosted(m, gcs.port, ids_per_network=254) as host:
         gcs.wait(lambda: any(m.callsign == "PRED1" for m, _ in gcs.of("ADSB_VEHICLE")))
-        gcs.wait(lambda: any("caught by PRED1" in m.text for m, _ in gcs.of("STATUSTEXT")), 10.0)
+        gcs.wait(lambda: gcs.sysids() == {1, 2})
+        # The world's clock starts with the mission: a vehicle in OFFBOARD, the predator hunts.
+        daemon = Streamer(gcs, {m.get_srcSystem(): a for m, a in gcs.of("HEARTBEAT")})
+        daemon.during(0.3)
+        assert not host.stats.caught
+        offboard = dialect.MAVLink_command_long_message(0, 1, SET_MODE, 0, 1, 6, 0, 0, 0, 0, 0)
+        for addr in daemon.addrs.values():
+            sock.sendto(offboard.pack(gcs.mav), addr)
+        daemon.until(
+            lambda: any("caught by PRED1" in m.text for m, _ in gcs.of("STATUSTEXT")), 10.0
+        )
         text = next(m for m, _ in gcs.of("STATUSTEXT") if "caught by PRED1" in m.text)
         assert text.severity <= dialect.MAV_SEVERITY_CRITICAL
         victim = text.get_srcSystem()
@@ -442,7 +453,11 @@ def test_a_link_fault_silences_a_vehicle_both_ways_while_it_flies_on(
         stats = host.report()
         assert stats["fault_dropped"] == stats["fault_dropped_in"] + stats["fault_dropped_out"]
         assert stats["silent_links"] == 0
-    lines = [r.getMessage() for r in caplog.records if r.name == "sim_autopilot.fleet"]
+    lines = [
+        r.getMessage()
+        for r in caplog.records
+        if r.name == "sim_autopilot.fleet" and not r.getMessage().startswith(FLEET_READY)
+    ]
     starts = {f"vehicle {i} (sysid {i + 1}) entered OFFBOARD: the mission starts" for i in (0, 1)}
     assert len(lines) == 3
     assert lines[0] in starts  # whichever handled the broadcast command first

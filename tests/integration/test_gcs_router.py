@@ -44,8 +44,9 @@ def mission() -> Mission:
                 "layout": {"kind": "grid", "center": [0, 0], "spacing": 4, "heading_deg": 45},
             },
             "target": {"position": [200, 200]},
-            # Next to UAV 0 (sysid 1), which it catches; its territory keeps it off the rest.
-            "predators": {"agents": [{"position": [-5.0, -5.0]}], "territory": 5.0},
+            # On UAV 0 (sysid 1), which it catches once the mission starts (nothing is caught
+            # before); its territory keeps it off the rest (4.6 m and more away).
+            "predators": {"agents": [{"position": [-2.6, -2.6]}], "territory": 2.0},
         }
     )
 

@@ -13,6 +13,7 @@ import pytest
 
 from swarmd.daemon.demo import free_ports
 from swarmd.mavlink import mavutil
+from tests.integration.live import wait_for_line
 
 pytestmark = pytest.mark.integration
 
@@ -20,21 +21,6 @@ ROOT = Path(__file__).resolve().parents[2]
 MISSION = ROOT / "missions" / "fig12-close.json"
 SCALE = "5"
 HOLD = (4.0, 3.0)  # DO_SET_MODE params 2, 3 of PX4's AUTO.LOITER ("Hold")
-
-
-def _wait_for(proc: subprocess.Popen[str], text: str, timeout: float = 60.0) -> str:
-    """Read the process's stderr until a line contains `text`."""
-    assert proc.stderr is not None
-    seen = []
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        line = proc.stderr.readline()
-        if not line and proc.poll() is not None:
-            break
-        seen.append(line)
-        if text in line:
-            return "".join(seen)
-    raise AssertionError(f"{text!r} never appeared:\n" + "".join(seen))
 
 
 @pytest.mark.parametrize(("sig", "code"), [(signal.SIGTERM, 0), (signal.SIGINT, 130)])
@@ -55,7 +41,7 @@ def test_a_signal_holds_every_vehicle_and_exits_cleanly(
              "--no-figures"],
             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
         )  # fmt: skip
-        _wait_for(run, "mission starts")
+        wait_for_line(run, "mission starts", 60.0)
         time.sleep(1.0)
         run.send_signal(sig)
         stdout, stderr = run.communicate(timeout=60)

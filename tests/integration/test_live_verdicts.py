@@ -13,26 +13,12 @@ from pathlib import Path
 import pytest
 
 from swarmd.daemon.demo import free_ports
+from tests.integration.live import wait_for_line
 from tests.integration.small import small_mission_data
 
 pytestmark = pytest.mark.integration
 
 SCALE = "5"
-
-
-def _wait_for(proc: subprocess.Popen[str], text: str, timeout: float = 60.0) -> None:
-    """Read the process's stderr until a line contains `text`."""
-    assert proc.stderr is not None
-    seen = []
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        line = proc.stderr.readline()
-        if not line and proc.poll() is not None:
-            break
-        seen.append(line)
-        if text in line:
-            return
-    raise AssertionError(f"{text!r} never appeared:\n" + "".join(seen))
 
 
 def test_a_fleet_killed_mid_flight_is_lost_not_landed_and_the_run_fails(tmp_path: Path) -> None:
@@ -52,7 +38,7 @@ def test_a_fleet_killed_mid_flight_is_lost_not_landed_and_the_run_fails(tmp_path
              "--no-figures", "--no-gcs"],
             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
         )  # fmt: skip
-        _wait_for(run, "mission starts")
+        wait_for_line(run, "mission starts", 60.0)
         time.sleep(1.0)
         sim.kill()  # every vehicle at once, as a process killed
         stdout, stderr = run.communicate(timeout=90)

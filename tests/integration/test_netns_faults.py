@@ -17,12 +17,12 @@ import re
 import shutil
 import subprocess
 import sys
-import time
 from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
 
+from tests.integration.live import wait_for_line
 from tests.integration.small import small_mission_data
 
 pytestmark = pytest.mark.integration
@@ -101,21 +101,6 @@ table inet loss {{
     )
 
 
-def _wait_for(proc: subprocess.Popen[str], text: str, timeout: float) -> None:
-    """Read the process's stderr until a line contains `text`."""
-    assert proc.stderr is not None
-    seen: list[str] = []
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        line = proc.stderr.readline()
-        if not line and proc.poll() is not None:
-            break
-        seen.append(line)
-        if text in line:
-            return
-    raise AssertionError(f"{text!r} never appeared:\n" + "".join(seen))
-
-
 def _dropped(fleet: str) -> dict[str, int]:
     """Packets the kernel dropped, per chain, from the rules' counters."""
     out = _sh("ip", "netns", "exec", fleet, "nft", "list", "table", "inet", "loss")
@@ -154,7 +139,7 @@ def test_the_mission_gathers_across_a_lossy_network_between_two_hosts(
             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
         )  # fmt: skip
         try:
-            _wait_for(run, "mission starts", timeout=TIMEOUT)
+            wait_for_line(run, "mission starts", timeout=TIMEOUT)
             _impair(fleet)
             _, run_err = run.communicate(timeout=TIMEOUT)
         finally:

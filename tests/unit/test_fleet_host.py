@@ -84,6 +84,24 @@ def test_predators_and_target_wait_for_the_first_vehicle_in_offboard() -> None:
     assert not np.array_equal(host.world.adversaries.pred_pose, start.pred_pose)
 
 
+def test_nothing_is_caught_before_the_mission_starts() -> None:
+    """A vehicle brought up on a predator's spot is not caught while the world's clock stands
+    still (the issue: UAVs caught before any vehicle reached OFFBOARD); once the mission
+    starts, the same spot is a catch."""
+    data = fig10()
+    start = data["predators"]["agents"][0]["position"]
+    data["fleet"] = {**data["fleet"], "count": 2}
+    data["fleet"]["layout"] = {"kind": "grid", "center": start, "spacing": 0.5}
+    host = host_of(data)
+    for k in range(1, 31):  # 3 s of bring-up within a metre of the predator
+        host.step(0.1 * k)
+    assert host.stats.caught == []
+    assert not any(v.state.terminated for v in host.vehicles)
+    enter_offboard(host, 0, 3.05)
+    host.step(3.1)
+    assert host.stats.caught != []
+
+
 def test_from_mission_time_0_the_predators_fly_as_offline() -> None:
     data = fig10(duration=7.0)
     host = host_of(data)
