@@ -157,7 +157,8 @@ def print_summary(result: LiveResult, mission: Mission, written: list[Path]) -> 
 def _exit_code(ended: str) -> int:
     if ended == "signal SIGINT":
         return EXIT_INTERRUPTED
-    if ended == "not started" or ended.startswith(("fleet lost", "lost its clock", "internal")):
+    failed = ("not flown", "fleet lost", "lost its clock", "internal")
+    if ended == "not started" or ended.startswith(failed):
         return EXIT_FAILURE
     return EXIT_OK
 

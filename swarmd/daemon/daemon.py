@@ -259,10 +259,8 @@ class Daemon:
         try:
             if not s.end.is_set():
                 await self.muster.bring_up_all(s)
-        except LinkError as exc:
-            if not self.s.serve:
-                raise
-            log.warning("%s: %s", s.mission_id, exc)  # a service goes on to the next one
+        except LinkError as exc:  # aborted, its outputs written; a service goes on to the next
+            log.warning("%s: %s", s.mission_id, exc)
             self.stop(f"not flown: {exc}", land=False)
         if not s.end.is_set():
             await self.supervisor.fly(s)

@@ -96,6 +96,26 @@ def test_a_queued_mission_none_of_whose_vehicles_comes_up_is_aborted_saying_why(
     assert h.done[1][1].metrics["ended"] == why
 
 
+def test_a_run_none_of_whose_vehicles_comes_up_is_aborted_with_its_metrics_and_fails(
+    daemon_harness: type[Harness],
+) -> None:
+    """Under 40 % loss no vehicle reached OFFBOARD: `swarmd run` exited 1 with a traceback's
+    message and wrote no metrics.json, so the fault table had no verdict for it."""
+    h = daemon_harness(small_mission("nobody", 10.0))
+    for v in h.fleet.vehicles:
+        v.ignore[protocol.CMD_TAKEOFF] = 1_000
+
+    async def script(h: Harness) -> None:
+        await h.until(lambda: len(h.done) == 1, "the mission ends, not flown")
+
+    h.fly(script)
+    m = h.done[0][1].metrics
+    assert m["verdict"] == "aborted"
+    assert m["reasons"][0].startswith("not flown: no vehicle reached OFFBOARD: sysid 1: TAKEOFF")
+    assert m["vehicles_flown"] == 0
+    assert _exit_code(m["ended"]) == EXIT_FAILURE
+
+
 # False successes ----------------------------------------------------------------------------
 
 
