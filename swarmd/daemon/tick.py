@@ -158,11 +158,10 @@ def setpoints(
 
 
 def bodies(s: Snapshot, active: BoolArray) -> BoolArray:
-    """The vehicles out of the network still in the air: brought up, not terminated, off the
-    ground, their newest position at most BODY_HORIZON old."""
-    return (
-        s.flying & ~s.terminated & ~active & (s.rel_alt >= ON_GROUND) & (s.pose_age <= BODY_HORIZON)
-    )
+    """The vehicles out of the network still in the air: not terminated, off the ground
+    (brought up or not: one whose bring-up is still being tried hovers where it took off),
+    their newest position at most BODY_HORIZON old."""
+    return ~s.terminated & ~active & (s.rel_alt >= ON_GROUND) & (s.pose_age <= BODY_HORIZON)
 
 
 def reckoned(s: Snapshot, rows: BoolArray) -> FloatArray:

@@ -124,8 +124,11 @@ def test_dead_reckoning_is_capped() -> None:
 
 
 def test_who_is_no_longer_a_body() -> None:
-    """Heard too long ago (presumed gone), terminated, on the ground, never brought up: not
-    avoided. Fresh but out of the network (an operator's, a lost heartbeat): avoided."""
+    """Heard too long ago (presumed gone), terminated, on the ground: not avoided. Fresh but
+    out of the network (an operator's, a lost heartbeat), or in the air and never brought up
+    (a bring-up still being tried, hovering where it took off): avoided. Under 20 % loss a
+    vehicle whose bring-up was retried hovered unseen while the fleet flew through its spot
+    (0.25 m apart once it joined)."""
     ahead, still = np.array([0.5 * R, 0.0]), np.zeros(2)
     gone, body = stale_tick(ahead, still, BODY_HORIZON + 0.1)
     assert body.tolist() == [False, False]
@@ -134,11 +137,13 @@ def test_who_is_no_longer_a_body() -> None:
     for override in (
         {"terminated": np.array([False, True])},
         {"rel_alt": np.array([MISSION.fleet.altitude, ON_GROUND / 2])},
-        {"flying": np.array([True, False])},
     ):
         v, body = stale_tick(ahead, still, 0.2, **override)
         assert body.tolist() == [False, False], override
         assert v[0] > 0.0
+    v, body = stale_tick(ahead, still, 0.2, flying=np.array([True, False]))
+    assert body.tolist() == [False, True]
+    assert v[0] < 0.0
     v, body = stale_tick(ahead, still, 0.0, free=np.array([True, False]), fresh=two)
     assert body.tolist() == [False, True]
     assert v[0] < 0.0
