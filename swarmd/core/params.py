@@ -79,6 +79,7 @@ class PredatorParams:
     )
     yaw_rate_max: float = 1.5
     territory: float = float("inf")  # a chase farther than this from home is abandoned
+    prey_to_target: bool = False  # eq. (27) ranks free prey by their distance to the target
 
 
 @dataclass(frozen=True, slots=True)

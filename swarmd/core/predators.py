@@ -41,14 +41,39 @@ def prey_distances(pred_pos: FloatArray, prey_pos: FloatArray) -> FloatArray:
 
 
 @njit
-def assign_prey(dist: FloatArray, hunting: BoolArray, kept: IntArray, R_ps: float) -> IntArray:
+def target_distances(prey_pos: FloatArray, target: FloatArray) -> FloatArray:
+    """(n,) prey-target distances, the ranking key of eq. (27) when prey closer to the target
+    come first."""
+    out = np.empty(prey_pos.shape[0])
+    for q in range(prey_pos.shape[0]):
+        dx = prey_pos[q, 0] - target[0]
+        dy = prey_pos[q, 1] - target[1]
+        out[q] = np.sqrt(dx * dx + dy * dy)
+    return out
+
+
+@njit
+def assign_prey(
+    dist: FloatArray,
+    hunting: BoolArray,
+    kept: IntArray,
+    R_ps: float,
+    to_target: FloatArray,
+    by_target: bool,
+) -> IntArray:
     """Eq. (27) under Assumption 1 ("a prey cannot be attacked by predator j if it is already in
     pursuit by predator i"), from the (P, n) distances: a hunting predator keeps the prey it
     pursued (`kept`, -1 for none) until it catches it, loses it (out of R_ps) or abandons the
     chase (it is no longer hunting); a prey claimed by two keepers stays with the closer. Every
     other hunting predator takes the nearest prey nobody pursues, conflicts going to the closer
     predator (greedy on distance, the first minimum on a tie). The paper's predators attack the
-    nearest prey; re-deciding that every tick would let a closer predator take another's prey."""
+    nearest prey; re-deciding that every tick would let a closer predator take another's prey.
+
+    Prey priority (`by_target`, Section VIII's "high score values given to those prey that are
+    closer to the target"): a predator takes instead, among the free prey within R_ps, the one
+    closest to the target (`to_target`, (n,)); the greedy order is then that distance first and
+    the predator's distance second, so two predators wanting one prey leave it to the closer,
+    and a predator with no free prey within R_ps takes none. Keepers are as above."""
     n_pred, n_prey = dist.shape
     prey = np.full(n_pred, -1, np.int64)
     if n_prey == 0:
@@ -63,27 +88,36 @@ def assign_prey(dist: FloatArray, hunting: BoolArray, kept: IntArray, R_ps: floa
         if np.isfinite(keep_d[p]) and not taken[kept[p]]:
             prey[p] = kept[p]
             taken[kept[p]] = True
-    d = dist.copy()
+    d = dist.copy()  # the tie-break: the predator's distance
+    key = dist.copy()  # the ranking: the predator's distance, or the prey's to the target
+    if by_target:
+        for p in range(n_pred):
+            for q in range(n_prey):
+                key[p, q] = to_target[q] if dist[p, q] <= R_ps else np.inf
     rounds = 0
     for p in range(n_pred):
         if hunting[p] and prey[p] < 0:
             rounds += 1
         else:
             d[p, :] = np.inf
+            key[p, :] = np.inf
     for q in range(n_prey):
         if taken[q]:
             d[:, q] = np.inf
+            key[:, q] = np.inf
     for _ in range(min(rounds, n_prey)):
-        bp, bq, bd = 0, 0, d[0, 0]
+        bp, bq, bk, bd = 0, 0, key[0, 0], d[0, 0]
         for p in range(n_pred):
             for q in range(n_prey):
-                if d[p, q] < bd:
-                    bp, bq, bd = p, q, d[p, q]
-        if not np.isfinite(bd):
+                if key[p, q] < bk or (key[p, q] == bk and d[p, q] < bd):
+                    bp, bq, bk, bd = p, q, key[p, q], d[p, q]
+        if not np.isfinite(bk):
             break
         prey[bp] = bq
         d[bp, :] = np.inf
         d[:, bq] = np.inf
+        key[bp, :] = np.inf
+        key[:, bq] = np.inf
     return prey
 
 

@@ -30,6 +30,7 @@ from swarmd.core.predators import (
     predator_modes,
     predator_velocity,
     prey_distances,
+    target_distances,
 )
 from swarmd.core.target import target_velocity
 from swarmd.core.tracking import Tracker, follow
@@ -142,7 +143,8 @@ def advance_world(
     for p in range(n_pred):
         if 0 <= adv.pred_prey[p] < n:
             kept[p] = local_of[adv.pred_prey[p]]  # -1 once caught
-    local = assign_prey(dist, pred_mode == HUNTING, kept, pp.R_ps)
+    to_target = target_distances(prey_pos, target)
+    local = assign_prey(dist, pred_mode == HUNTING, kept, pp.R_ps, to_target, pp.prey_to_target)
     v_pred = predator_velocity(pred_pos, pred_mode, local, prey_pos, target, adv.pred_home, pp,
                                pred_v_max)  # fmt: skip
     p_u1, p_u2, pred_tracker = follow(

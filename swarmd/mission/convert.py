@@ -76,6 +76,7 @@ def predator_params(m: Mission) -> PredatorParams:
         v_max=np.array([a.v_max for a in p.agents], dtype=np.float64),
         yaw_rate_max=math.radians(p.yaw_rate_max_deg_s),
         territory=p.territory if p.territory is not None else math.inf,
+        prey_to_target=p.prey_choice == "closest_to_target",
     )
 
 

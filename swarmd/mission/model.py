@@ -539,6 +539,14 @@ class Predators(_Model):
             "and flies back, m; null = never (the paper)."
         ),
     )
+    prey_choice: Literal["nearest", "closest_to_target"] = Field(
+        default="nearest",
+        description=(
+            "Which free prey within R_ps a predator attacks (eq. 27): the nearest to it (the "
+            "paper), or the one closest to the target (Section VIII's prey priority); a "
+            "predator keeps its prey either way."
+        ),
+    )
 
 
 class Disturbance(_Model):

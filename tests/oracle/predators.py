@@ -32,10 +32,14 @@ def assign_prey(
     dist: FloatArray | None = None,
     kept: IntArray | None = None,
     R_ps: float = np.inf,
+    target: FloatArray | None = None,
 ) -> IntArray:
     """Eq. (27) under Assumption 1: a hunting predator keeps its prey (`kept`, local indices)
     while it is within R_ps, the closer keeper winning a prey claimed twice; the others take the
-    nearest free prey, conflicts going to the closer predator (greedy on distance)."""
+    nearest free prey, conflicts going to the closer predator (greedy on distance).
+
+    With a `target` (prey priority, Section VIII), the others take instead the free prey within
+    R_ps closest to the target, a prey two of them want going to the closer predator."""
     n_pred = pred_pos.shape[0]
     prey = np.full(n_pred, -1, dtype=np.int64)
     if prey_pos.shape[0] == 0 or not hunting.any():
@@ -51,16 +55,24 @@ def assign_prey(
     for _, p in claims:
         if kept[p] not in prey:
             prey[p] = kept[p]
-    dist[~hunting | (prey >= 0)] = np.inf
-    dist[:, prey[prey >= 0]] = np.inf
+    if target is None:
+        key = dist.copy()
+    else:
+        to_target = norm(prey_pos - target)
+        key = np.where(dist <= R_ps, to_target[None, :], np.inf)
+    for m in (dist, key):
+        m[~hunting | (prey >= 0)] = np.inf
+        m[:, prey[prey >= 0]] = np.inf
     for _ in range(min(int((hunting & (prey < 0)).sum()), n_prey)):
-        flat = int(np.argmin(dist))
+        best = key == key.min()  # the best rank; among equals, the closer predator
+        flat = int(np.argmin(np.where(best, dist, np.inf)))
         p, q = divmod(flat, n_prey)
-        if not np.isfinite(dist[p, q]):
+        if not np.isfinite(key[p, q]):
             break
         prey[p] = q
-        dist[p, :] = np.inf
-        dist[:, q] = np.inf
+        for m in (dist, key):
+            m[p, :] = np.inf
+            m[:, q] = np.inf
     return prey
 
 

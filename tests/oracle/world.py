@@ -130,8 +130,9 @@ def advance(
         dtype=np.int64,
     )  # fmt: skip
     local_prey = assign_prey(
-        pred_pos, pred_mode == PredatorMode.HUNTING, prey_pos, dist, kept, pp.R_ps
-    )
+        pred_pos, pred_mode == PredatorMode.HUNTING, prey_pos, dist, kept, pp.R_ps,
+        target if pp.prey_to_target else None,
+    )  # fmt: skip
     v_pred = predator_velocity(pred_pos, pred_mode, local_prey, prey_pos, target, adv.pred_home, pp)
     p_u1, p_u2, pred_tracker = follow(
         adv.pred_pose, adv.pred_tracker, v_pred, dt, params.control, pp.v_max, pp.yaw_rate_max

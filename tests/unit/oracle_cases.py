@@ -111,6 +111,8 @@ def random_predator_params(rng: np.random.Generator, p: int, **fixed: Any) -> Pr
         "yaw_rate_max": math.radians(rng.uniform(10.0, 300.0)),
         "territory": math.inf if rng.random() < 0.4 else rng.uniform(3.0, 60.0),
     }
+    # Derived from a draw above, not drawn: the seeded cases that follow keep their stream.
+    values["prey_to_target"] = values["gamma3"] * 1e3 % 1.0 < 0.5
     return PredatorParams(**(values | fixed))
 
 

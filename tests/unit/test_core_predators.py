@@ -17,6 +17,7 @@ from swarmd.core.predators import (
     predator_velocity,
     prey_distances,
     separation,
+    target_distances,
     zone_repulsion,
 )
 
@@ -37,10 +38,15 @@ def params(p: int, **kw: float) -> PredatorParams:
     return PredatorParams(v_max=np.linspace(2.0, 2.4, p), yaw_rate_max=2.0, **base)
 
 
+def nearest(dist: np.ndarray, hunting: np.ndarray, kept: np.ndarray, R_ps: float) -> np.ndarray:
+    """Eq. (27) as the paper has it: `assign_prey` ranking free prey by the predator's distance."""
+    return assign_prey(dist, hunting, kept, R_ps, np.zeros(dist.shape[1]), False)
+
+
 def assign(pred: np.ndarray, hunting: np.ndarray, prey_pos: np.ndarray) -> np.ndarray:
     """Eq. (27) from the positions: `assign_prey` on this tick's distances, nobody pursued yet."""
     kept = np.full(pred.shape[0], -1, dtype=np.int64)
-    return assign_prey(prey_distances(pred, prey_pos), np.asarray(hunting, bool), kept, np.inf)
+    return nearest(prey_distances(pred, prey_pos), np.asarray(hunting, bool), kept, np.inf)
 
 
 def modes_of(
@@ -103,6 +109,81 @@ def test_assignment_laws(scene: tuple[int, int, int]) -> None:
                 if d[a, b] < mine:
                     assert b in owner
                     assert d[owner[b], b] <= d[a, b]
+
+
+@settings(max_examples=150, deadline=None)
+@given(scenes, st.floats(3.0, 60.0))
+def test_prey_priority_takes_the_free_prey_closest_to_the_target(
+    scene: tuple[int, int, int], R_ps: float
+) -> None:
+    """Section VIII's prey priority: a predator that is not keeping its prey takes, among the
+    free prey within R_ps, one closest to the target; a prey two predators want goes to the
+    closer; a predator with no free prey within R_ps takes none. Keepers keep as before."""
+    n_pred, n_prey, seed = scene
+    rng = np.random.default_rng(seed)
+    pred = rng.uniform(0.0, 50.0, (n_pred, 2))
+    prey_pos = rng.uniform(0.0, 50.0, (n_prey, 2))
+    target = rng.uniform(0.0, 50.0, 2)
+    hunting = rng.random(n_pred) < 0.8
+    kept = rng.integers(-1, max(n_prey, 1), n_pred).astype(np.int64)
+    dist = prey_distances(pred, prey_pos)
+    to_target = target_distances(prey_pos, target)
+    np.testing.assert_allclose(to_target, np.linalg.norm(prey_pos - target, axis=1))
+    prey = assign_prey(dist, hunting, kept, R_ps, to_target, True)
+    taken = prey[prey >= 0]
+    assert taken.size == np.unique(taken).size  # Assumption 1: never two on one prey
+    assert np.all(prey[~hunting] == -1)
+    # The keepers: hunting, their prey still within R_ps, the closest of those claiming it.
+    claim = np.array(
+        [hunting[a] and 0 <= kept[a] < n_prey and dist[a, kept[a]] <= R_ps for a in range(n_pred)],
+        dtype=bool,
+    )
+    keeper = np.zeros(n_pred, bool)
+    for q in set(kept[claim].tolist()):
+        rivals = [a for a in np.flatnonzero(claim) if kept[a] == q]
+        keeper[min(rivals, key=lambda a: dist[a, q])] = True
+    np.testing.assert_array_equal(prey[keeper], kept[keeper])
+    owner = {int(q): int(p) for p, q in enumerate(prey) if q >= 0}
+    for a in np.flatnonzero(hunting & ~keeper):
+        if prey[a] >= 0:
+            assert dist[a, prey[a]] <= R_ps  # only a prey it senses
+        mine = to_target[prey[a]] if prey[a] >= 0 else np.inf
+        for b in np.flatnonzero(dist[a] <= R_ps):
+            if to_target[b] < mine:  # a better prey in range was not free, or went to a closer one
+                assert b in owner
+                c = owner[b]
+                assert keeper[c] or dist[c, b] <= dist[a, b]
+
+
+def test_prey_priority_prefers_the_prey_nearer_the_target_to_the_nearer_prey() -> None:
+    pred = np.array([[0.0, 0.0], [20.0, 0.0]])
+    prey_pos = np.array([[2.0, 0.0], [8.0, 0.0], [30.0, 0.0]])
+    target = np.array([12.0, 0.0])
+    dist, to_target = prey_distances(pred, prey_pos), target_distances(prey_pos, target)
+    both, free = np.array([True, True]), np.array([-1, -1])
+    np.testing.assert_array_equal(nearest(dist, both, free, 15.0), [0, 2])
+    # Both want prey 1 (4 m from the target); predator 0 is the closer (8 m vs 12 m). Predator
+    # 1 then takes the next in its range by distance to the target: prey 2 (18 m).
+    np.testing.assert_array_equal(assign_prey(dist, both, free, 15.0, to_target, True), [1, 2])
+    # With R_ps = 9 predator 1 senses no prey (12 m and 10 m away): it takes none.
+    np.testing.assert_array_equal(assign_prey(dist, both, free, 9.0, to_target, True), [1, -1])
+    # A keeper keeps its prey under either ranking.
+    np.testing.assert_array_equal(
+        assign_prey(dist, both, np.array([0, -1]), 15.0, to_target, True), [0, 1]
+    )
+
+
+@settings(max_examples=100, deadline=None)
+@given(scenes)
+def test_nearest_ignores_the_target(scene: tuple[int, int, int]) -> None:
+    """The paper's law (the default) does not depend on where the target is."""
+    n_pred, n_prey, seed = scene
+    rng = np.random.default_rng(seed)
+    dist = prey_distances(rng.uniform(0, 50, (n_pred, 2)), rng.uniform(0, 50, (n_prey, 2)))
+    hunting = rng.random(n_pred) < 0.8
+    kept = rng.integers(-1, max(n_prey, 1), n_pred).astype(np.int64)
+    got = assign_prey(dist, hunting, kept, 20.0, rng.uniform(0, 50, n_prey), False)
+    np.testing.assert_array_equal(got, nearest(dist, hunting, kept, 20.0))
 
 
 def test_assignment_resolves_a_conflict_by_distance() -> None:
@@ -294,9 +375,9 @@ def test_a_pursued_prey_is_kept_and_never_taken_by_a_closer_predator() -> None:
     prey_pos = np.array([[10.0, 0.0], [30.0, 0.0]])
     dist = prey_distances(pred, prey_pos)
     both = np.array([True, True])
-    greedy = assign_prey(dist, both, np.array([-1, -1]), 50.0)
+    greedy = nearest(dist, both, np.array([-1, -1]), 50.0)
     np.testing.assert_array_equal(greedy, [1, 0])  # re-deciding: predator 1 takes prey 0
-    np.testing.assert_array_equal(assign_prey(dist, both, np.array([0, -1]), 50.0), [0, 1])
+    np.testing.assert_array_equal(nearest(dist, both, np.array([0, -1]), 50.0), [0, 1])
 
 
 def test_a_prey_is_released_when_lost_caught_or_the_chase_abandoned() -> None:
@@ -305,20 +386,20 @@ def test_a_prey_is_released_when_lost_caught_or_the_chase_abandoned() -> None:
     dist = prey_distances(pred, prey_pos)
     both = np.array([True, True])
     # Lost: beyond R_ps = 8 of its pursuer, the prey is free again for the nearest predator.
-    np.testing.assert_array_equal(assign_prey(dist, both, np.array([0, -1]), 8.0), [1, 0])
+    np.testing.assert_array_equal(nearest(dist, both, np.array([0, -1]), 8.0), [1, 0])
     # Abandoned: predator 0 no longer hunts; its prey is free.
     np.testing.assert_array_equal(
-        assign_prey(dist, np.array([False, True]), np.array([0, -1]), 50.0), [-1, 0]
+        nearest(dist, np.array([False, True]), np.array([0, -1]), 50.0), [-1, 0]
     )
     # Caught: predator 0's prey is gone (-1 in `kept`); predator 1 keeps its own, and no prey
     # is left for predator 0.
     only = dist[:, 1:]
-    np.testing.assert_array_equal(assign_prey(only, both, np.array([-1, 0]), 50.0), [-1, 0])
+    np.testing.assert_array_equal(nearest(only, both, np.array([-1, 0]), 50.0), [-1, 0])
 
 
 def test_a_prey_claimed_by_two_keepers_stays_with_the_closer() -> None:
     pred = np.array([[0.0, 0.0], [7.0, 0.0]])
     prey_pos = np.array([[10.0, 0.0], [40.0, 0.0]])
     dist = prey_distances(pred, prey_pos)
-    got = assign_prey(dist, np.array([True, True]), np.array([0, 0]), 50.0)
+    got = nearest(dist, np.array([True, True]), np.array([0, 0]), 50.0)
     np.testing.assert_array_equal(got, [1, 0])

@@ -675,6 +675,17 @@ def test_convert_gives_radians_and_resolved_defaults() -> None:
     assert p.predators.v_max.dtype == np.float64
 
 
+def test_prey_choice_reaches_the_predators_law() -> None:
+    """predators.prey_choice: the paper's nearest prey by default, or Section VIII's priority."""
+    assert world_params(mission_from_data(base())).predators.prey_to_target is False
+    chosen = mission_from_data(base(predators={"prey_choice": "closest_to_target"}))
+    assert chosen.predators.prey_choice == "closest_to_target"
+    assert world_params(chosen).predators.prey_to_target is True
+    bad = problems(base(predators={"prey_choice": "fattest"}))
+    assert len(bad) == 1
+    assert bad[0].startswith("predators.prey_choice:")
+
+
 def test_convert_keeps_explicit_values() -> None:
     m = mission_from_data(
         base(

@@ -405,10 +405,15 @@ def test_predator_laws_equal_the_oracle(seed: int, n: int, p: int) -> None:
     )
     hunting = mode == predators.HUNTING
     kept = rng.integers(-1, max(prey.shape[0], 1), p).astype(np.int64)  # claimed twice at times
-    prey_of = predators.assign_prey(dist, hunting, kept, pp.R_ps)
-    np.testing.assert_array_equal(
-        prey_of, o_predators.assign_prey(pred, hunting, prey, None, kept, pp.R_ps)
-    )
+    to_target = predators.target_distances(prey, goal)
+    for by_target in (False, True):  # eq. (27): the nearest prey, or the closest to the target
+        prey_of = predators.assign_prey(dist, hunting, kept, pp.R_ps, to_target, by_target)
+        np.testing.assert_array_equal(
+            prey_of,
+            o_predators.assign_prey(
+                pred, hunting, prey, None, kept, pp.R_ps, goal if by_target else None
+            ),
+        )
     np.testing.assert_allclose(
         predators.separation(pred, pp.r_pp), o_predators.separation(pred, pp.r_pp), **TOL
     )
