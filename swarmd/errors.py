@@ -32,3 +32,16 @@ class ConfigError(SwarmdError):
 
 class CommandError(SwarmdError):
     """An operator's command that cannot be carried out as asked; the message says why."""
+
+
+class StudyError(MissionError):
+    """A sweep's study file that cannot be read or validated; ``problems`` holds one line each,
+    led by the JSON path of the problem (a MissionError, so the CLI reports it the same way)."""
+
+    def __init__(self, problems: Sequence[str], source: str | None = None) -> None:
+        self.problems = list(problems)
+        self.source = source
+        where = f" {source}" if source else ""
+        count = len(self.problems)
+        head = f"invalid study{where}: {count} problem{'s' if count != 1 else ''}"
+        SwarmdError.__init__(self, "\n  ".join([head, *self.problems]))

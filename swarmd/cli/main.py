@@ -15,6 +15,7 @@ from swarmd.cli.mqtt import add_topics_command, add_upload_command
 from swarmd.cli.report import add_report_command
 from swarmd.cli.run import add_run_command
 from swarmd.cli.simulate import add_simulate_command
+from swarmd.cli.sweep import add_sweep_command
 from swarmd.errors import LinkError, MissionError, SwarmdError
 from swarmd.mission import load_mission, mission_json_schema
 from swarmd.mission.profiles import profile_lines
@@ -82,6 +83,7 @@ COMMANDS: dict[str, Builder] = {
     "topics": add_topics_command,
     "upload": add_upload_command,
     "report": add_report_command,
+    "sweep": add_sweep_command,
 }
 """Subcommand name -> builder."""
 

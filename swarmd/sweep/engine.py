@@ -1,0 +1,140 @@
+"""Where a sweep's runs are flown: one after another in this process, on a
+`concurrent.futures.ProcessPoolExecutor`, or on Dask distributed (a `LocalCluster` of
+single-threaded workers, one per core, or a running cluster by its scheduler's address). Every
+engine warms each worker once (the compiled laws loaded from numba's disk cache, which workers
+on one machine share since its folder is named by the laws' source hash: swarmd.cache) and
+yields the rows as the runs finish; a run that fails is a row with its error."""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Callable, Iterator
+from concurrent.futures import Future, ProcessPoolExecutor, as_completed
+from contextlib import ExitStack
+from dataclasses import dataclass, field
+from typing import Any, Protocol
+
+from swarmd.mission import Mission
+from swarmd.sweep.grid import Run
+from swarmd.sweep.run import Row, fly, row_of, warm
+
+ENGINES = ("dask", "processes", "serial")
+
+
+def cores() -> int:
+    """The cores this process may use."""
+    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
+
+
+def _lost(run: Run, exc: BaseException) -> Row:
+    """The row of a run whose worker failed under it (the run's own errors are caught there)."""
+    return row_of(run, None, 0.0, f"{type(exc).__name__}: {exc}")
+
+
+Started = Callable[[str | None], None]
+"""Called once the engine's workers are up and warm, with Dask's dashboard address if any."""
+
+
+def _quiet(_dashboard: str | None) -> None:
+    """No one to tell that the engine started."""
+
+
+class Engine(Protocol):
+    """Flies runs; `rows` yields one row per run, in completion order."""
+
+    def rows(self, runs: list[Run], started: Started = _quiet) -> Iterator[Row]: ...
+
+
+@dataclass
+class Serial:
+    """Every run in this process, in run order."""
+
+    def rows(self, runs: list[Run], started: Started = _quiet) -> Iterator[Row]:
+        if runs:
+            warm(runs[0].mission)
+        started(None)
+        for run in runs:
+            yield fly(run)
+
+
+def _warm_worker(mission: Mission) -> None:
+    warm(mission)
+
+
+@dataclass
+class Processes:
+    """A ProcessPoolExecutor of `workers` processes, each warmed by its initializer."""
+
+    workers: int
+
+    def rows(self, runs: list[Run], started: Started = _quiet) -> Iterator[Row]:
+        if not runs:
+            return
+        with ProcessPoolExecutor(
+            self.workers, initializer=_warm_worker, initargs=(runs[0].mission,)
+        ) as pool:
+            started(None)
+            futures: dict[Future[Row], Run] = {pool.submit(fly, run): run for run in runs}
+            try:
+                for done in as_completed(futures):
+                    exc = done.exception()
+                    yield _lost(futures[done], exc) if exc is not None else done.result()
+            finally:
+                for future in futures:
+                    future.cancel()
+
+
+@dataclass
+class Dask:
+    """Dask distributed: a LocalCluster of `workers` single-threaded worker processes, or the
+    cluster whose scheduler is at `address`. Each run is one task."""
+
+    workers: int
+    address: str | None = None
+    _stack: ExitStack = field(default_factory=ExitStack, repr=False)
+
+    def _client(self) -> Any:
+        from distributed import Client, LocalCluster  # noqa: PLC0415 (imported by its engine only)
+
+        if self.address is not None:
+            return self._stack.enter_context(Client(self.address, timeout="30s"))
+        cluster = self._stack.enter_context(
+            LocalCluster(
+                n_workers=self.workers,
+                threads_per_worker=1,
+                processes=True,
+                dashboard_address=":0",
+            )
+        )
+        return self._stack.enter_context(Client(cluster))
+
+    def rows(self, runs: list[Run], started: Started = _quiet) -> Iterator[Row]:
+        from distributed import as_completed as dask_completed  # noqa: PLC0415
+
+        if not runs:
+            return
+        with self._stack:
+            client = self._client()
+            client.run(warm, runs[0].mission)  # every worker, once, before the tasks
+            started(client.dashboard_link)
+            futures = client.map(fly, runs, key=[f"run-{r.run_id}" for r in runs])
+            by_key = {f.key: run for f, run in zip(futures, runs, strict=True)}
+            try:
+                for done in dask_completed(futures):
+                    if done.status == "finished":
+                        yield done.result()
+                    else:
+                        yield _lost(by_key[done.key], done.exception())
+                    done.release()
+            finally:
+                client.cancel(futures)
+
+
+def make_engine(name: str, workers: int | None, address: str | None) -> Engine:
+    """The engine by its name (`ENGINES`); `workers` defaults to the cores."""
+    k = workers or cores()
+    if name == "serial":
+        return Serial()
+    if name == "processes":
+        return Processes(k)
+    return Dask(k, address)
