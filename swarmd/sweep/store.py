@@ -134,8 +134,8 @@ class RunStore:
 def read_csv_table(path: Path) -> pa.Table:
     """runs.csv as an Arrow table: text and integer columns as such, the others inferred
     (numbers, true/false), empty cells null; a column null throughout is float64."""
-    with path.open("rb") as f:
-        header = next(csv.reader(io.TextIOWrapper(f, encoding="utf-8")))
+    with path.open(encoding="utf-8", newline="") as f:
+        header = next(csv.reader(f))
     types = {c: pa.string() for c in TEXT_COLUMNS if c in header}
     types |= {c: pa.int64() for c in INT_COLUMNS if c in header}
     convert = pacsv.ConvertOptions(
