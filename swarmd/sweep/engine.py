@@ -1,12 +1,14 @@
 """Where a sweep's runs are flown: one after another in this process, on a
 `concurrent.futures.ProcessPoolExecutor`, or on Dask distributed (a `LocalCluster` of
 single-threaded workers, one per core, or a running cluster by its scheduler's address). Every
-engine warms each worker once (the compiled laws loaded from numba's disk cache, which workers
-on one machine share since its folder is named by the laws' source hash: swarmd.cache) and
-yields the rows as the runs finish; a run that fails is a row with its error."""
+engine warms each worker once before its tasks (the compiled laws loaded from numba's disk
+cache, which workers on one machine share since its folder is named by the laws' source hash:
+swarmd.cache; local workers are forked from this process once it is warm) and yields the rows
+as the runs finish; a run that fails is a row with its error."""
 
 from __future__ import annotations
 
+import multiprocessing
 import os
 from collections.abc import Callable, Iterator
 from concurrent.futures import Future, ProcessPoolExecutor, as_completed
@@ -70,6 +72,7 @@ class Processes:
     def rows(self, runs: list[Run], started: Started = _quiet) -> Iterator[Row]:
         if not runs:
             return
+        warm(runs[0].mission)  # here first: on Linux the pool forks this process
         with ProcessPoolExecutor(
             self.workers, initializer=_warm_worker, initargs=(runs[0].mission,)
         ) as pool:
@@ -84,6 +87,14 @@ class Processes:
                     future.cancel()
 
 
+def _local_method() -> str:
+    """How a LocalCluster starts its workers: forked from this process where the platform can
+    (they begin with distributed, swarmd and the loaded laws in memory, a fraction of a second),
+    else spawned (each worker imports distributed and swarmd afresh: about 8 s for two workers
+    on a busy 2-core machine, a quarter of a 200-run sweep of fig10)."""
+    return "fork" if "fork" in multiprocessing.get_all_start_methods() else "spawn"
+
+
 @dataclass
 class Dask:
     """Dask distributed: a LocalCluster of `workers` single-threaded worker processes, or the
@@ -94,18 +105,20 @@ class Dask:
     _stack: ExitStack = field(default_factory=ExitStack, repr=False)
 
     def _client(self) -> Any:
-        from distributed import Client, LocalCluster  # noqa: PLC0415 (imported by its engine only)
+        import dask  # noqa: PLC0415 (imported by its engine only)
+        from distributed import Client, LocalCluster  # noqa: PLC0415
 
         if self.address is not None:
             return self._stack.enter_context(Client(self.address, timeout="30s"))
-        cluster = self._stack.enter_context(
-            LocalCluster(
-                n_workers=self.workers,
-                threads_per_worker=1,
-                processes=True,
-                dashboard_address=":0",
+        with dask.config.set({"distributed.worker.multiprocessing-method": _local_method()}):
+            cluster = self._stack.enter_context(
+                LocalCluster(
+                    n_workers=self.workers,
+                    threads_per_worker=1,
+                    processes=True,
+                    dashboard_address=":0",
+                )
             )
-        )
         return self._stack.enter_context(Client(cluster))
 
     def rows(self, runs: list[Run], started: Started = _quiet) -> Iterator[Row]:
@@ -113,6 +126,8 @@ class Dask:
 
         if not runs:
             return
+        if self.address is None:
+            warm(runs[0].mission)  # here first: forked workers start with the laws loaded
         with self._stack:
             client = self._client()
             client.run(warm, runs[0].mission)  # every worker, once, before the tasks
