@@ -6,6 +6,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
+from swarmd.errors import ConfigError
 from swarmd.sweep.engine import Engine
 from swarmd.sweep.grid import expand
 from swarmd.sweep.progress import Progress
@@ -30,6 +31,12 @@ def sweep(plan: Plan, out: Path, engine: Engine, *, resume: bool, bar: bool) -> 
     """Fly the study's runs not yet in `out` and write runs.csv, runs.parquet, report.png."""
     runs = expand(plan)
     store = RunStore(out, plan.study.name, columns(list(plan.axes)), resume=resume)
+    stray = store.done - {run.run_id for run in runs}
+    if stray:
+        raise ConfigError(
+            f"--out: {str(out)!r} holds {len(stray)} runs that are not in study "
+            f"{plan.study.name!r} (its axes or seeds changed?): choose another DIR"
+        )
     todo = [run for run in runs if run.run_id not in store.done]
     flown = failed = 0
     with store, Progress(len(runs), len(runs) - len(todo), enabled=bar) as progress:

@@ -9,6 +9,7 @@ from pathlib import Path
 import pyarrow.parquet as pq
 import pytest
 
+from swarmd.cli.main import main
 from swarmd.errors import ConfigError
 from swarmd.sim.runner import simulate
 from swarmd.sweep.grid import expand
@@ -94,3 +95,17 @@ def test_a_run_is_simulate_of_its_mission_and_a_failure_is_a_row(tmp_path: Path)
     assert failed["survivors"] is None
     assert math.isfinite(failed["wall_time_s"])
     assert row_of(runs[0], None, 0.0, "x")["run_id"] == runs[0].run_id
+
+
+def test_a_resumed_dir_of_a_changed_study_is_refused(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out = tmp_path / "out"
+    study = write_study(tmp_path, seeds=1, axes={"fleet.count": [9]})
+    argv = ["sweep", str(study), "--out", str(out), "--engine", "serial", "--quiet"]
+    assert main(argv) == 0
+    assert main([*argv, "--resume"]) == 0
+    assert "1 runs, 1 already done, 0 flown" in capsys.readouterr().out
+    write_study(tmp_path, seeds=1, axes={"fleet.count": [16]})
+    assert main([*argv, "--resume"]) == 2
+    assert "holds 1 runs that are not in study 'small'" in capsys.readouterr().err
