@@ -132,7 +132,9 @@ class Dask:
             client = self._client()
             client.run(warm, runs[0].mission)  # every worker, once, before the tasks
             started(client.dashboard_link)
-            futures = client.map(fly, runs, key=[f"run-{r.run_id}" for r in runs])
+            # Keys of their own (pure=False): another study on the same cluster may have runs
+            # of the same id (axis values and seed) on another base mission.
+            futures = client.map(fly, runs, pure=False)
             by_key = {f.key: run for f, run in zip(futures, runs, strict=True)}
             try:
                 for done in dask_completed(futures):
