@@ -7,7 +7,18 @@ laws loaded from the disk cache) and every run; rows are checked equal across th
 (wall time and worker aside). Issue 13's targets: the LocalCluster at >= 1.8x serial on 2
 cores, and 1,000 runs in <= 5 minutes on this 2-core machine.
 
-Result: see the closing note of issue 13 (`nice .venv/bin/python benchmarks/sweep.py`).
+Result (`nice .venv/bin/python benchmarks/sweep.py`, the 2-core machine otherwise idle, 2026-12-16):
+
+    # fig10-formation, 200 runs (seeds 10..209), 2 cores
+    engine                         wall s   runs/s  x serial  failed
+    serial                           18.4    10.86     1.00x       0
+    ProcessPoolExecutor (2)          10.2    19.61     1.81x       0
+    Dask LocalCluster (2x1)          15.3    13.08     1.20x       0
+    # 1000 runs of fig10 on the Dask LocalCluster (2x1): 64.9 s (1.08 min, 15.40 runs/s, 0 failed)
+
+1,000 runs take a minute, well within the 5 minutes; the process pool reaches 1.81x serial but
+the LocalCluster only 1.20x: a run of fig10 is about 0.09 s, and on 2 cores the scheduler and
+client (in this process) and each worker's event loop share the CPU with the runs themselves.
 """
 
 from __future__ import annotations
