@@ -2,7 +2,8 @@
 whose every value gives a mission the model accepts, and metrics that `swarmd simulate` writes.
 
 The dotted-path helper here is the test's own, small and independent of the sweep engine's
-(`swarmd/sweep`): a key of the mission JSON at each step, "*" for every element of a list.
+(`swarmd/sweep`): a key of the mission JSON at each step, "*" for every element of a list; the
+last test checks the engine against it.
 """
 
 from __future__ import annotations
@@ -20,6 +21,8 @@ import pytest
 
 from swarmd.cli.main import main
 from swarmd.mission import load_mission, mission_from_data
+from swarmd.sweep.grid import expand
+from swarmd.sweep.study import load_study
 
 ROOT = Path(__file__).resolve().parents[2]
 STUDIES = sorted((ROOT / "studies").glob("*.json"))
@@ -150,3 +153,18 @@ def test_the_path_helper() -> None:
     assert data == {"a": {"b": 3}, "l": [{"v": 9}, {"v": 9}], "new": {"x": None}}
     assert values_of({"start": 1.5, "stop": 3.5, "num": 5}) == [1.5, 2.0, 2.5, 3.0, 3.5]
     assert values_of({"start": 0.0, "stop": 0.3, "step": 0.1}) == pytest.approx([0, 0.1, 0.2, 0.3])
+
+
+@pytest.mark.parametrize("path", STUDIES, ids=[p.stem for p in STUDIES])
+def test_the_sweep_engine_takes_every_study_as_this_test_reads_it(path: Path) -> None:
+    """`swarmd sweep`'s own loader (swarmd.sweep) accepts the study, expands it to the runs
+    this test counts, and each run's mission holds its values where this test's independent
+    path helper finds them."""
+    study = json.loads(path.read_text())
+    runs = expand(load_study(path))
+    sizes = [len(values_of(axis)) for axis in study["axes"].values()]
+    assert len(runs) == math.prod(sizes) * study["seeds"]
+    for run in runs[:: max(1, len(runs) // 25)]:
+        dumped = run.mission.model_dump(mode="json")
+        for field, value in run.values.items():
+            assert all(v == value for v in found(dumped, field)), (run.run_id, field)
