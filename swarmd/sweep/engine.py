@@ -137,9 +137,13 @@ class Dask:
             futures = client.map(fly, runs, pure=False)
             by_key = {f.key: run for f, run in zip(futures, runs, strict=True)}
             try:
-                for done in dask_completed(futures):
+                # Results come with their futures, gathered in batches by the client's loop: a
+                # round trip per result (`done.result()`) cost a fifth of a 200-run fig10 sweep
+                # on 2 cores, where the scheduler and the client share the cores with the runs.
+                results = dask_completed(futures, with_results=True, raise_errors=False)
+                for done, result in results:
                     if done.status == "finished":
-                        yield done.result()
+                        yield result
                     else:
                         yield _lost(by_key[done.key], done.exception())
                     done.release()
