@@ -161,9 +161,8 @@ class GuidanceLoop:
         if s.ticklog is not None:  # on disk at once: a killed swarmd's outputs are rebuilt
             timing = (s.timing.latency[-1], s.timing.sending[-1], s.timing.behind[-1])
             s.ticklog.tick(
-                acc, (s.network_of, s.sysid_of), t, self.clock.unix(read_at), pose, mode,
-                out.active, snap.terminated, info, pred_pose, picture.pred_seen,
-                picture.target, timing,
+                t, self.clock.unix(read_at), pose, mode, out.active, snap.terminated, info,
+                pred_pose, picture.pred_seen, picture.target, timing,
             )  # fmt: skip
         if s.publisher is not None:
             s.publisher.tick(

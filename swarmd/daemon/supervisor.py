@@ -82,6 +82,8 @@ class Supervisor:
             fleet_size=n,
             n_predators=s.n_pred,
         )
+        if s.ticklog is not None:  # the journal's parameters and fleet, before any tick
+            s.ticklog.start(s.acc, s.network_of, s.sysid_of)
         s.est = EstimationAccumulator(
             n_predators=s.n_pred,
             dt=m.dt,

@@ -5,8 +5,8 @@ decided at each tick, which flight.tlog (the vehicles' frames) cannot tell.
 
 Lines, each a JSON object with a `kind`:
 - `mission` (first): the format's name and version, the mission id, the mission (its JSON);
-- `start` (with the first tick): the metric accumulator's parameters, and the (network,
-  system id) of each fleet index;
+- `start` (once the mission flies, before its first tick): the metric accumulator's
+  parameters, and the (network, system id) of each fleet index;
 - `tick`: mission time t, the clock's Unix stamp of the telemetry it read (flight.tlog's clock:
   the poses are the newest GLOBAL_POSITION_INT and ATTITUDE stamped at or before), the fleet's
   poses, modes, clusters, who flew in the network and who reported flight termination,
@@ -98,7 +98,6 @@ class TickWriter:
         self.mission_id = mission_id
         self.mission = mission
         self._file: TextIO | None = None
-        self.ticks = 0
 
     def __enter__(self) -> TickWriter:
         try:
@@ -147,15 +146,13 @@ class TickWriter:
             self._file = None
 
     def start(self, acc: MetricsAccumulator, network: IntArray, sysid: IntArray) -> None:
-        """The mission's first tick comes: the accumulator it is measured with, and who flies
-        it (each fleet index's MAVLink network and system id)."""
+        """The mission flies (once, before its first tick): the accumulator it is measured
+        with, and who flies it (each fleet index's MAVLink network and system id)."""
         keys = [[int(n), int(i)] for n, i in zip(network.tolist(), sysid.tolist(), strict=True)]
         self._line({"kind": "start", **asdict(Params.of(acc)), "keys": keys})
 
     def tick(
         self,
-        acc: MetricsAccumulator,
-        keys: tuple[IntArray, IntArray],
         t: float,
         unix: float,
         pose: FloatArray,
@@ -168,11 +165,7 @@ class TickWriter:
         target: FloatArray,
         timing: tuple[float, float, float],
     ) -> None:
-        """One tick (the first after the `start` line of `acc`'s parameters and the fleet's
-        (networks, system ids) `keys`)."""
-        if self.ticks == 0:
-            self.start(acc, *keys)
-        self.ticks += 1
+        """One tick (after the `start` line)."""
         self._line(
             {
                 "kind": "tick",
