@@ -7,18 +7,24 @@ laws loaded from the disk cache) and every run; rows are checked equal across th
 (wall time and worker aside). Issue 13's targets: the LocalCluster at >= 1.8x serial on 2
 cores, and 1,000 runs in <= 5 minutes on this 2-core machine.
 
-Result (`nice .venv/bin/python benchmarks/sweep.py`, the 2-core machine otherwise idle, 2026-12-16):
+Result (`nice .venv/bin/python benchmarks/sweep.py`, the 2-core machine otherwise idle, 2026-12-16,
+with the LocalCluster's workers started without Dask's profiler):
 
     # fig10-formation, 200 runs (seeds 10..209), 2 cores
     engine                         wall s   runs/s  x serial  failed
-    serial                           18.4    10.86     1.00x       0
-    ProcessPoolExecutor (2)          10.2    19.61     1.81x       0
-    Dask LocalCluster (2x1)          15.3    13.08     1.20x       0
-    # 1000 runs of fig10 on the Dask LocalCluster (2x1): 64.9 s (1.08 min, 15.40 runs/s, 0 failed)
+    serial                           16.1    12.42     1.00x       0
+    ProcessPoolExecutor (2)           8.6    23.15     1.86x       0
+    Dask LocalCluster (2x1)           9.8    20.36     1.64x       0
+    # 1000 runs of fig10 on the Dask LocalCluster (2x1): 46.0 s (0.77 min, 21.76 runs/s, 0 failed)
 
-1,000 runs take a minute, well within the 5 minutes; the process pool reaches 1.81x serial but
-the LocalCluster only 1.20x: a run of fig10 is about 0.09 s, and on 2 cores the scheduler and
-client (in this process) and each worker's event loop share the CPU with the runs themselves.
+1,000 runs take 46 s, well within the 5 minutes. The LocalCluster reaches 1.64x serial, short of
+the 1.8x target (with Dask's profiler on, as before: 1.20x to 1.55x). A run of fig10 is about
+0.08 s; the runs' own CPU is the same on every engine (16.2 s serial, 16.6 s on Dask, 17.3 s on
+the pool, summed), but this process, holding the scheduler, the client and the nannies, spends
+about 1.2 s of CPU on 200 tasks (6 ms a task: messages, transitions, gathering each result), on
+the same two cores as the runs, and the cluster takes 0.5 s to start and warm. Gathering the
+results in paced batches, uvloop, and no work-stealing with worker-saturation inf moved the wall
+time by less than its run-to-run noise (about 0.5 s).
 """
 
 from __future__ import annotations

@@ -95,6 +95,20 @@ def _local_method() -> str:
     return "fork" if "fork" in multiprocessing.get_all_start_methods() else "spawn"
 
 
+WORKER_CONFIG: dict[str, Any] = {
+    "distributed": {
+        "worker": {"profile": {"enabled": False}},
+        "admin": {"system-monitor": {"interval": "2s", "gil": {"enabled": False}}},
+    }
+}
+"""A LocalCluster's workers, quietened for short CPU-bound tasks: Dask's statistical profiler
+takes the GIL from the run every 10 ms to walk its stack, and the system monitor samples twice
+a second. On 2 cores, with the scheduler and client sharing them, the profiler alone cost a
+sixth of a 200-run fig10 sweep (1.5x serial with it, 1.8-1.9x without). Workers of a cluster
+by address are set up by whoever starts them: `DASK_DISTRIBUTED__WORKER__PROFILE__ENABLED=False
+dask worker ...` (README)."""
+
+
 @dataclass
 class Dask:
     """Dask distributed: a LocalCluster of `workers` single-threaded worker processes, or the
@@ -117,6 +131,8 @@ class Dask:
                     threads_per_worker=1,
                     processes=True,
                     dashboard_address=":0",
+                    # Each worker's whole config (its nanny merges only the top level).
+                    config=dask.config.merge(dask.config.config, WORKER_CONFIG),
                 )
             )
         return self._stack.enter_context(Client(cluster))
