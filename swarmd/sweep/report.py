@@ -76,7 +76,11 @@ def write_report(rows: list[dict[str, Any]], plan: Plan, path: Path) -> Path:
     metrics = plan.study.metrics
     n_rows, n_cols = max(len(metrics), 1), max(len(axes), 1)
     fig, grid = plt.subplots(
-        n_rows + 1, n_cols, figsize=(4.2 * n_cols, 3.2 * (n_rows + 1)), squeeze=False
+        n_rows + 1,
+        n_cols,
+        figsize=(4.2 * n_cols, 3.2 * (n_rows + 1)),
+        squeeze=False,
+        layout="constrained",  # room for the title above the top row (tight_layout has none)
     )
     for i, metric in enumerate(metrics):
         for j, axis in enumerate(axes):
@@ -116,8 +120,7 @@ def write_report(rows: list[dict[str, Any]], plan: Plan, path: Path) -> Path:
     if not metrics:
         for ax in grid[0]:
             ax.set_visible(False)
-    fig.suptitle(f"{plan.study.name}: mean and 95 % t-interval over seeds")
-    fig.tight_layout()
+    fig.suptitle(f"{plan.study.name}\nmean and 95 % t-interval over seeds")
     fig.savefig(path, dpi=100)
     plt.close(fig)
     return path
