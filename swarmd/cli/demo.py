@@ -20,6 +20,7 @@ from pathlib import Path
 
 from swarmd import cache
 from swarmd.cli.run import DEFAULT_MISSION, add_live_options, builtin_mission, gcs_endpoints, live
+from swarmd.cli.web import DEMO_ADDRESS, add_web_options, free_web_port
 from swarmd.daemon.demo import HOST, SIM_LOG, free_ports, start_fleet, stop_fleet, wait_fleet
 from swarmd.daemon.tick import prepare
 from swarmd.mission import load_mission
@@ -50,6 +51,8 @@ def run_demo(args: argparse.Namespace) -> int:
     args.out = args.out or "out/demo"
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
+    if args.web is None and not args.no_web:  # the default address, or any free port
+        args.web_default = free_web_port(DEMO_ADDRESS)
     networks = -(-mission.fleet.count // args.ids_per_network)
     port = free_ports(networks)
     print(
@@ -100,4 +103,5 @@ def add_demo_command(commands: argparse._SubParsersAction[argparse.ArgumentParse
     )
     parser.add_argument("--out", metavar="DIR", help="outputs directory (default out/demo)")
     add_live_options(parser, TIME_SCALE)
-    parser.set_defaults(handler=run_demo)
+    add_web_options(parser, f"{DEMO_ADDRESS[0]}:{DEMO_ADDRESS[1]}")
+    parser.set_defaults(handler=run_demo, web_default=DEMO_ADDRESS, web_one_off=True)

@@ -12,6 +12,7 @@ from collections.abc import Callable
 from swarmd import __version__, cache
 from swarmd.cli.demo import add_demo_command
 from swarmd.cli.mqtt import add_topics_command, add_upload_command
+from swarmd.cli.replay import add_replay_command
 from swarmd.cli.report import add_report_command
 from swarmd.cli.run import add_run_command
 from swarmd.cli.simulate import add_simulate_command
@@ -83,6 +84,7 @@ COMMANDS: dict[str, Builder] = {
     "topics": add_topics_command,
     "upload": add_upload_command,
     "report": add_report_command,
+    "replay": add_replay_command,
     "sweep": add_sweep_command,
 }
 """Subcommand name -> builder."""

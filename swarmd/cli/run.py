@@ -18,6 +18,7 @@ import os
 import signal
 import sys
 import time
+from collections.abc import Sequence
 from importlib import resources
 from pathlib import Path
 from typing import Any
@@ -25,8 +26,10 @@ from typing import Any
 from swarmd import cache
 from swarmd.cli.outdir import STATE, Journals, republishing, run_dir, served_queue
 from swarmd.cli.types import IDS_PER_NETWORK, ids_per_network, number_in, udp_address
+from swarmd.cli.web import add_web_options, console_address, console_views
 from swarmd.clock import MAX_SCALE
 from swarmd.daemon.daemon import Daemon, MqttFactory
+from swarmd.daemon.outlet import ViewFactory
 from swarmd.daemon.router import LEARNED_LIMIT, LEARNED_TIMEOUT
 from swarmd.daemon.settings import LiveResult, OnMissionDone, Settings, Status
 from swarmd.daemon.tlog import Tlog
@@ -102,10 +105,11 @@ async def fly(
     progress: Progress,
     on_mission_done: OnMissionDone | None = None,
     mqtt: MqttFactory | None = None,
+    views: Sequence[ViewFactory] = (),
 ) -> tuple[LiveResult, str]:
     """Run the daemon with SIGINT/SIGTERM ending the mission (hold, no landing) and the
     service; the last mission's result and why the daemon ended."""
-    daemon = Daemon(settings, progress, on_mission_done, mqtt=mqtt)
+    daemon = Daemon(settings, progress, on_mission_done, mqtt=mqtt, views=views)
     loop = asyncio.get_running_loop()
     for sig in (signal.SIGINT, signal.SIGTERM):
         with contextlib.suppress(NotImplementedError):
@@ -169,8 +173,10 @@ def live(args: argparse.Namespace, mission: Mission, listen: tuple[str, int]) ->
     base = _out_dir(args.out)
     out = None if base is None else run_dir(base)
     serve = bool(getattr(args, "serve", False))
-    if serve and args.mqtt is None:
-        raise ConfigError("--serve: needs --mqtt URL, the broker that missions are uploaded to")
+    if serve and args.mqtt is None and console_address(args, args.web_default) is None:
+        raise ConfigError(
+            "--serve: needs --mqtt URL or --web [HOST:]PORT, where missions are uploaded"
+        )
     if getattr(args, "state", None) and not serve:
         raise ConfigError("--state: keeps the served queue; only with --serve")
     logging.basicConfig(
@@ -214,8 +220,11 @@ def live(args: argparse.Namespace, mission: Mission, listen: tuple[str, int]) ->
             print_summary(result, flown, written)
 
         factory = None if queue is None or mqtt is None else republishing(mqtt, queue)
+        views = console_views(args, mission, args.web_default, args.web_one_off)
         try:
-            result, ended = asyncio.run(fly(settings, progress, each if serve else None, factory))
+            result, ended = asyncio.run(
+                fly(settings, progress, each if serve else None, factory, views)
+            )
         finally:
             progress.close()
         if journals is not None and not serve:
@@ -327,9 +336,10 @@ def add_run_command(commands: argparse._SubParsersAction[argparse.ArgumentParser
     parser.add_argument(
         "--serve",
         action="store_true",
-        help="stay up after the mission and fly the missions uploaded over MQTT (needs "
-        "--mqtt), one after another, until SIGINT or SIGTERM; each mission's outputs go to "
-        "DIR/<mission id>/",
+        help="stay up after the mission and fly the missions uploaded over MQTT or the "
+        "console (needs --mqtt or --web), one after another, until SIGINT or SIGTERM; each "
+        "mission's outputs go to DIR/<mission id>/",
     )
     add_live_options(parser, 1.0)
-    parser.set_defaults(handler=run_live)
+    add_web_options(parser, None)
+    parser.set_defaults(handler=run_live, web_default=None, web_one_off=False)

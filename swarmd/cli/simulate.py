@@ -66,9 +66,11 @@ def run_simulate(args: argparse.Namespace) -> int:
         result = simulate(mission, args.seed, progress=_callback(bar))
     traj = result.trajectory
     assert traj is not None
-    written = [out / "metrics.json", out / "trajectory.npz"]
+    written = [out / "metrics.json", out / "trajectory.npz", out / "mission.json"]
     write_metrics(written[0], result.metrics)
     write_npz(written[1], trajectory_arrays(traj))
+    flown = mission.model_copy(update={"seed": result.seed})  # what `swarmd replay` shows
+    written[2].write_text(flown.model_dump_json(indent=2) + "\n", encoding="utf-8")
     spacing, target = mission.spacing, mission.target
     if not args.no_figures:
         title = f"{mission.name} (seed {result.seed})"

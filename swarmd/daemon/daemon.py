@@ -36,7 +36,7 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import gc
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 
 import numpy as np
 
@@ -55,6 +55,7 @@ from swarmd.daemon.loop import GuidanceLoop
 from swarmd.daemon.muster import Muster
 from swarmd.daemon.operations import Operations
 from swarmd.daemon.orders import Orders
+from swarmd.daemon.outlet import Control, Fanout, View, ViewFactory
 from swarmd.daemon.queue import Queued
 from swarmd.daemon.roster import Roster
 from swarmd.daemon.router import Router
@@ -66,6 +67,7 @@ from swarmd.daemon.transport import Transport, UdpTransport
 from swarmd.errors import LinkError
 from swarmd.mission import Mission
 from swarmd.mqtt.bridge import MqttBridge, OnCommand, OnUpload
+from swarmd.mqtt.payloads import Outbound
 
 HEARTBEAT_PERIOD = 1.0
 
@@ -89,6 +91,7 @@ class Daemon:
         *,
         transport: Transport | None = None,
         mqtt: MqttFactory | None = None,
+        views: Sequence[ViewFactory] = (),
     ) -> None:
         self.s = settings
         self.clock = clock = Clock(settings.time_scale)
@@ -124,6 +127,9 @@ class Daemon:
 
         self._mqtt = mqtt
         self.bridge: MqttBridge | None = None
+        self._views = list(views)
+        self.views: list[View] = []
+        self.outlets = Fanout()  # the bridge and the views, once the daemon runs
         current = self._current
         self.journal = journal = Journal(clock, roster, link, current)
         self.dispatch = Dispatch(clock, roster, self.router, link, journal, current)
@@ -134,7 +140,7 @@ class Daemon:
         roster.on_moved = journal.moved
         roster.on_refused = journal.refused
         self.pilot = pilot = Pilot(roster, self.commander, clock, self._start_stream)
-        self.muster = Muster(settings, roster, pilot, link, journal, lambda: self.bridge)
+        self.muster = Muster(settings, roster, pilot, link, journal, lambda: self.outlets)
         self.supervisor = Supervisor(
             clock, roster, pilot, journal, current, self.stop, link_timeout=settings.link_timeout
         )
@@ -221,6 +227,11 @@ class Daemon:
             if self._mqtt is not None:  # never waited on: the bridge connects in the background
                 bridge = self._mqtt(self.orders.on_upload, self.orders.on_command)
                 self.bridge = await stack.enter_async_context(bridge)
+                self.bridge.answered = self._tell_views
+            control = Control(self.orders.on_upload, self.orders.on_command, self._say)
+            for factory in self._views:
+                self.views.append(await stack.enter_async_context(factory(control)))
+            self.outlets = Fanout([] if self.bridge is None else [self.bridge], self.views)
             background = [
                 asyncio.create_task(self._heartbeats()),
                 asyncio.create_task(self.loop.run()),
@@ -282,6 +293,14 @@ class Daemon:
             self.wake.clear()
             await self.wake.wait()
         return None
+
+    def _tell_views(self, payload: Outbound) -> None:
+        """An answer the MQTT bridge gave (an upload's verdict), to the views."""
+        Fanout(views=self.views).publish(payload)
+
+    def _say(self, payload: Outbound) -> None:
+        """An answer a view gave, to every outlet."""
+        self.outlets.publish(payload)
 
     def _background_done(self, task: asyncio.Task[None]) -> None:
         """A loop that must run for the whole flight died: a bug. Hold everyone and say so."""

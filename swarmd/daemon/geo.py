@@ -27,6 +27,11 @@ class Geodesy:
         n, e, _ = pymap3d.geodetic2ned(lat, lon, amsl, self.lat, self.lon, self.alt)
         return np.stack((np.atleast_1d(e), np.atleast_1d(n)), axis=1).astype(np.float64)
 
+    def geodetic(self, x: FloatArray, y: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """Latitudes and longitudes, degrees, of world points on the origin's level."""
+        lat, lon, _ = pymap3d.enu2geodetic(x, y, np.zeros_like(x), self.lat, self.lon, self.alt)
+        return np.atleast_1d(lat).astype(np.float64), np.atleast_1d(lon).astype(np.float64)
+
 
 def heading_of_yaw(yaw: FloatArray) -> FloatArray:
     """World heading (ccw from east) of a NED yaw (cw from north), wrapped to (-pi, pi]."""

@@ -165,10 +165,7 @@ class GuidanceLoop:
                 pred_pose, picture.pred_seen, picture.target, timing,
             )  # fmt: skip
         if s.publisher is not None:
-            s.publisher.tick(
-                t, pose, snap.rel_alt, mode, info.cluster, info.n_clusters, out.active,
-                snap.terminated,
-            )  # fmt: skip
+            s.publisher.tick(snap, out, acc)
         if s.reporter is not None and self.any_gcs():
             boot_ms = int(self.clock.now() * 1000) & 0xFFFFFFFF
             frames, swarm = s.reporter.tick(t, boot_ms, mode, info.cluster, info.n_clusters)

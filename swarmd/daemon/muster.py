@@ -16,13 +16,13 @@ from swarmd.daemon.flight import BringUp, FlightError, Pilot
 from swarmd.daemon.gcs import GcsReporter
 from swarmd.daemon.journal import Journal, log
 from swarmd.daemon.link import MavlinkLink
+from swarmd.daemon.outlet import Fanout
 from swarmd.daemon.publish import Publisher
 from swarmd.daemon.roster import Roster, label_of
 from swarmd.daemon.settings import Settings
 from swarmd.daemon.sortie import Sortie
 from swarmd.errors import LinkError
 from swarmd.mission import Mission
-from swarmd.mqtt.bridge import MqttBridge
 
 
 def bring_up_plan(mission: Mission) -> BringUp:
@@ -40,14 +40,14 @@ class Muster:
         pilot: Pilot,
         link: MavlinkLink,
         journal: Journal,
-        bridge: Callable[[], MqttBridge | None],
+        bridge: Callable[[], Fanout],
     ) -> None:
         self.s = settings
         self.roster = roster
         self.pilot = pilot
         self.link = link
         self.journal = journal
-        self.bridge = bridge  # the MQTT bridge, once the daemon runs (None: no MQTT)
+        self.bridge = bridge  # the outlets (MQTT, the views), once the daemon runs (empty: none)
 
     async def discover(self, s: Sortie) -> None:
         """Wait for the mission's fleet to answer, then assign it (unless the mission ended)."""
@@ -79,7 +79,7 @@ class Muster:
         s.unfit = {label_of(k): why for k, why in unfit.items()}
         keys = self.roster.keys
         bridge = self.bridge()
-        publisher = None if bridge is None else Publisher(bridge, s.mission_id, keys)
+        publisher = None if not bridge else Publisher(bridge, s.mission_id, s.mission, keys)
         s.fleet(keys, GcsReporter(keys, self.s.signing_key), publisher)
         j.phase("starting")
         if extra:
@@ -117,6 +117,4 @@ class Muster:
             )
         self.journal.event(f"{int(s.flying.sum())} vehicles in OFFBOARD, mission starts")
         self.journal.phase("flying")
-        bridge = self.bridge()
-        if bridge is not None:
-            bridge.set_mission_state(s.mission_id, "flying")
+        self.bridge().set_mission_state(s.mission_id, "flying")

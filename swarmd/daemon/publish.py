@@ -1,6 +1,8 @@
 """What the daemon tells MQTT while it flies (`swarmd/<swarm-id>/...`, swarmd.mqtt.topics): the
 swarm summary about twice a second, every vehicle's state once a second, and events as they
-happen. Publishing goes through MqttBridge.publish, which never blocks the flight."""
+happen; and to the views (the browser console, swarmd.daemon.outlet) the fleet of the mission
+and a frame of every tick. Publishing goes to a Fanout of the MQTT bridge and the views, whose
+publish never blocks the flight."""
 
 from __future__ import annotations
 
@@ -9,8 +11,11 @@ import math
 import numpy as np
 
 from swarmd.core.modes import FleetMode
-from swarmd.mqtt.bridge import MqttBridge
+from swarmd.daemon.outlet import Fanout, FleetView, SwarmFrame
+from swarmd.daemon.tick import Snapshot, TickOut
+from swarmd.mission import Mission
 from swarmd.mqtt.payloads import Event, EventKind, MissionPhase, Summary, VehicleState
+from swarmd.record.metrics import MetricsAccumulator
 
 SUMMARY_PERIOD = 0.5  # mission seconds
 VEHICLES_PERIOD = 1.0
@@ -20,13 +25,21 @@ def mode_name(code: int) -> str:
     return FleetMode(code).name.lower()
 
 
-class Publisher:
-    """The swarm's state onto a bridge, each kind at its own rate."""
+def _finite(x: float) -> float | None:
+    return x if math.isfinite(x) else None
 
-    def __init__(self, bridge: MqttBridge, mission_id: str, keys: list[tuple[int, int]]) -> None:
+
+class Publisher:
+    """The swarm's state onto the outlets, each kind at its own rate; the views first learn
+    the mission's fleet."""
+
+    def __init__(
+        self, bridge: Fanout, mission_id: str, mission: Mission, keys: list[tuple[int, int]]
+    ) -> None:
         self.bridge = bridge
         self.mission_id = mission_id
         self.keys = keys
+        bridge.fleet(FleetView(mission_id, mission, list(keys)))
         self.summary_at = -math.inf
         self.vehicles_at = -math.inf
         self.mode_said: np.ndarray | None = None
@@ -53,21 +66,20 @@ class Publisher:
             )
         )  # fmt: skip
 
-    def tick(
-        self,
-        t: float,
-        pose: np.ndarray,
-        alt: np.ndarray,
-        mode: np.ndarray,
-        cluster: np.ndarray,
-        n_clusters: int,
-        active: np.ndarray,
-        terminated: np.ndarray,
-    ) -> None:
-        """After a guidance tick: mode changes and splits or merges as events, the summary and
-        the vehicles' states when due. Survivors are the vehicles that did not report flight
-        termination, in the network or not (live, a caught vehicle is terminated); the
-        centroid is of those in the network."""
+    def tick(self, snap: Snapshot, out: TickOut, acc: MetricsAccumulator) -> None:
+        """After a guidance tick: the frame to the views; mode changes and splits or merges as
+        events, the summary and the vehicles' states when due. Survivors are the vehicles that
+        did not report flight termination, in the network or not (live, a caught vehicle is
+        terminated); the centroid is of those in the network."""
+        t, pose, mode, info, active = snap.t, snap.pose, out.mode, out.info, out.active
+        terminated, cluster, n_clusters = snap.terminated, info.cluster, info.n_clusters
+        p = snap.picture
+        self.bridge.frame(
+            SwarmFrame(
+                t, pose, np.minimum(snap.pose_age, 1e9), mode, cluster, active, terminated,
+                np.column_stack((p.pred_pos, p.pred_heading)), p.pred_seen, p.target,
+            )
+        )  # fmt: skip
         if self.mode_said is not None:
             for i in np.flatnonzero(mode != self.mode_said).tolist():
                 detail = f"{mode_name(int(self.mode_said[i]))} -> {mode_name(int(mode[i]))}"
@@ -94,6 +106,11 @@ class Publisher:
                     survivors=int(survivors.sum()),
                     fleet=int(mode.size),
                     centroid=None if centroid is None else (float(centroid[0]), float(centroid[1])),
+                    in_network=int(active.sum()),
+                    min_separation=_finite(acc.min_separation),
+                    spacing_compliance=(
+                        acc.compliant_ticks / acc.foraging_ticks if acc.foraging_ticks else None
+                    ),
                 )
             )
         if t - self.vehicles_at >= VEHICLES_PERIOD - 1e-9:
@@ -103,7 +120,7 @@ class Publisher:
                     VehicleState(
                         t=t, index=i, sysid=sysid, network=network, x=float(pose[i, 0]),
                         y=float(pose[i, 1]), heading=math.degrees(float(pose[i, 2])),
-                        alt=float(alt[i]), mode=mode_name(int(mode[i])),
+                        alt=float(snap.rel_alt[i]), mode=mode_name(int(mode[i])),
                         cluster=int(cluster[i]), in_network=bool(active[i]),
                     )
                 )  # fmt: skip

@@ -115,6 +115,9 @@ class MqttBridge:
         self._closing = asyncio.Event()
         self._delay = backoff[0]
         self._task: asyncio.Task[None] | None = None
+        # Told every answer the bridge publishes (uploads' verdicts, commands' statuses), for
+        # the daemon's other outlets; set by the daemon.
+        self.answered: Callable[[Outbound], None] | None = None
 
     def topic(self, suffix: str) -> str:
         """'summary' -> 'swarmd/<swarm-id>/summary'."""
@@ -277,7 +280,15 @@ class MqttBridge:
             reject("swarmd could not read it (see its log)")
 
     def _status(self, mission_id: str | None, state: MissionState, errors: Iterable[str]) -> None:
-        self.publish(MissionStatus(id=mission_id, state=state, errors=tuple(errors)))
+        self._answer(MissionStatus(id=mission_id, state=state, errors=tuple(errors)))
+
+    def _answer(self, payload: Outbound) -> None:
+        self.publish(payload)
+        if self.answered is not None:
+            try:
+                self.answered(payload)
+            except Exception:  # another outlet's trouble is not the broker's
+                self._once("answered", "passing an answer on failed: %r", payload)
 
     def _upload(self, payload: bytes) -> None:
         upload = read_upload(payload)

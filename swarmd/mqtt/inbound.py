@@ -11,7 +11,7 @@ from typing import Any, get_args
 from pydantic import ValidationError
 
 from swarmd.errors import MissionError
-from swarmd.mission import mission_from_data
+from swarmd.mission import Mission, mission_from_data
 from swarmd.mission.model import show
 from swarmd.mqtt.payloads import (
     MISSION_ID_RULE,
@@ -105,6 +105,20 @@ def read_upload(payload: bytes) -> MissionUpload | Rejection:
     if problems or upload_id is None:
         return Rejection(upload_id, tuple(problems))
     return MissionUpload(id=upload_id, mission=mission)
+
+
+def read_mission(payload: bytes, source: str = "mission") -> Mission | list[str]:
+    """A mission file's bytes validated as `swarmd mission validate` does (the lines led by
+    `source`), or every problem, one line each."""
+    if len(payload) > MAX_UPLOAD_BYTES:
+        return [f"{source}: larger than {MAX_UPLOAD_BYTES} bytes"]
+    data, problem = _json(payload)
+    if problem is not None:
+        return [f"{source}: {problem}"]
+    try:
+        return mission_from_data(data, source=source)
+    except MissionError as exc:
+        return list(exc.problems)
 
 
 COMMAND_KEYS = ("command", "sysid", "network")

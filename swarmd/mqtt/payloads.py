@@ -94,6 +94,9 @@ class Summary(_Payload):
                     "survivors": 23,
                     "fleet": 25,
                     "centroid": [120.4, -35.0],
+                    "in_network": 23,
+                    "min_separation": 3.1,
+                    "spacing_compliance": 0.93,
                 },
                 {
                     "t": 0.0,
@@ -118,6 +121,22 @@ class Summary(_Payload):
     fleet: Count = Field(description="UAVs flown.")
     centroid: tuple[float, float] | None = Field(
         description="[x, y] centroid of the survivors, m (null: no survivors)."
+    )
+    in_network: Count | None = Field(
+        default=None,
+        description="UAVs flown by the guidance now: heard, fresh, in OFFBOARD (null: not said).",
+    )
+    min_separation: float | None = Field(
+        default=None,
+        description="Smallest distance between two active, non-evading UAVs so far, m "
+        "(metrics.json's min_separation; null: no pair yet).",
+    )
+    spacing_compliance: float | None = Field(
+        default=None,
+        ge=0.0,
+        le=1.0,
+        description="Share of the foraging UAV-ticks so far whose nearest neighbour was at the "
+        "lattice spacing (metrics.json's spacing_compliance; null: none yet).",
     )
 
 

@@ -100,3 +100,15 @@ def test_no_import_cycles() -> None:
     for module in internal:
         if module not in state:
             visit(module, [])
+
+
+def test_the_console_is_a_view_the_daemon_never_imports() -> None:
+    """The browser console (swarmd.web) is another view of what MQTT publishes: the daemon
+    knows it only through swarmd.daemon.outlet, the command lines wire it in, and it never
+    reaches into the offline simulator."""
+    everything = {**modules("swarmd"), **modules("sim_autopilot")}
+    for name, imported in everything.items():
+        if any(d.startswith("swarmd.web") for d in imported):
+            assert name.startswith(("swarmd.web", "swarmd.cli")), name
+    for name, imported in modules("swarmd/web").items():
+        assert not any(d.startswith("swarmd.sim") for d in imported), name
