@@ -389,8 +389,15 @@
   // still comes from the server's exact /api/geodetic.
   const tileInput = $("tiles");
   let tileUrl = "";
-  try { tileUrl = localStorage.getItem("swarmd.tiles") || ""; } catch { tileUrl = ""; }
-  tileInput.value = tileUrl;
+  // the operator's own choice (localStorage, even empty: "no tiles") wins over the server's
+  // setting (/api/session "tiles"), which is also the only host the server's CSP lets images from
+  function tilesFrom(serverUrl) {
+    let mine = null;
+    try { mine = localStorage.getItem("swarmd.tiles"); } catch { mine = null; }
+    tileUrl = mine !== null ? mine : serverUrl || "";
+    tileInput.value = tileUrl;
+    dirty = true;
+  }
   tileInput.addEventListener("change", () => {
     tileUrl = tileInput.value.trim();
     try { localStorage.setItem("swarmd.tiles", tileUrl); } catch { /* storage off: this page only */ }
@@ -899,6 +906,7 @@
     session = await r.json();
     setText("role", session.role);
     setText("user-name", session.user || "");
+    tilesFrom(session.tiles);
     const operator = session.role === "operator";
     $("commands").hidden = !operator;
     $("uploads").hidden = !operator;
