@@ -75,16 +75,18 @@ class Wake:
 @dataclass(frozen=True, slots=True)
 class Take:
     """Hold fleet vehicle `index` for the operator: to HOLD, and out of the swarm until
-    released."""
+    released; `via` names who ordered it."""
 
     index: int
+    via: str = "MQTT"
 
 
 @dataclass(frozen=True, slots=True)
 class Release:
-    """Fleet vehicle `index` is the swarm's again."""
+    """Fleet vehicle `index` is the swarm's again; `via` names who ordered it."""
 
     index: int
+    via: str = "MQTT"
 
 
 Action = Note | Warn | Pause | Resume | End | Wake | Take | Release
@@ -147,9 +149,10 @@ class Operations:
             Note(f"upload {mission_id} ({mission.name}): {how}"),
         ]
 
-    def command(self, name: CommandName, view: View) -> list[Action]:
-        """What `hold`, `resume`, `abort` and `start` do to the mission in `view`."""
-        said: list[Action] = [Note(f"MQTT command: {name}")]
+    def command(self, name: CommandName, view: View, via: str = "MQTT") -> list[Action]:
+        """What `hold`, `resume`, `abort` and `start` do to the mission in `view`; `via` names
+        who sent it (MQTT, or the console and its user)."""
+        said: list[Action] = [Note(f"{via} command: {name}")]
         if name == "hold":
             return said + self._hold(view)
         if name == "resume":
@@ -162,7 +165,13 @@ class Operations:
         return said + self._start(view)
 
     def vehicle(
-        self, name: CommandName, network: int, sysid: int, view: View, found: Vehicle | None
+        self,
+        name: CommandName,
+        network: int,
+        sysid: int,
+        view: View,
+        found: Vehicle | None,
+        via: str = "MQTT",
     ) -> list[Action]:
         """What `takeover` and `release` of vehicle (network, sysid) do; `found` is what swarmd
         knows of it (None: never heard). CommandError, saying why, if they cannot."""
@@ -179,18 +188,18 @@ class Operations:
             raise CommandError(f"{who}: its flight is terminated")
         if not found.flying:
             raise CommandError(f"{who}: not flying (never brought up)")
-        said = Note(f"MQTT command: {who}")
+        said = Note(f"{via} command: {who}")
         if name == "takeover":
             if found.held == HELD_PINNED:
                 raise CommandError(f"{who}: already held over MQTT")
             if found.held != HELD_NONE:
                 raise CommandError(f"{who}: already held by an operator at a ground station")
-            return [said, Take(found.index)]
+            return [said, Take(found.index, via)]
         if found.held == HELD_NONE:
             raise CommandError(f"{who}: not held (the swarm flies it)")
         if found.streamed:
             raise CommandError(f"{who}: a ground station still streams setpoints to it")
-        return [said, Release(found.index)]
+        return [said, Release(found.index, via)]
 
     def next(self) -> Queued | None:
         """The next mission to fly, if one may fly now."""

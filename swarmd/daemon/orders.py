@@ -73,15 +73,16 @@ class Orders:
         held, terminated, flying = int(s.takeovers.state[i]), bool(r.terminated[i]), s.flying[i]
         return Vehicle(i, held, streamed, terminated, bool(flying))
 
-    def on_command(self, command: Command) -> None:
-        """Carry out `command`; CommandError (nothing done) if it cannot be."""
+    def on_command(self, command: Command, via: str = "MQTT") -> None:
+        """Carry out `command` sent `via` MQTT (or the console, naming its user); CommandError
+        (nothing done) if it cannot be."""
         name, view = command.command, self.view()
         if name in VEHICLE_COMMANDS and command.sysid is not None:
             network = command.network or 0
             found = self.vehicle(network, command.sysid)
-            self.carry_out(self.ops.vehicle(name, network, command.sysid, view, found))
+            self.carry_out(self.ops.vehicle(name, network, command.sysid, view, found, via))
         else:
-            self.carry_out(self.ops.command(name, view))
+            self.carry_out(self.ops.command(name, view, via))
 
     def carry_out(self, actions: list[Action]) -> None:
         s = self.current()
@@ -105,14 +106,14 @@ class Orders:
                     if home and not s.end.is_set():
                         s.return_home = True
                     self.stop(reason, land)
-                case Take(i):
+                case Take(i, via):
                     s.takeovers.pin(i)
                     self.hold(i)
-                    text = "taken over by an operator over MQTT: to HOLD, held until released"
+                    text = f"taken over by an operator over {via}: to HOLD, held until released"
                     self.journal.vehicle_event(i, text, gcs.WARNING, "taken_over")
-                case Release(i):
+                case Release(i, via):
                     s.takeovers.release(i)
-                    text = "released by an operator over MQTT: handed back to the swarm"
+                    text = f"released by an operator over {via}: handed back to the swarm"
                     self.journal.vehicle_event(i, text, gcs.INFO, "handed_back")
                 case _:
                     self.wake.set()

@@ -15,8 +15,8 @@ from typing import Protocol
 
 from swarmd.core.geometry import BoolArray, FloatArray, IntArray
 from swarmd.mission import Mission
-from swarmd.mqtt.bridge import OnCommand, OnUpload
-from swarmd.mqtt.payloads import MissionState, Outbound
+from swarmd.mqtt.bridge import OnUpload
+from swarmd.mqtt.payloads import Command, MissionState, Outbound
 
 log = logging.getLogger(__name__)
 
@@ -114,15 +114,19 @@ class Fanout:
                 self._guard(v, "frame", exc)
 
 
+OnOrder = Callable[[Command, str], None]
+"""A command and who sent it ("the console (ada)"); CommandError to refuse it."""
+
+
 @dataclass(frozen=True, slots=True)
 class Control:
-    """What a view that takes orders (the console's operator) is handed: the same two
-    callbacks as the MQTT bridge (orders.py), and `say`, which publishes an answer (an upload's
-    verdict) to every outlet, so that MQTT hears of the console's uploads and the console of
-    MQTT's."""
+    """What a view that takes orders (the console's operator) is handed: the callbacks of the
+    MQTT bridge (orders.py), its commands signed by who sent them, and `say`, which publishes
+    an answer (an upload's verdict) to every outlet, so that MQTT hears of the console's
+    uploads and the console of MQTT's."""
 
     on_upload: OnUpload
-    on_command: OnCommand
+    on_command: OnOrder
     say: Callable[[Outbound], None]
 
 

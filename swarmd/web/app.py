@@ -283,7 +283,8 @@ class Console:
         body = await self._body(request)
         if isinstance(body, Response):
             return body
-        status = command(body, self.control)
+        s = self._session(request)
+        status = command(body, self.control, "?" if s is None else s.user)
         return JSONResponse(status.model_dump(mode="json"))
 
     async def validate(self, request: Request) -> Response:

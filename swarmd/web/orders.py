@@ -24,14 +24,14 @@ def validate(body: bytes) -> list[str]:
     return mission if isinstance(mission, list) else []
 
 
-def command(body: bytes, control: Control) -> CommandStatus:
-    """A command from the console, carried out or refused with why."""
+def command(body: bytes, control: Control, who: str) -> CommandStatus:
+    """A command from the console, sent by user `who`, carried out or refused with why."""
     order = read_command(body)
     if isinstance(order, str):
         return CommandStatus(command=None, state="rejected", error=f"command: {order}")
     where = {"sysid": order.sysid, "network": order.network}
     try:
-        control.on_command(order)
+        control.on_command(order, f"the console ({who})")
     except CommandError as exc:
         log.warning("console command %s refused: %s", order.command, exc)
         return CommandStatus(
@@ -42,7 +42,7 @@ def command(body: bytes, control: Control) -> CommandStatus:
         return CommandStatus(
             command=order.command, state="rejected", error=f"command: {TROUBLE}", **where
         )
-    log.info("console command: %s", order.command)
+    log.info("console command by %s: %s", who, order.command)
     return CommandStatus(command=order.command, state="accepted", **where)
 
 

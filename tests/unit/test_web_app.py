@@ -39,7 +39,8 @@ class FakeDaemon:
     said: list[Outbound] = field(default_factory=list)
     refuse: str | None = None
 
-    def on_command(self, command: Command) -> None:
+    def on_command(self, command: Command, via: str) -> None:
+        assert via == "the console (ada)"
         if self.refuse:
             raise CommandError(self.refuse)
         self.commands.append(command)
