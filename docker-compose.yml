@@ -12,6 +12,8 @@
 #   Every frame is signed (MAVLINK_SIGNING_PASSPHRASE): a ground station's frames count only
 #   if signed with the same key, so only a station holding it is learned (--learn-gcs) or
 #   commands a vehicle.
+# - The swarm console: http://127.0.0.1:8080/ in a browser, user `operator` (commands and
+#   uploads) or `viewer` (watches), passwords CONSOLE_OPERATOR_PASSWORD, CONSOLE_VIEWER_PASSWORD.
 # - MQTT: the broker on 127.0.0.1:1883, e.g.
 #   mosquitto_sub -h 127.0.0.1 -u operator -P "$MQTT_OPERATOR_PASSWORD" -t 'swarmd/#' -v
 # - Missions: swarmd flies the default mission, then every mission uploaded over MQTT, one
@@ -80,19 +82,28 @@ services:
       - --out
       - /data/${SWARMD_SWARM_ID:-swarm1}
       - --serve
+      # The swarm console (a browser page), published on the host's loopback below.
+      - --web
+      - 0.0.0.0:8080
     environment:
       SWARMD_MQTT_PASSWORD: ${MQTT_SWARMD_PASSWORD:?set MQTT_SWARMD_PASSWORD (see .env.example)}
       # MAVLink 2 signing, always on here: without it anyone who reaches UDP 14540 commands
       # the fleet through swarmd. The fleet signs with the same key.
       SWARMD_SIGNING_PASSPHRASE: ${MAVLINK_SIGNING_PASSPHRASE:?set MAVLINK_SIGNING_PASSPHRASE (see .env.example)}
+      # The console's two users: the operator commands and uploads, the viewer watches.
+      SWARMD_WEB_OPERATOR: operator:${CONSOLE_OPERATOR_PASSWORD:?set CONSOLE_OPERATOR_PASSWORD (see .env.example)}
+      SWARMD_WEB_VIEWER: viewer:${CONSOLE_VIEWER_PASSWORD:?set CONSOLE_VIEWER_PASSWORD (see .env.example)}
     extra_hosts:
       # The host, where QGroundControl listens (Docker Desktop knows the name; Linux needs this).
       - host.docker.internal:host-gateway
     expose:
       - 14540/udp
+      - 8080/tcp
     ports:
       # A ground station on the host may also connect to swarmd's own port (signed).
       - "${MAVLINK_BIND_ADDRESS:-127.0.0.1}:${MAVLINK_HOST_PORT:-14540}:14540/udp"
+      # The console: http://127.0.0.1:8080/ on the host, loopback only by default.
+      - "${CONSOLE_BIND_ADDRESS:-127.0.0.1}:${CONSOLE_HOST_PORT:-8080}:8080/tcp"
     volumes:
       - swarmd-out:/data
     depends_on:

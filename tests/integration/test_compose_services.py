@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import contextlib
 import getpass
+import http.client
 import json
 import os
 import re
@@ -22,6 +23,7 @@ import sys
 import threading
 import time
 import tomllib
+import urllib.parse
 from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -110,7 +112,9 @@ class Host:
             host, port = self.address(service, match["host"], int(match["port"]))
             return f"{match['scheme']}{host}:{port}"
 
-        text = re.sub(r"(?P<scheme>udp:|mqtt://)(?P<host>[^:/]+):(?P<port>\d+)", address, text)
+        text = re.sub(
+            r"^(?P<scheme>udp:|mqtt://|)(?P<host>[^:/]+):(?P<port>\d+)$", address, text
+        )  # a bare HOST:PORT too (the console's --web)
         return self.path(text)
 
     def argv(self, service: str, argv: list[str]) -> list[str]:
@@ -314,6 +318,27 @@ def _upload(port: int, password: str, tmp: Path) -> subprocess.CompletedProcess[
     )
 
 
+def _console(port: int, password: str) -> bool:
+    """Whether the console on 127.0.0.1:port sends a stranger to /login and signs the
+    operator in (False while it is not up yet)."""
+    try:
+        conn = http.client.HTTPConnection(LOOPBACK, port, timeout=2)
+        conn.request("GET", "/")
+        stranger = conn.getresponse()
+        stranger.read()
+        body = urllib.parse.urlencode({"user": "operator", "password": password})
+        kind = {"content-type": "application/x-www-form-urlencoded"}
+        conn.request("POST", "/login", body=body, headers=kind)
+        operator = conn.getresponse()
+        operator.read()
+        conn.close()
+    except OSError:
+        return False
+    return (stranger.status, stranger.getheader("location")) == (303, "/login") and (
+        operator.status == 303 and "swarmd_console=" in (operator.getheader("set-cookie") or "")
+    )
+
+
 def _env(compose: Compose, **settings: str) -> dict[str, str]:
     """The variables compose would read from .env: fresh passwords, then `settings`."""
     env = {name: secrets.token_urlsafe(12) for name in compose.placeholders()}
@@ -358,6 +383,9 @@ def test_compose_services_fly_the_mission_and_report_over_mqtt(
                 _process(swarmd_argv, swarmd_env, tmp_path / "swarmd.log") as swarmd,
             ):
                 _wait("swarmd", lambda: _udp_bound(listen), swarmd)
+                web = host.ports[("swarmd", 8080)]
+                password = env["CONSOLE_OPERATOR_PASSWORD"]
+                _wait("the console", lambda: _console(web, password), swarmd)
                 # swarmd serves: once the default mission is done, the operator uploads
                 # the next (the command the compose file's comment gives) and it flies.
                 _wait("the first mission", lambda: _state(operator, first) == "done",

@@ -236,6 +236,8 @@ def test_every_variable_has_a_default_or_is_required(compose: Compose) -> None:
         "MQTT_SWARMD_PASSWORD",
         "MQTT_OPERATOR_PASSWORD",
         "MAVLINK_SIGNING_PASSPHRASE",
+        "CONSOLE_OPERATOR_PASSWORD",
+        "CONSOLE_VIEWER_PASSWORD",
     }
     with pytest.raises(KeyError, match="MQTT_SWARMD_PASSWORD"):
         compose.resolved({})
@@ -386,7 +388,8 @@ def test_the_host_sees_mqtt_and_swarmd_on_loopback_by_default(compose: Compose) 
         ("127.0.0.1", "1883", 1883, "tcp")
     ]
     assert [_published(p) for p in services["swarmd"]["ports"]] == [
-        ("127.0.0.1", "14540", 14540, "udp")
+        ("127.0.0.1", "14540", 14540, "udp"),
+        ("127.0.0.1", "8080", 8080, "tcp"),
     ]
 
 
