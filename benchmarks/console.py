@@ -22,9 +22,8 @@ Result (`nice .venv/bin/python benchmarks/console.py`, the 2-core machine otherw
 
 At 1,000 UAVs every frame arrives, a redraw takes 5.6 ms (p95 8.6 ms, inside a 60 Hz frame's
 16.7 ms) and the page animates at 60 frames per second; the WebSocket carries 201 kB/s, a ninth
-of what the same state costs as MQTT's JSON vehicle states at 10 Hz. The odd redraw of 20-26 ms
-is the first after a resize of the hull and trail buffers or a garbage collection, not a steady
-cost.
+of what the same state costs as MQTT's JSON vehicle states at 10 Hz. The max (9 to 26 ms) is
+one redraw in hundreds, at every size; what causes it was not measured.
 """
 
 from __future__ import annotations
