@@ -46,6 +46,8 @@
   const DRAW_RING = 600;            // draw durations kept (the last 600 redraws)
   const drawMs = new Float64Array(DRAW_RING);
   let drawHead = 0, drawCount = 0;
+  const frameMs = new Float64Array(DRAW_RING);   // per received frame: decode + trails + hulls
+  let frameHead = 0, frameCount = 0;
   const RAF_RING = 512;             // animation-frame timestamps, for fps over the last 2 s
   const rafT = new Float64Array(RAF_RING);
   let rafHead = 0;
@@ -741,7 +743,7 @@
     if (!r.ok || !r.body) { problems([`validate: ${r.error || "no answer"}`]); return; }
     if (!r.body.ok) { problems(r.body.problems && r.body.problems.length ? r.body.problems : ["invalid (no problem named)"]); return; }
     let mission;
-    try { mission = JSON.parse(text); } catch (err) { problems([`file: not JSON: ${err.message}`]); return; }
+    try { mission = JSON.parse(text.replace(/^\uFEFF/, "")); } catch (err) { problems([`file: not JSON: ${err.message}`]); return; }
     problems(["valid"], true);
     pendingMission = { id: uploadId(file.name), mission };
     uploadSend.disabled = false;
@@ -807,9 +809,12 @@
   let ws = null, backoff = 500;
   function connect() {
     const url = `${location.protocol === "https:" ? "wss" : "ws"}://${location.host}/ws`;
-    ws = new WebSocket(url);
+    const sock = new WebSocket(url);
+    ws = sock;
     ws.binaryType = "arraybuffer";
+    let opened = false;
     ws.onopen = () => {
+      opened = true;
       backoff = 500;
       setConn(true);
       $("events").replaceChildren();       // the server sends the last 200 again on connect
@@ -825,8 +830,16 @@
         onFrame(e.data);
       }
     };
-    ws.onclose = () => {
+    ws.onclose = async () => {
       setConn(false);
+      // a socket refused before it opened may mean the session is gone (server restarted,
+      // signed out elsewhere): then sign in again rather than retry forever
+      if (!opened) {
+        try {
+          const r = await fetch("/api/session", { credentials: "same-origin" });
+          if (r.status === 401) { location.assign("/login"); return; }
+        } catch { /* server unreachable: keep retrying, #conn says so */ }
+      }
       setTimeout(connect, backoff);
       backoff = Math.min(backoff * 2, 10000);
     };
@@ -840,6 +853,7 @@
 
   let frameErrorShown = false;
   function onFrame(buf) {
+    const t0 = performance.now();
     let f;
     try { f = decodeFrame(buf); } catch (err) {
       if (!frameErrorShown) { frameErrorShown = true; addEvent({ t: NaN, kind: "page_error", detail: err.message }); }
@@ -849,6 +863,8 @@
     frame = f;
     trailPush(f);
     hullsCompute(f);
+    frameMs[frameHead] = performance.now() - t0; frameHead = (frameHead + 1) % DRAW_RING;
+    if (frameCount < DRAW_RING) frameCount++;
     if (!view.fitted && f.n > 0) fit();
     dirty = true; tableDirty = true;
     if (replay) replayTime(f.t);
@@ -856,18 +872,23 @@
 
   function onMessage(msg) {
     switch (msg.type) {
-      case "fleet":
+      case "fleet": {
+        // a reconnect resends the same fleet: keep the operator's view, trails and follow then
+        const fresh = !fleet || fleet.mission_id !== msg.mission_id;
         fleet = msg;
         if (Array.isArray(msg.modes) && msg.modes.length) {
           modeNames = msg.modes;
           modeColours = msg.modes.map((m) => MODE_COLOURS[m] || "#616161");
         }
         renderLegend();
-        trailReset(msg.keys ? msg.keys.length : 0);
-        view.fitted = false;                   // a new mission: fit it once its first frame comes
-        if (followed >= 0) follow(-1);
+        if (fresh) {
+          trailReset(msg.keys ? msg.keys.length : 0);
+          view.fitted = false;                 // a new mission: fit it once its first frame comes
+          if (followed >= 0) follow(-1);
+        }
         panelDirty = true; tableDirty = true; dirty = true;
         break;
+      }
       case "summary": summary = msg; panelDirty = true; break;
       case "event": addEvent(msg); break;
       case "status":
@@ -923,15 +944,17 @@
       px: arr(frame.px), py: arr(frame.py), ph: arr(frame.ph), pseen: arr(frame.pseen),
     },
     stats: () => {
-      const d = Array.from(drawMs.subarray(0, drawCount)).sort((a, b) => a - b);
-      const mean = d.length ? d.reduce((a, b) => a + b, 0) / d.length : 0;
+      const sorted = (a, k) => Array.from(a.subarray(0, k)).sort((u, v) => u - v);
+      const avg = (d) => (d.length ? d.reduce((u, v) => u + v, 0) / d.length : 0);
+      const p95 = (d) => (d.length ? d[Math.min(d.length - 1, Math.floor(0.95 * d.length))] : 0);
+      const d = sorted(drawMs, drawCount), fr = sorted(frameMs, frameCount);
       const now = performance.now();
       let fps = 0;
       for (let k = 0; k < RAF_RING; k++) if (rafT[k] > 0 && now - rafT[k] <= 2000) fps++;
       return {
         frames: stat.frames, bytes: stat.bytes, drawn: stat.drawn,
-        drawMsMean: mean, drawMsP95: d.length ? d[Math.min(d.length - 1, Math.floor(0.95 * d.length))] : 0,
-        drawMsMax: d.length ? d[d.length - 1] : 0, fps: fps / 2,
+        drawMsMean: avg(d), drawMsP95: p95(d), drawMsMax: d.length ? d[d.length - 1] : 0, fps: fps / 2,
+        frameMsMean: avg(fr), frameMsP95: p95(fr),      // beyond the contract: per-frame work
       };
     },
     fleet: () => fleet,
