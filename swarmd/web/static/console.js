@@ -336,7 +336,9 @@
   }
 
   function drawPredators(f) {
-    const rp = fleet ? fleet.r_p : 0;
+    // the circle is each predator's sensing range R_ps (CONSOLE.md, fleet); r_p, the UAVs'
+    // safe-zone radius, only for a server that sends no R_ps
+    const rp = fleet ? (fleet.R_ps ?? fleet.r_p ?? 0) : 0;
     for (let j = 0; j < f.m; j++) {
       const x = wx(f.px[j]), y = wy(f.py[j]);
       if (rp > 0) {
