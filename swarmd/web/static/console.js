@@ -12,8 +12,9 @@
     foraging: "#2e7d32", evading: "#ef6c00", reuniting: "#1565c0", pursuing: "#6a1b9a",
     inactive: "#9e9e9e",
   };
-  const HULL_COLOURS = ["#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#8c564b", "#e377c2",
-    "#17becf", "#bcbd22"];
+  // no red among them: red means predators and the target's no-go circle
+  const HULL_COLOURS = ["#1f77b4", "#17becf", "#8c564b", "#bcbd22", "#607d8b", "#e377c2",
+    "#2ca02c", "#9467bd"];
   const FLAG_IN_NETWORK = 1, FLAG_TERMINATED = 2;
   const TRAIL_SECONDS = 3;          // contract: the last ~3 s per UAV
   const PANEL_MS = 250;             // swarm panel: at most 4 refreshes a second
@@ -280,7 +281,7 @@
   function drawTrails(f) {
     if (trailLen < 2) return;
     const n = trailN, K = trailK, first = (trailHead - trailLen + K) % K;
-    ctx.lineWidth = 1; ctx.globalAlpha = 0.35;
+    ctx.lineWidth = 1.25; ctx.globalAlpha = 0.5;
     for (let md = 0; md < modeColours.length; md++) {
       ctx.beginPath();
       let any = false;
