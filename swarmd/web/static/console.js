@@ -633,6 +633,20 @@
     if (tr) follow(Number(tr.dataset.index));
   });
 
+  // find a vehicle by "sysid" (the first network that has it) or "net:sysid"; follow it
+  const findInput = $("vehicle-find"), findAnswer = $("vehicle-find-answer");
+  findInput.addEventListener("keydown", (e) => {
+    if (e.key !== "Enter") return;
+    const m = /^\s*(?:(\d+)\s*:\s*)?(\d+)\s*$/.exec(findInput.value);
+    const keys = fleet && fleet.keys ? fleet.keys : [];
+    const i = m ? keys.findIndex(([net, sys]) => sys === Number(m[2]) && (m[1] === undefined || net === Number(m[1]))) : -1;
+    findAnswer.hidden = i >= 0;
+    if (i < 0) { findAnswer.textContent = m ? `no vehicle ${findInput.value.trim()}` : "type a sysid or net:sysid"; findAnswer.className = "answer small bad"; return; }
+    const head = $("vehicles").tHead ? $("vehicles").tHead.offsetHeight : ROW_H;
+    vscroll.scrollTop = Math.max(0, head + i * ROW_H - vscroll.clientHeight / 2);
+    follow(i);
+  });
+
   function renderTable() {
     const n = frame ? frame.n : fleet && fleet.keys ? fleet.keys.length : 0;
     setText("vehicle-count", `${n}`);
