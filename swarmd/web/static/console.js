@@ -12,8 +12,9 @@
     foraging: "#2e7d32", evading: "#ef6c00", reuniting: "#1565c0", pursuing: "#6a1b9a",
     inactive: "#9e9e9e",
   };
-  const HULL_COLOURS = ["#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#8c564b", "#e377c2",
-    "#17becf", "#bcbd22"];
+  // no red among them: red means predators and the target's no-go circle
+  const HULL_COLOURS = ["#1f77b4", "#17becf", "#8c564b", "#bcbd22", "#607d8b", "#e377c2",
+    "#2ca02c", "#9467bd"];
   const FLAG_IN_NETWORK = 1, FLAG_TERMINATED = 2;
   const TRAIL_SECONDS = 3;          // contract: the last ~3 s per UAV
   const PANEL_MS = 250;             // swarm panel: at most 4 refreshes a second
@@ -46,6 +47,8 @@
   const DRAW_RING = 600;            // draw durations kept (the last 600 redraws)
   const drawMs = new Float64Array(DRAW_RING);
   let drawHead = 0, drawCount = 0;
+  const frameMs = new Float64Array(DRAW_RING);   // per received frame: decode + trails + hulls
+  let frameHead = 0, frameCount = 0;
   const RAF_RING = 512;             // animation-frame timestamps, for fps over the last 2 s
   const rafT = new Float64Array(RAF_RING);
   let rafHead = 0;
@@ -278,7 +281,7 @@
   function drawTrails(f) {
     if (trailLen < 2) return;
     const n = trailN, K = trailK, first = (trailHead - trailLen + K) % K;
-    ctx.lineWidth = 1; ctx.globalAlpha = 0.35;
+    ctx.lineWidth = 1.25; ctx.globalAlpha = 0.5;
     for (let md = 0; md < modeColours.length; md++) {
       ctx.beginPath();
       let any = false;
@@ -334,7 +337,9 @@
   }
 
   function drawPredators(f) {
-    const rp = fleet ? fleet.r_p : 0;
+    // the circle is each predator's sensing range R_ps (CONSOLE.md, fleet); r_p, the UAVs'
+    // safe-zone radius, only for a server that sends no R_ps
+    const rp = fleet ? (fleet.R_ps ?? fleet.r_p ?? 0) : 0;
     for (let j = 0; j < f.m; j++) {
       const x = wx(f.px[j]), y = wy(f.py[j]);
       if (rp > 0) {
@@ -628,6 +633,20 @@
     if (tr) follow(Number(tr.dataset.index));
   });
 
+  // find a vehicle by "sysid" (the first network that has it) or "net:sysid"; follow it
+  const findInput = $("vehicle-find"), findAnswer = $("vehicle-find-answer");
+  findInput.addEventListener("keydown", (e) => {
+    if (e.key !== "Enter") return;
+    const m = /^\s*(?:(\d+)\s*:\s*)?(\d+)\s*$/.exec(findInput.value);
+    const keys = fleet && fleet.keys ? fleet.keys : [];
+    const i = m ? keys.findIndex(([net, sys]) => sys === Number(m[2]) && (m[1] === undefined || net === Number(m[1]))) : -1;
+    findAnswer.hidden = i >= 0;
+    if (i < 0) { findAnswer.textContent = m ? `no vehicle ${findInput.value.trim()}` : "type a sysid or net:sysid"; findAnswer.className = "answer small bad"; return; }
+    const head = $("vehicles").tHead ? $("vehicles").tHead.offsetHeight : ROW_H;
+    vscroll.scrollTop = Math.max(0, head + i * ROW_H - vscroll.clientHeight / 2);
+    follow(i);
+  });
+
   function renderTable() {
     const n = frame ? frame.n : fleet && fleet.keys ? fleet.keys.length : 0;
     setText("vehicle-count", `${n}`);
@@ -741,7 +760,7 @@
     if (!r.ok || !r.body) { problems([`validate: ${r.error || "no answer"}`]); return; }
     if (!r.body.ok) { problems(r.body.problems && r.body.problems.length ? r.body.problems : ["invalid (no problem named)"]); return; }
     let mission;
-    try { mission = JSON.parse(text); } catch (err) { problems([`file: not JSON: ${err.message}`]); return; }
+    try { mission = JSON.parse(text.replace(/^\uFEFF/, "")); } catch (err) { problems([`file: not JSON: ${err.message}`]); return; }
     problems(["valid"], true);
     pendingMission = { id: uploadId(file.name), mission };
     uploadSend.disabled = false;
@@ -807,9 +826,12 @@
   let ws = null, backoff = 500;
   function connect() {
     const url = `${location.protocol === "https:" ? "wss" : "ws"}://${location.host}/ws`;
-    ws = new WebSocket(url);
+    const sock = new WebSocket(url);
+    ws = sock;
     ws.binaryType = "arraybuffer";
+    let opened = false;
     ws.onopen = () => {
+      opened = true;
       backoff = 500;
       setConn(true);
       $("events").replaceChildren();       // the server sends the last 200 again on connect
@@ -825,8 +847,16 @@
         onFrame(e.data);
       }
     };
-    ws.onclose = () => {
+    ws.onclose = async () => {
       setConn(false);
+      // a socket refused before it opened may mean the session is gone (server restarted,
+      // signed out elsewhere): then sign in again rather than retry forever
+      if (!opened) {
+        try {
+          const r = await fetch("/api/session", { credentials: "same-origin" });
+          if (r.status === 401) { location.assign("/login"); return; }
+        } catch { /* server unreachable: keep retrying, #conn says so */ }
+      }
       setTimeout(connect, backoff);
       backoff = Math.min(backoff * 2, 10000);
     };
@@ -840,6 +870,7 @@
 
   let frameErrorShown = false;
   function onFrame(buf) {
+    const t0 = performance.now();
     let f;
     try { f = decodeFrame(buf); } catch (err) {
       if (!frameErrorShown) { frameErrorShown = true; addEvent({ t: NaN, kind: "page_error", detail: err.message }); }
@@ -849,6 +880,8 @@
     frame = f;
     trailPush(f);
     hullsCompute(f);
+    frameMs[frameHead] = performance.now() - t0; frameHead = (frameHead + 1) % DRAW_RING;
+    if (frameCount < DRAW_RING) frameCount++;
     if (!view.fitted && f.n > 0) fit();
     dirty = true; tableDirty = true;
     if (replay) replayTime(f.t);
@@ -856,18 +889,23 @@
 
   function onMessage(msg) {
     switch (msg.type) {
-      case "fleet":
+      case "fleet": {
+        // a reconnect resends the same fleet: keep the operator's view, trails and follow then
+        const fresh = !fleet || fleet.mission_id !== msg.mission_id;
         fleet = msg;
         if (Array.isArray(msg.modes) && msg.modes.length) {
           modeNames = msg.modes;
           modeColours = msg.modes.map((m) => MODE_COLOURS[m] || "#616161");
         }
         renderLegend();
-        trailReset(msg.keys ? msg.keys.length : 0);
-        view.fitted = false;                   // a new mission: fit it once its first frame comes
-        if (followed >= 0) follow(-1);
+        if (fresh) {
+          trailReset(msg.keys ? msg.keys.length : 0);
+          view.fitted = false;                 // a new mission: fit it once its first frame comes
+          if (followed >= 0) follow(-1);
+        }
         panelDirty = true; tableDirty = true; dirty = true;
         break;
+      }
       case "summary": summary = msg; panelDirty = true; break;
       case "event": addEvent(msg); break;
       case "status":
@@ -923,15 +961,17 @@
       px: arr(frame.px), py: arr(frame.py), ph: arr(frame.ph), pseen: arr(frame.pseen),
     },
     stats: () => {
-      const d = Array.from(drawMs.subarray(0, drawCount)).sort((a, b) => a - b);
-      const mean = d.length ? d.reduce((a, b) => a + b, 0) / d.length : 0;
+      const sorted = (a, k) => Array.from(a.subarray(0, k)).sort((u, v) => u - v);
+      const avg = (d) => (d.length ? d.reduce((u, v) => u + v, 0) / d.length : 0);
+      const p95 = (d) => (d.length ? d[Math.min(d.length - 1, Math.floor(0.95 * d.length))] : 0);
+      const d = sorted(drawMs, drawCount), fr = sorted(frameMs, frameCount);
       const now = performance.now();
       let fps = 0;
       for (let k = 0; k < RAF_RING; k++) if (rafT[k] > 0 && now - rafT[k] <= 2000) fps++;
       return {
         frames: stat.frames, bytes: stat.bytes, drawn: stat.drawn,
-        drawMsMean: mean, drawMsP95: d.length ? d[Math.min(d.length - 1, Math.floor(0.95 * d.length))] : 0,
-        drawMsMax: d.length ? d[d.length - 1] : 0, fps: fps / 2,
+        drawMsMean: avg(d), drawMsP95: p95(d), drawMsMax: d.length ? d[d.length - 1] : 0, fps: fps / 2,
+        frameMsMean: avg(fr), frameMsP95: p95(fr),      // beyond the contract: per-frame work
       };
     },
     fleet: () => fleet,
