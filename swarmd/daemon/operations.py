@@ -151,7 +151,9 @@ class Operations:
 
     def command(self, name: CommandName, view: View, via: str = "MQTT") -> list[Action]:
         """What `hold`, `resume`, `abort` and `start` do to the mission in `view`; `via` names
-        who sent it (MQTT, or the console and its user)."""
+        who sent it (MQTT, or the console and its user). CommandError, saying why, for one
+        that can do nothing now (hold with nothing flying, resume with nothing held, start
+        with nothing queued)."""
         said: list[Action] = [Note(f"{via} command: {name}")]
         if name == "hold":
             return said + self._hold(view)
@@ -205,10 +207,13 @@ class Operations:
         """The next mission to fly, if one may fly now."""
         return self.queue.pop() if self.auto else None
 
+    # A command that can do nothing here is refused (CommandError), saying why, rather than
+    # answered "accepted" with only a warning in the log.
+
     @staticmethod
     def _hold(view: View) -> list[Action]:
         if view.paused or view.phase not in ("starting", "flying"):
-            return [Warn(f"hold: no mission flying ({'held' if view.paused else view.phase})")]
+            raise CommandError(f"hold: no mission flying ({'held' if view.paused else view.phase})")
         if view.phase == "starting":
             return [Pause(in_air=False), Note("hold: the vehicles hold once brought up")]
         return [Pause(in_air=True)]
@@ -216,14 +221,14 @@ class Operations:
     @staticmethod
     def _resume(view: View) -> list[Action]:
         if not view.paused:
-            return [Warn(f"resume: nothing held ({view.phase})")]
+            raise CommandError(f"resume: nothing held ({view.phase})")
         return [Resume(in_air=view.phase == "held")]
 
     def _start(self, view: View) -> list[Action]:
         if not self.serve:
-            return [Warn("start: this swarmd flies one mission; run it with --serve to queue")]
+            raise CommandError("start: this swarmd flies one mission; run it with --serve to queue")
         if not self.queue:
-            return [Warn("start: no mission queued")]
+            raise CommandError("start: no mission queued")
         self.auto = True
         end: list[Action] = [] if view.phase == "idle" else [End("superseded by start", False)]
         return [*end, Wake()]

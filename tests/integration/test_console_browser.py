@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 import subprocess
 import sys
 import time
@@ -20,6 +21,7 @@ import pytest
 
 from swarmd.daemon.demo import free_ports
 from swarmd.daemon.protocol import HOLD, OFFBOARD
+from swarmd.web.replay import Replay, load
 from tests.integration.browser import (
     CREDENTIALS,
     OPERATOR,
@@ -161,6 +163,16 @@ def test_an_operator_watches_holds_resumes_and_cannot_upload_a_bad_mission(
     events = "\n".join(metrics["events"])
     assert "the console (ada) command: hold" in events
     assert "the console (ada) command: resume" in events
+    # The flight replays from its journal, and from its tlog alone (with the mission).
+    journalled = Replay(load(tmp_path / "out"))
+    only = tmp_path / "tlog-only"
+    only.mkdir()
+    shutil.copy(tmp_path / "out" / "flight.tlog", only)
+    tlogged = Replay(load(only, str(tmp_path / "console.json")))
+    for replay in (journalled, tlogged):
+        assert replay.frame_at(0).mode.size == FLEET
+        flown = replay.frame_at(replay.t.size - 1).pose[:, :2] - replay.frame_at(0).pose[:, :2]
+        assert (np.hypot(*flown.T) > 1.0).all()  # every vehicle seen flying
 
 
 def test_a_viewer_watches_but_cannot_command_and_a_stranger_gets_nothing(

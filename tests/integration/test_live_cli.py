@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import json
+import os
+import re
 import signal
 import subprocess
 import sys
@@ -79,11 +81,26 @@ def test_demo_flies_a_mission_in_one_command(tmp_path: Path) -> None:
     )  # fmt: skip
     assert run.returncode == 0, run.stdout + run.stderr
     assert "QGroundControl" in run.stderr
+    assert re.search(
+        r"console    http://127\.0\.0\.1:\d+/  \(user operator, password \S+", run.stderr
+    )
     assert "ended: gathered on the target" in run.stdout
     for name in ("metrics.json", "trajectory.npz", "trajectories.png", "timeseries.png"):
         assert (out / name).stat().st_size > 0, name
     assert (out / "flight.tlog").stat().st_size > 0
     assert "sim-autopilot" in (out / "sim-autopilot.log").read_text()
+
+
+def test_a_console_without_credentials_is_refused_before_anything_flies() -> None:
+    env = {k: v for k, v in os.environ.items() if not k.startswith("SWARMD_WEB_")}
+    run = subprocess.run(
+        [sys.executable, "-m", "swarmd.cli", "run", "--mission", str(MISSION), "--web", "0"],
+        capture_output=True, text=True, timeout=60, check=False, env=env,
+    )  # fmt: skip
+    assert run.returncode == 2
+    assert "the console needs credentials: set SWARMD_WEB_VIEWER and/or SWARMD_WEB_OPERATOR" in (
+        run.stderr
+    )
 
 
 def test_run_without_vehicles_says_where_it_listened(tmp_path: Path) -> None:
@@ -106,6 +123,7 @@ def test_run_without_vehicles_says_where_it_listened(tmp_path: Path) -> None:
         ("--listen", "tcp:127.0.0.1:5760", "--listen: expected udp:HOST:PORT, udpin:HOST:PORT"),
         ("--ids-per-network", "255", "--ids-per-network: must be an integer in 1..254"),
         ("--discovery-timeout", "-1", "--discovery-timeout: must be in (0, 3600]"),
+        ("--web", "127.0.0.1:99999", "--web: expected PORT or HOST:PORT with a port in 0..65535"),
     ],
 )
 def test_bad_flags_are_named(flag: str, value: str, says: str) -> None:

@@ -18,7 +18,6 @@ from swarmd.daemon.operations import (
     Vehicle,
     View,
     Wake,
-    Warn,
 )
 from swarmd.daemon.sortie import Sortie
 from swarmd.daemon.takeover import HELD_AWAY, HELD_COMMANDED, HELD_PINNED
@@ -42,16 +41,18 @@ def test_hold_pauses_in_the_air_and_waits_for_bring_up_before() -> None:
     assert ops().command("hold", FLYING) == [Note("MQTT command: hold"), Pause(in_air=True)]
     starting = ops().command("hold", View("first", "starting", False))
     assert starting[1] == Pause(in_air=False)
-    for view in (HELD, IDLE, View("first", "landing", False)):
-        said = ops().command("hold", view)
-        assert len(said) == 2
-        assert isinstance(said[1], Warn)
+    for view, now in ((HELD, "held"), (IDLE, "idle"), (View("first", "landing", False), "landing")):
+        # A command that can do nothing is refused, saying why (it was "accepted" and only
+        # logged a warning, so the operator was told it worked).
+        with pytest.raises(CommandError, match=rf"^hold: no mission flying \({now}\)$"):
+            ops().command("hold", view)
 
 
 def test_resume_flies_on_only_what_was_held() -> None:
     assert ops().command("resume", HELD)[1:] == [Resume(in_air=True)]
     assert ops().command("resume", View("first", "starting", True))[1:] == [Resume(False)]
-    assert isinstance(ops().command("resume", FLYING)[1], Warn)
+    with pytest.raises(CommandError, match=r"^resume: nothing held \(flying\)$"):
+        ops().command("resume", FLYING)
 
 
 def test_abort_returns_home_and_leaves_the_queue_waiting_until_start() -> None:
@@ -69,8 +70,10 @@ def test_start_supersedes_the_mission_flying_holding_it_in_the_air() -> None:
     o = ops()
     o.upload("next-1", MISSION, FLYING)
     assert o.command("start", FLYING)[1:] == [End("superseded by start", land=False), Wake()]
-    assert isinstance(ops().command("start", FLYING)[1], Warn)  # nothing queued
-    assert isinstance(ops(serve=False).command("start", FLYING)[1], Warn)
+    with pytest.raises(CommandError, match=r"^start: no mission queued$"):
+        ops().command("start", FLYING)
+    with pytest.raises(CommandError, match=r"^start: this swarmd flies one mission"):
+        ops(serve=False).command("start", FLYING)
 
 
 def test_an_upload_is_queued_or_flown_now_and_refused_without_serve() -> None:
