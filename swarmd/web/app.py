@@ -274,40 +274,46 @@ class Console:
     def _no_control(self) -> Response:
         return JSONResponse({"error": "replay: a recorded flight takes no orders"}, status_code=403)
 
-    async def command(self, request: Request) -> Response:
+    async def _order(
+        self, request: Request, act: Callable[[bytes, Session], Response], *, acts: bool = True
+    ) -> Response:
+        """An operator's order: refused (no session, no CSRF token, another origin, a viewer),
+        or its body read (bounded) and acted on; `acts`: it changes what flies, which a replay
+        refuses."""
         refused = self._refused(request)
         if refused is not None:
             return refused
-        if self.control is None:
+        if acts and self.control is None:
             return self._no_control()
         body = await self._body(request)
         if isinstance(body, Response):
             return body
-        s = self._session(request)
-        status = command(body, self.control, "?" if s is None else s.user)
-        return JSONResponse(status.model_dump(mode="json"))
+        session = self._session(request)
+        if session is None:  # expired while the body came
+            return JSONResponse({"error": "not signed in"}, status_code=401)
+        return act(body, session)
+
+    async def command(self, request: Request) -> Response:
+        def act(body: bytes, s: Session) -> Response:
+            assert self.control is not None
+            return JSONResponse(command(body, self.control, s.user).model_dump(mode="json"))
+
+        return await self._order(request, act)
 
     async def validate(self, request: Request) -> Response:
-        refused = self._refused(request)
-        if refused is not None:
-            return refused
-        body = await self._body(request)
-        if isinstance(body, Response):
-            return body
-        problems = validate(body)
-        return JSONResponse({"ok": not problems, "problems": problems})
+        def act(body: bytes, _s: Session) -> Response:
+            problems = validate(body)
+            return JSONResponse({"ok": not problems, "problems": problems})
+
+        return await self._order(request, act, acts=False)
 
     async def upload(self, request: Request) -> Response:
-        refused = self._refused(request)
-        if refused is not None:
-            return refused
-        if self.control is None:
-            return self._no_control()
-        body = await self._body(request)
-        if isinstance(body, Response):
-            return body
-        status = upload(body, self.control, self.accepted)
-        return JSONResponse(status.model_dump(mode="json"))
+        def act(body: bytes, _s: Session) -> Response:
+            assert self.control is not None
+            status = upload(body, self.control, self.accepted)
+            return JSONResponse(status.model_dump(mode="json"))
+
+        return await self._order(request, act)
 
     # The WebSocket ---------------------------------------------------------------------------
 

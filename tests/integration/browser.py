@@ -21,6 +21,7 @@ from typing import Any
 import pytest
 
 from swarmd import mavlink as mav
+from tests.integration.live import wait_for_line
 
 CHROMIUM = "/usr/bin/chromium"
 ARGS = [
@@ -89,17 +90,10 @@ URL = re.compile(r"console\s+(http://\S+)")
 
 def console_url(proc: subprocess.Popen[str], timeout: float = 60.0) -> str:
     """The console's URL, as the process says it on stderr."""
-    assert proc.stderr is not None
-    seen: list[str] = []
-    end = time.monotonic() + timeout
-    while time.monotonic() < end:
-        line = proc.stderr.readline()
-        if not line and proc.poll() is not None:
-            break
-        seen.append(line)
-        if (m := URL.search(line)) is not None:
-            return m.group(1)
-    raise AssertionError("no console URL on stderr:\n" + "".join(seen))
+    said = wait_for_line(proc, "console    ", timeout)
+    found = URL.search(said)
+    assert found is not None, said
+    return found.group(1)
 
 
 @dataclass
