@@ -14,12 +14,18 @@ Lines, each a JSON object with a `kind`:
   which were seen, the target) and the tick's timing;
 - `end`: why the mission ended (absent when swarmd died).
 A last line cut short by a kill is dropped; any other bad line is an error naming the file and
-line. Non-finite floats are written as JSON's NaN/Infinity extensions (Python reads them).
+line. Version 2 writes a tick's arrays as base64 of their little-endian bytes (`ARRAYS` gives
+each one's type; floats stay float64, so a rebuild reads back exactly what flew): at 1,000 UAVs
+with six links each, a tick as JSON lists took 13 ms of the daemon's loop and 248 kB, in version
+2 0.9 ms and 180 kB (benchmarks/ticklog.py, the same run). Version 1 journals (JSON lists,
+non-finite floats as JSON's NaN/Infinity extensions) are still read.
 
 The file is created exclusively: a journal is never truncated."""
 
 from __future__ import annotations
 
+import base64
+import binascii
 import contextlib
 import json
 import logging
@@ -41,7 +47,15 @@ log = logging.getLogger(__name__)
 
 NAME = "ticks.jsonl"
 FORMAT = "swarmd ticks"
-VERSION = 1
+VERSION = 2
+READS = (1, 2)
+ARRAYS = {
+    "pose": "<f8", "mode": "|i1", "cluster": "<i4", "active": "|b1", "terminated": "|b1",
+    "nearest": "<f8", "edge_i": "<i4", "edge_j": "<i4", "edge_dist": "<f8", "pred_pose": "<f8",
+    "pred_seen": "|b1", "target": "<f8",
+}  # fmt: skip
+"""Version 2's type of each array of a tick: mode codes fit a signed byte, cluster labels and fleet
+indices 32 bits, floats are kept whole."""
 MAX_LINE = 16 << 20  # characters: no tick of a fleet swarmd can hear is longer
 
 
@@ -84,9 +98,23 @@ class TickRecord:
     timing: tuple[float, float, float]  # latency, sending (wall s), behind (mission s)
 
 
-def _list(a: np.ndarray) -> list[Any]:
-    out: list[Any] = a.tolist()
-    return out
+def _packed(a: np.ndarray, field: str) -> str:
+    """An array as version 2 writes it: base64 of its bytes as ARRAYS[field]."""
+    return base64.b64encode(np.ascontiguousarray(a, dtype=ARRAYS[field]).tobytes()).decode()
+
+
+def _unpacked(value: object, field: str, dtype: type) -> np.ndarray:
+    """A version 2 array back (flat); ValueError if it is not one."""
+    if not isinstance(value, str):
+        raise TypeError(f"{field}: not a base64 string")
+    try:
+        raw = base64.b64decode(value, validate=True)
+    except (binascii.Error, ValueError):
+        raise ValueError(f"{field}: not base64") from None
+    kind = np.dtype(ARRAYS[field])
+    if len(raw) % kind.itemsize:
+        raise ValueError(f"{field}: {len(raw)} bytes, not a whole number of {kind} values")
+    return np.frombuffer(raw, dtype=kind).astype(dtype)
 
 
 class TickWriter:
@@ -171,17 +199,21 @@ class TickWriter:
                 "kind": "tick",
                 "t": t,
                 "unix": unix,
-                "pose": _list(pose),
-                "mode": _list(mode),
-                "cluster": _list(info.cluster),
-                "active": _list(active),
-                "terminated": _list(terminated),
-                "nearest": _list(info.nearest),
-                "edges": [_list(info.edge_i), _list(info.edge_j), _list(info.edge_dist)],
+                "pose": _packed(pose, "pose"),
+                "mode": _packed(mode, "mode"),
+                "cluster": _packed(info.cluster, "cluster"),
+                "active": _packed(active, "active"),
+                "terminated": _packed(terminated, "terminated"),
+                "nearest": _packed(info.nearest, "nearest"),
+                "edges": [
+                    _packed(info.edge_i, "edge_i"),
+                    _packed(info.edge_j, "edge_j"),
+                    _packed(info.edge_dist, "edge_dist"),
+                ],
                 "n_clusters": int(info.n_clusters),
-                "pred_pose": _list(pred_pose),
-                "pred_seen": _list(pred_seen),
-                "target": _list(target[:2]),
+                "pred_pose": _packed(pred_pose, "pred_pose"),
+                "pred_seen": _packed(pred_seen, "pred_seen"),
+                "target": _packed(target[:2], "target"),
                 "timing": list(timing),
             }
         )
@@ -202,9 +234,15 @@ class Journal:
     ticks: list[TickRecord] = field(default_factory=list)
     ended: str | None = None  # None: swarmd died before the end
     cut: bool = False  # the last line was cut short (the process was killed writing it)
+    version: int = VERSION
 
 
-def _array(value: object, dtype: type, shape: tuple[int, ...], what: str) -> np.ndarray:
+def _array(
+    value: object, dtype: type, shape: tuple[int, ...], what: str, version: int = 1
+) -> np.ndarray:
+    if version >= 2 and what in ARRAYS:
+        flat = _unpacked(value, what, dtype)
+        value = flat.reshape(shape) if flat.size == math.prod(shape) else flat
     try:
         a: np.ndarray = np.asarray(value, dtype=dtype)
     except (TypeError, ValueError):
@@ -214,11 +252,21 @@ def _array(value: object, dtype: type, shape: tuple[int, ...], what: str) -> np.
     return a.reshape(shape)
 
 
-def _tick(obj: dict[str, Any], n: int, p: int) -> TickRecord:
+def _tick(obj: dict[str, Any], n: int, p: int, version: int) -> TickRecord:
     edges = obj["edges"]
     if not isinstance(edges, list) or len(edges) != 3:
         raise ValueError("edges: expected [i, j, dist]")
-    e = len(edges[0]) if isinstance(edges[0], list) else -1
+    if version >= 2:
+        flat = [_unpacked(v, f, t) for v, f, t in zip(
+            edges, ("edge_i", "edge_j", "edge_dist"), (np.int64, np.int64, np.float64),
+            strict=True,
+        )]  # fmt: skip
+        e = flat[0].size
+        if any(a.size != e for a in flat):
+            raise ValueError("edges: i, j and dist of different lengths")
+        edges = flat
+    else:
+        e = len(edges[0]) if isinstance(edges[0], list) else -1
     ei = _array(edges[0], np.int64, (e,), "edges")
     ej = _array(edges[1], np.int64, (e,), "edges")
     if e and (ei.min() < 0 or ej.min() < 0 or ei.max() >= n or ej.max() >= n):
@@ -227,17 +275,17 @@ def _tick(obj: dict[str, Any], n: int, p: int) -> TickRecord:
     return TickRecord(
         t=float(obj["t"]),
         unix=float(obj["unix"]),
-        pose=_array(obj["pose"], np.float64, (n, 3), "pose"),
-        mode=_array(obj["mode"], np.int64, (n,), "mode"),
-        cluster=_array(obj["cluster"], np.int64, (n,), "cluster"),
-        active=_array(obj["active"], np.bool_, (n,), "active"),
-        terminated=_array(obj["terminated"], np.bool_, (n,), "terminated"),
-        nearest=_array(obj["nearest"], np.float64, (n,), "nearest"),
+        pose=_array(obj["pose"], np.float64, (n, 3), "pose", version),
+        mode=_array(obj["mode"], np.int64, (n,), "mode", version),
+        cluster=_array(obj["cluster"], np.int64, (n,), "cluster", version),
+        active=_array(obj["active"], np.bool_, (n,), "active", version),
+        terminated=_array(obj["terminated"], np.bool_, (n,), "terminated", version),
+        nearest=_array(obj["nearest"], np.float64, (n,), "nearest", version),
         edges=(ei, ej, _array(edges[2], np.float64, (e,), "edges")),
         n_clusters=int(obj["n_clusters"]),
-        pred_pose=_array(obj["pred_pose"], np.float64, (p, 3), "pred_pose"),
-        pred_seen=_array(obj["pred_seen"], np.bool_, (p,), "pred_seen"),
-        target=_array(obj["target"], np.float64, (2,), "target"),
+        pred_pose=_array(obj["pred_pose"], np.float64, (p, 3), "pred_pose", version),
+        pred_seen=_array(obj["pred_seen"], np.bool_, (p,), "pred_seen", version),
+        target=_array(obj["target"], np.float64, (2,), "target", version),
         timing=(float(timing[0]), float(timing[1]), float(timing[2])),
     )
 
@@ -279,12 +327,13 @@ def _fold(journal: Journal | None, obj: dict[str, Any], path: Path, where: str) 
     if journal is None:
         if kind != "mission" or obj.get("format") != FORMAT:
             raise ValueError(f"not a tick journal (the first line is not a {FORMAT!r} line)")
-        if obj.get("version") != VERSION:
-            raise ValueError(f"version {obj.get('version')!r}, this swarmd reads {VERSION}")
+        if obj.get("version") not in READS:
+            raise ValueError(f"version {obj.get('version')!r}, this swarmd reads {READS}")
         mission_id = obj["mission_id"]
         if not isinstance(mission_id, str):
             raise ValueError("mission_id: not a string")
-        return Journal(path, mission_id, mission_from_data(obj["mission"], where))
+        version = int(obj["version"])
+        return Journal(path, mission_id, mission_from_data(obj["mission"], where), version=version)
     if kind == "start" and journal.params is None:
         n, n_pred = obj["fleet_size"], obj["n_predators"]
         if not all(isinstance(v, int) and 0 <= v <= 1 << 16 for v in (n, n_pred)):
@@ -295,7 +344,7 @@ def _fold(journal: Journal | None, obj: dict[str, Any], path: Path, where: str) 
         journal.keys = [(int(a), int(b)) for a, b in keys.tolist()]
     elif kind == "tick" and journal.params is not None and journal.ended is None:
         p = journal.params
-        journal.ticks.append(_tick(obj, p.fleet_size, p.n_predators))
+        journal.ticks.append(_tick(obj, p.fleet_size, p.n_predators, journal.version))
     elif kind == "end" and journal.ended is None:
         journal.ended = str(obj["ended"])
     else:

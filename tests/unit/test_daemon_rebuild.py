@@ -7,6 +7,7 @@ memory (tests/fakes.py)."""
 
 from __future__ import annotations
 
+import base64
 import json
 import logging
 from pathlib import Path
@@ -96,19 +97,33 @@ def test_a_journal_cut_by_a_kill_is_read_to_its_last_whole_line(
     assert traj.t.size == 18
 
 
+def _tick_line(line: str, **changes: Any) -> str:
+    """A journal line with some of its keys replaced."""
+    return json.dumps({**json.loads(line), **changes})
+
+
+def _b64(values: list[int], dtype: str) -> str:
+    return base64.b64encode(np.array(values, dtype=dtype).tobytes()).decode()
+
+
 @pytest.mark.parametrize(
     ("mangle", "says"),
     [
         (lambda lines: ["{not json", *lines[1:]], "line 1: JSONDecodeError"),
         (lambda lines: ['{"kind": "mission", "format": "x"}', *lines[1:]], "not a tick journal"),
-        (lambda lines: [lines[0].replace('"version":1', '"version":7'), *lines[1:]],
+        (lambda lines: [lines[0].replace('"version":2', '"version":7'), *lines[1:]],
          "version 7"),
         (lambda lines: [lines[0].replace('"count":4', '"count":-4'), *lines[1:]],
          "line 1: the mission: fleet.count"),
-        (lambda lines: [*lines[:4], lines[4].replace('"pose":[[', '"pose":[[[1],'), *lines[5:]],
-         "line 5: ValueError: pose"),
-        (lambda lines: [*lines[:4], lines[4].replace('"edges":[[', '"edges":[[99999,'),
-                        *lines[5:]], "line 5: ValueError: edges"),
+        (lambda lines: [*lines[:4], _tick_line(lines[4], pose="!!"), *lines[5:]],
+         "line 5: ValueError: pose: not base64"),
+        (lambda lines: [*lines[:4], _tick_line(lines[4], pose=_b64([1, 2], "<f8")), *lines[5:]],
+         "line 5: ValueError: pose: shape (2,), expected (4, 3)"),
+        (lambda lines: [*lines[:4], _tick_line(lines[4], mode=[0, 0, 0, 0]), *lines[5:]],
+         "line 5: TypeError: mode: not a base64 string"),
+        (lambda lines: [*lines[:4], _tick_line(lines[4], edges=[
+            _b64([99999], "<i4"), _b64([0], "<i4"), _b64([1], "<f8")]), *lines[5:]],
+         "line 5: ValueError: edges: a vehicle index outside"),
         (lambda lines: [*lines[:4], "[1, 2]", *lines[5:]], "line 5: TypeError: not a JSON"),
         (lambda lines: [*lines[:4], lines[0], *lines[5:]], "line 5: ValueError: unexpected"),
     ],
@@ -122,6 +137,36 @@ def test_a_bad_journal_is_an_error_naming_the_file_and_line(
     with pytest.raises(ConfigError, match=str(bad)) as err:
         read(bad)
     assert says in str(err.value)
+
+
+def test_a_version_1_journal_of_json_lists_is_still_read(
+    flown: dict[str, Any], tmp_path: Path
+) -> None:
+    """Journals written before version 2 (arrays as JSON lists) give the same ticks."""
+    now = read(flown["out"] / "ticks.jsonl")
+    lines = (flown["out"] / "ticks.jsonl").read_text().split("\n")
+    old = [lines[0].replace('"version":2', '"version":1'), lines[1]]
+    for line, tick in zip(lines[2:], now.ticks, strict=False):
+        obj = json.loads(line)
+        if obj["kind"] != "tick":
+            old.append(line)
+            continue
+        for field in ("pose", "mode", "cluster", "active", "terminated", "nearest",
+                      "pred_pose", "pred_seen", "target"):  # fmt: skip
+            obj[field] = getattr(tick, field).tolist()
+        obj["edges"] = [a.tolist() for a in tick.edges]
+        old.append(json.dumps(obj))
+    old += lines[2 + len(now.ticks) :]
+    path = tmp_path / "ticks.jsonl"
+    path.write_text("\n".join(old))
+    then = read(path)
+    assert then.version == 1
+    assert len(then.ticks) == len(now.ticks)
+    for a, b in zip(then.ticks, now.ticks, strict=True):
+        np.testing.assert_array_equal(a.pose, b.pose)
+        np.testing.assert_array_equal(a.nearest, b.nearest)
+        np.testing.assert_array_equal(a.edges[2], b.edges[2])
+        np.testing.assert_array_equal(a.mode, b.mode)
 
 
 def test_a_journal_is_never_overwritten(flown: dict[str, Any]) -> None:
