@@ -1,8 +1,9 @@
 """What the daemon tells MQTT while it flies (`swarmd/<swarm-id>/...`, swarmd.mqtt.topics): the
-swarm summary about twice a second, every vehicle's state once a second, and events as they
-happen; and to the views (the browser console, swarmd.daemon.outlet) the fleet of the mission
-and a frame of every tick. Publishing goes to a Fanout of the MQTT bridge and the views, whose
-publish never blocks the flight."""
+swarm summary about twice a second, every vehicle's state once a second (a tenth of the fleet
+each tick at 10 Hz, not all in one tick), and events as they happen; and to the views (the
+browser console, swarmd.daemon.outlet) the fleet of the mission and a frame of every tick.
+Publishing goes to a Fanout of the MQTT bridge and the views, whose publish never blocks the
+flight."""
 
 from __future__ import annotations
 
@@ -25,6 +26,14 @@ def mode_name(code: int) -> str:
     return FleetMode(code).name.lower()
 
 
+def due(n: int, tick: int, slots: int) -> range:
+    """The vehicles whose state is published at this tick: every `slots`-th one, starting at
+    tick % slots, so that each vehicle is published once every `slots` ticks and no tick
+    publishes more than ceil(n / slots) (at 1,000 UAVs all at once cost 4 ms of one tick in
+    pydantic alone, every second)."""
+    return range(tick % slots, n, slots)
+
+
 def _finite(x: float) -> float | None:
     return x if math.isfinite(x) else None
 
@@ -41,7 +50,8 @@ class Publisher:
         self.keys = keys
         bridge.fleet(FleetView(mission_id, mission, list(keys)))
         self.summary_at = -math.inf
-        self.vehicles_at = -math.inf
+        self.slots = max(1, round(VEHICLES_PERIOD / mission.dt))
+        self.ticks = 0
         self.mode_said: np.ndarray | None = None
         self.clusters_said = -1
 
@@ -113,14 +123,14 @@ class Publisher:
                     ),
                 )
             )
-        if t - self.vehicles_at >= VEHICLES_PERIOD - 1e-9:
-            self.vehicles_at = t
-            for i, (network, sysid) in enumerate(self.keys):
-                self.bridge.publish(
-                    VehicleState(
-                        t=t, index=i, sysid=sysid, network=network, x=float(pose[i, 0]),
-                        y=float(pose[i, 1]), heading=math.degrees(float(pose[i, 2])),
-                        alt=float(snap.rel_alt[i]), mode=mode_name(int(mode[i])),
-                        cluster=int(cluster[i]), in_network=bool(active[i]),
-                    )
-                )  # fmt: skip
+        k, self.ticks = self.ticks, self.ticks + 1
+        for i in due(len(self.keys), k, self.slots):
+            network, sysid = self.keys[i]
+            self.bridge.publish(
+                VehicleState(
+                    t=t, index=i, sysid=sysid, network=network, x=float(pose[i, 0]),
+                    y=float(pose[i, 1]), heading=math.degrees(float(pose[i, 2])),
+                    alt=float(snap.rel_alt[i]), mode=mode_name(int(mode[i])),
+                    cluster=int(cluster[i]), in_network=bool(active[i]),
+                )
+            )  # fmt: skip
