@@ -28,6 +28,7 @@ from swarmd.cli.outdir import STATE, Journals, republishing, run_dir, served_que
 from swarmd.cli.types import IDS_PER_NETWORK, ids_per_network, number_in, udp_address
 from swarmd.cli.web import add_web_options, console_address, console_views
 from swarmd.clock import MAX_SCALE
+from swarmd.daemon import forwarding
 from swarmd.daemon.daemon import Daemon, MqttFactory
 from swarmd.daemon.outlet import ViewFactory
 from swarmd.daemon.router import LEARNED_LIMIT, LEARNED_TIMEOUT
@@ -205,6 +206,8 @@ def live(args: argparse.Namespace, mission: Mission, listen: tuple[str, int]) ->
             tlog=tlog,
             gcs=gcs_endpoints(args),
             learn_gcs=args.learn_gcs,
+            gcs_vehicles=args.gcs_vehicles,
+            gcs_rate=args.gcs_rate,
             mqtt=mqtt,
             serve=serve,
             ticklog=journals,
@@ -249,6 +252,22 @@ def gcs_endpoints(args: argparse.Namespace) -> tuple[tuple[str, int], ...]:
     return tuple(dict.fromkeys(args.gcs or [DEFAULT_GCS]))
 
 
+def gcs_vehicles(text: str) -> forwarding.Vehicles:
+    """argparse type of --gcs-vehicles (forwarding.Vehicles.parse, its error as usage)."""
+    try:
+        return forwarding.Vehicles.parse(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def gcs_rate(text: str) -> float:
+    """argparse type of --gcs-rate: Hz, or 'off'."""
+    try:
+        return forwarding.parse_rate(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
 def run_live(args: argparse.Namespace) -> int:
     """Handler of ``swarmd run``."""
     return live(args, load_mission(args.mission), args.listen)
@@ -278,6 +297,25 @@ def add_live_options(parser: argparse.ArgumentParser, time_scale: float) -> None
         help="take any host whose ground-station heartbeat reaches swarmd's port as a ground "
         f"station (at most {LEARNED_LIMIT} per network, forgotten after {LEARNED_TIMEOUT:g} s "
         "of silence); without signing, anyone who reaches the port then commands the fleet",
+    )
+    parser.add_argument(
+        "--gcs-vehicles",
+        type=gcs_vehicles,
+        metavar="all|none|LIST",
+        help="the vehicles the ground stations are shown and may command: all, none (swarmd's "
+        "own component only), or SYSIDS on every network and NETWORK:SYSIDS, a SYSIDS one id "
+        "or a range, e.g. 1-10,0:17,1:3-5 (default: all of a fleet of at most "
+        f"{forwarding.SHOWN_BY_DEFAULT}, else its first {forwarding.SHOWN_BY_DEFAULT}: "
+        "QGroundControl is not usable with many more)",
+    )
+    parser.add_argument(
+        "--gcs-rate",
+        type=gcs_rate,
+        metavar="HZ|off",
+        help="at most HZ frames a second per vehicle and message type to the ground stations; "
+        "heartbeats, STATUSTEXT, acks, PARAM_*, MISSION_* and replies always pass (default: "
+        f"off for a fleet of at most {forwarding.SHOWN_BY_DEFAULT}, else "
+        f"{forwarding.DEFAULT_RATE_HZ:g})",
     )
     parser.add_argument(
         "--time-scale",

@@ -110,6 +110,7 @@ class Daemon:
             learn=settings.learn_gcs,
             limit=settings.gcs_limit,
             timeout=settings.gcs_timeout,
+            forwarding=settings.forwarding(),
         )
         self.link = link = MavlinkLink(
             transport or UdpTransport(settings.listen),

@@ -2,8 +2,8 @@
 roster (roster.py: a dispatch table, unused types counted and logged once here), a heartbeat
 of a ground station not yet known to the router as a new endpoint, and a ground station's
 frames, as they came, to the vehicle they address (every vehicle of the network for a
-broadcast), an operator's takeover of a vehicle (a command, or a setpoint stream of their own)
-noted (takeover.py) so that swarmd lets it be."""
+broadcast) if the stations are shown it (forwarding.py), an operator's takeover of a vehicle
+(a command, or a setpoint stream of their own) noted (takeover.py) so that swarmd lets it be."""
 
 from __future__ import annotations
 
@@ -15,6 +15,8 @@ from swarmd.daemon.link import MavlinkLink
 from swarmd.daemon.roster import Roster
 from swarmd.daemon.router import Router, is_setpoint, takeover, target_of
 from swarmd.daemon.transport import Addr
+
+REQUEST_MESSAGE = mav.const("MAV_CMD_REQUEST_MESSAGE")  # param1: the message wanted
 
 
 class Dispatch:
@@ -71,14 +73,26 @@ class Dispatch:
         self.router.heard(network, addr)
         frame = mav.frame_bytes(msg)
         target = target_of(msg)
+        shown = self.router.forwarding.shown
         if target == 0:
-            vehicles = [a for (net, _), a in self.roster.addresses() if net == network]
+            vehicles = [
+                a for (net, i), a in self.roster.addresses() if net == network and shown(net, i)
+            ]
+        elif not shown(network, target):  # a station commands only what it was shown
+            self.router.unshown += 1
+            return
         else:
             found = self.roster.address_of(network, target)
             if found is None:
                 self.router.unroutable += 1
                 return
             vehicles = [found]
+        if msg.get_type() in ("COMMAND_LONG", "COMMAND_INT") and (
+            mav.integer(msg, "command") == REQUEST_MESSAGE
+            and mav.is_finite(param := mav.flt(msg, "param1"))
+            and 0 <= param < 1 << 24
+        ):  # its answer passes the rate cap
+            self.router.forwarding.asked(network, target, int(param), self.router.wall())
         for a in vehicles:
             self.link.send_raw(network, a, frame)
         self.router.frames_to_vehicles += len(vehicles)

@@ -6,15 +6,17 @@ in a sender's sequence as loss (one counter for everything showed MAVProxy 9.1 %
 
 `async with MavlinkLink(...) as link:` opens the transport; every parsed frame goes to
 `on_message(network, addr, msg)` (or `on_gcs` when a ground station sent it, forwarding the
-rest to the ground stations as a router does) and to the tlog, every frame sent too.
+rest to the ground stations as a router does, as far as the router's forwarding lets it: some
+vehicles, thinned) and to the tlog, every frame sent too.
 """
 
 from __future__ import annotations
 
 import logging
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from types import TracebackType
+from typing import Any, cast
 
 import numpy as np
 
@@ -121,10 +123,26 @@ class MavlinkLink:
                 if self.counts.handler_errors == 1:
                     log.exception("handling %s from %s failed (counted)", msg.get_type(), addr)
         if forward and parsed.messages and router is not None:
-            out = data if clean else b"".join(good)
-            for gcs in forward:
+            if router.forwarding.everything:
+                out, sent = data if clean else b"".join(good), len(parsed.messages)
+            else:
+                out, sent = self._admitted(network, parsed.messages, router)
+            for gcs in forward if out else ():
                 self._sendto(network, out, gcs)
-            router.frames_to_gcs += len(parsed.messages) * len(forward)
+            router.frames_to_gcs += sent * len(forward)
+
+    @staticmethod
+    def _admitted(
+        network: int, messages: Sequence[mav.Message], router: Router
+    ) -> tuple[bytes, int]:
+        """The frames of a datagram the forwarding lets through now, joined, and how many."""
+        admit, t = router.forwarding.admit, router.wall()
+        out = []
+        for msg in messages:
+            addressed = mav.has(msg, "target_system") and mav.integer(msg, "target_system") != 0
+            if admit(network, msg.get_srcSystem(), cast(Any, msg).get_msgId(), addressed, t):
+                out.append(mav.frame_bytes(msg))
+        return b"".join(out), len(out)
 
     def _sendto(self, network: int, data: bytes, addr: Addr) -> None:
         if not self.transport.sendto(network, data, addr):
@@ -140,11 +158,13 @@ class MavlinkLink:
             self._sendto(network, frame, addr)
 
     def send_gcs(self, network: int, frame: bytes) -> None:
-        """One of swarmd's own frames to every ground station of `network`."""
+        """A frame of swarmd as a vehicle's companion (its system id, component 191) to every
+        ground station of `network`, if that vehicle is shown (into the tlog all the same)."""
         if self.router is None or network >= self.networks:
             return
-        for gcs in self.router.endpoints(network):
-            self._sendto(network, frame, gcs)
+        if self.router.forwarding.shown(network, frame[5] if frame[0] == 0xFD else frame[3]):
+            for gcs in self.router.endpoints(network):  # as the vehicle's companion: if shown
+                self._sendto(network, frame, gcs)
         self.counts.frames_out += 1
         self._log(frame)
 

@@ -5,7 +5,8 @@ k on the port + k, since a system id is unique within one network only) and, onl
 messages go to the vehicles they address. A ground station commands the fleet, so learning is
 off by default (issue 11: without signing, one heartbeat made anyone a trusted station), at
 most `limit` are learned per network (3,000 fake ones had swarmd forward 103,000 datagrams a
-second) and one silent for `timeout` wall seconds is forgotten (QGroundControl beats at 1 Hz)."""
+second) and one silent for `timeout` wall seconds is forgotten (QGroundControl beats at 1 Hz).
+What of the fleet they are shown, both ways, the router's `forwarding` decides (forwarding.py)."""
 
 from __future__ import annotations
 
@@ -16,6 +17,7 @@ from collections.abc import Callable
 from swarmd import mavlink as mav
 from swarmd.cli.types import resolve
 from swarmd.daemon import protocol
+from swarmd.daemon.forwarding import Forwarding
 
 Addr = tuple[str, int]
 
@@ -45,6 +47,7 @@ class Router:
         limit: int = LEARNED_LIMIT,
         timeout: float = LEARNED_TIMEOUT,
         wall: Callable[[], float] = time.monotonic,
+        forwarding: Forwarding | None = None,
     ) -> None:
         if limit < 0:
             raise ValueError(f"The 'limit' of a Router must be >= 0. Got {limit!r} instead.")
@@ -55,13 +58,15 @@ class Router:
         self.allow_learning = learn
         self.limit = limit
         self.timeout = timeout
-        self._wall = wall
+        self.wall = wall  # the time the forwarding decisions are made in
+        self.forwarding = forwarding if forwarding is not None else Forwarding()
         self.learned: list[dict[Addr, float]] = [{} for _ in range(networks)]  # -> last heard
         # Read for every datagram from a vehicle: kept, rebuilt only when the stations change.
         self._endpoints = [sorted(c) for c in self.configured]
         self.frames_to_gcs = 0
         self.frames_to_vehicles = 0
         self.unroutable = 0  # GCS frames for a system id the fleet does not have
+        self.unshown = 0  # GCS frames for a vehicle the stations are not shown (not routed)
         self.refused = 0  # GCS heartbeats not learned: learning off, or the bound reached
 
     def is_gcs(self, network: int, addr: Addr) -> bool:
@@ -75,18 +80,18 @@ class Router:
         if not self.allow_learning or len(learned) >= self.limit:
             self.refused += 1
             return False
-        learned[addr] = self._wall()
+        learned[addr] = self.wall()
         self._rebuild(network)
         return True
 
     def heard(self, network: int, addr: Addr) -> None:
         """A learned station spoke: it is not silent."""
         if addr in self.learned[network]:
-            self.learned[network][addr] = self._wall()
+            self.learned[network][addr] = self.wall()
 
     def expire(self) -> list[tuple[int, Addr]]:
         """Forget the learned stations silent for the timeout; which were forgotten."""
-        now = self._wall()
+        now = self.wall()
         gone = [
             (k, a)
             for k, learned in enumerate(self.learned)

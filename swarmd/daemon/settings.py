@@ -10,6 +10,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from swarmd.cli.types import IDS_PER_NETWORK
+from swarmd.daemon.forwarding import Forwarding, Vehicles, defaults
 from swarmd.daemon.queue import MissionQueue
 from swarmd.daemon.router import LEARNED_LIMIT, LEARNED_TIMEOUT
 from swarmd.daemon.ticklog import TickWriter
@@ -42,6 +43,8 @@ class Settings:
     learn_gcs: bool = False  # take a GCS heartbeat at swarmd's port as a new ground station
     gcs_limit: int = LEARNED_LIMIT  # learned ground stations per network, at most
     gcs_timeout: float = LEARNED_TIMEOUT  # wall seconds of silence before one is forgotten
+    gcs_vehicles: Vehicles | None = None  # the vehicles they are shown (None: by fleet size)
+    gcs_rate: float | None = None  # Hz per vehicle and type, inf: no cap (None: by fleet size)
     serve: bool = False  # after the mission, fly MQTT uploads as they come, until a signal
     ticklog: TickLogs | None = None  # each mission's tick journal (ticklog.py), if any
     queue: MissionQueue | None = None  # the served queue (persisted, queue.py), if handed in
@@ -49,6 +52,15 @@ class Settings:
     @property
     def networks(self) -> int:
         return max(1, math.ceil(self.mission.fleet.count / self.ids_per_network))
+
+    def forwarding(self) -> Forwarding:
+        """What the ground stations are shown: as told, else the default for the fleet's
+        size (forwarding.defaults)."""
+        vehicles, rate = defaults(self.mission.fleet.count, self.ids_per_network)
+        return Forwarding(
+            vehicles if self.gcs_vehicles is None else self.gcs_vehicles,
+            rate if self.gcs_rate is None else self.gcs_rate,
+        )
 
     @property
     def capacity(self) -> int:

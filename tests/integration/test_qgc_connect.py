@@ -1,8 +1,9 @@
 """A ground station connecting through swarmd, as QGroundControl does, to a fleet of 25 that is
 flying a mission (real UDP on 127.0.0.1): every vehicle answers the whole connect sequence
 (AUTOPILOT_VERSION, the requests it refuses, every parameter, the mission, fence and rally
-counts), each answer from the vehicle it was asked of, and the mission flies on meanwhile with
-no vehicle leaving the network. How long it takes is measured by benchmarks/qgc_connect.py."""
+counts), each answer from the vehicle it was asked of (through the default rate cap), and the
+mission flies on meanwhile with no vehicle leaving the network. How long it takes is measured
+by benchmarks/qgc_connect.py."""
 
 from __future__ import annotations
 
@@ -15,6 +16,7 @@ from sim_autopilot import params
 from sim_autopilot.fleet import FleetHost
 from swarmd.daemon.daemon import Daemon
 from swarmd.daemon.demo import free_ports
+from swarmd.daemon.forwarding import ALL
 from swarmd.daemon.settings import Settings
 from swarmd.mission import mission_from_data
 from tests.integration.qgc import (
@@ -51,7 +53,11 @@ async def connect_while_flying() -> tuple[list[Vehicle], Daemon, list[str]]:
     ready = asyncio.Event()
     serving = asyncio.create_task(host.run(ready))
     await ready.wait()
-    daemon = Daemon(Settings(m, listen=("127.0.0.1", port), gcs=(), learn_gcs=True))
+    # Every vehicle shown (the default shows a fleet of 25 its first 7), at the default cap:
+    # the connect sequence's answers pass it.
+    daemon = Daemon(
+        Settings(m, listen=("127.0.0.1", port), gcs=(), learn_gcs=True, gcs_vehicles=ALL)
+    )
     flying = asyncio.create_task(daemon.run())
     try:
         while daemon.sortie.mission_t0 is None:

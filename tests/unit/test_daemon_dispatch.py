@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import asyncio
 import logging
+import time
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -16,7 +17,8 @@ import pytest
 from swarmd import mavlink as mav
 from swarmd.clock import Clock
 from swarmd.daemon import protocol
-from swarmd.daemon.dispatch import Dispatch
+from swarmd.daemon.dispatch import REQUEST_MESSAGE, Dispatch
+from swarmd.daemon.forwarding import Forwarding, Vehicles
 from swarmd.daemon.gcs import GcsReporter
 from swarmd.daemon.journal import Journal
 from swarmd.daemon.link import COMPID, SYSID, MavlinkLink
@@ -41,17 +43,21 @@ class Parts:
 
 
 def with_dispatch(
-    test: Callable[[Parts], None], gcs: tuple[Addr, ...] = (), learn: bool = False
+    test: Callable[[Parts], None],
+    gcs: tuple[Addr, ...] = (),
+    learn: bool = False,
+    forwarding: Forwarding | None = None,
+    wall: Callable[[], float] = time.monotonic,
 ) -> None:
     """`test` on a Dispatch whose fleet has been heard and assigned, the link open; the
-    router learns ground stations if `learn`."""
+    router learns ground stations if `learn`, forwards as `forwarding` says at `wall`."""
     mission = small_mission("dispatch", 60.0)
     transport = MemoryTransport()
     fleet = ScriptedFleet(mission, transport, 1.0)
     sortie = Sortie.of(mission, "dispatch")
     clock = Clock()
     roster = Roster(sortie.geodesy, sortie.contacts, SYSID, COMPID)
-    router = Router(gcs, 1, learn=learn)
+    router = Router(gcs, 1, learn=learn, forwarding=forwarding, wall=wall)
     link = MavlinkLink(transport, 1, clock, router=router)
     journal = Journal(clock, roster, link, lambda: sortie)
     dispatch = Dispatch(clock, roster, router, link, journal, lambda: sortie)
@@ -157,6 +163,67 @@ def test_frames_go_to_the_vehicle_addressed_to_all_for_a_broadcast_to_none_unkno
         assert (p.router.frames_to_vehicles, p.router.unroutable) == (1 + FLEET, 1)
 
     with_dispatch(test, gcs=(GCS_ADDR,))
+
+
+class Wall:
+    """A wall clock the test moves."""
+
+    t = 100.0
+
+    def __call__(self) -> float:
+        return self.t
+
+
+def heard(p: Parts, since: int) -> list[tuple[int, str]]:
+    """(sysid, type) of the vehicles' frames the ground station got since `since`."""
+    codec = mav.Codec(0, 0)
+    return [
+        (m.get_srcSystem(), m.get_type())
+        for d in p.fleet.to_gcs[since:]
+        for m in codec.parse(d.data).messages
+        if m.get_srcSystem() != SYSID
+    ]
+
+
+def test_a_station_gets_the_vehicles_it_is_shown_thinned_and_what_it_asked_for() -> None:
+    wall = Wall()
+
+    def test(p: Parts) -> None:
+        mark = len(p.fleet.to_gcs)
+        wall.t += 1.0
+        p.fleet.report()
+        assert sorted(heard(p, mark)) == sorted(
+            (s, k) for s in (1, 2)
+            for k in ("HEARTBEAT", "GLOBAL_POSITION_INT", "ATTITUDE", "EXTENDED_SYS_STATE")
+        )  # fmt: skip
+        mark = len(p.fleet.to_gcs)
+        p.fleet.report()  # at once: over the 1 Hz cap, but the heartbeats
+        assert sorted(heard(p, mark)) == [(1, "HEARTBEAT"), (2, "HEARTBEAT")]
+        attitude = float(mav.msg_id("ATTITUDE"))
+        request = protocol.Command(REQUEST_MESSAGE, (attitude, 0, 0, 0, 0, 0, 0), "request")
+        ask = protocol.command_long(request, 1, 0)
+        p.fleet.from_gcs(ask)
+        mark = len(p.fleet.to_gcs)
+        p.fleet.report()
+        assert sorted(heard(p, mark)) == [(1, "ATTITUDE"), (1, "HEARTBEAT"), (2, "HEARTBEAT")]
+
+    shown = Forwarding(Vehicles.parse("0:1-2"), 1.0)
+    with_dispatch(test, gcs=(GCS_ADDR,), forwarding=shown, wall=wall)
+
+
+def test_a_station_commands_only_the_vehicles_it_is_shown() -> None:
+    def test(p: Parts) -> None:
+        mark = len(p.fleet.log)
+        p.fleet.from_gcs(set_mode(2, protocol.POSCTL))
+        p.fleet.from_gcs(set_mode(3, protocol.HOLD))  # in the fleet, not shown
+        assert routed(p.fleet, mark) == [2]
+        mark = len(p.fleet.log)
+        p.fleet.from_gcs(set_mode(0, protocol.HOLD))  # a broadcast: to the shown ones
+        assert sorted(routed(p.fleet, mark)) == [1, 2]
+        assert [p.fleet.vehicle(i).mode == protocol.HOLD for i in (1, 2, 3)] == [1, 1, 0]
+        assert (p.router.unshown, p.router.unroutable) == (1, 0)
+
+    with_dispatch(test, gcs=(GCS_ADDR,), forwarding=Forwarding(Vehicles.parse("1-2")))
 
 
 def test_a_takeover_is_noted_once_the_mission_flies() -> None:
