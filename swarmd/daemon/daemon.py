@@ -112,6 +112,9 @@ class Daemon:
             timeout=settings.gcs_timeout,
             forwarding=settings.forwarding(),
         )
+        if not self.router.forwarding.everything:  # an operator who sees few asks why
+            shown = self.router.forwarding.describe()
+            log.info("ground stations are shown %s (--gcs-vehicles, --gcs-rate)", shown)
         self.link = link = MavlinkLink(
             transport or UdpTransport(settings.listen),
             settings.networks,

@@ -106,11 +106,28 @@ class Vehicles:
         )
 
     def describe(self) -> str:
+        """The list as --gcs-vehicles takes it, runs of ids as ranges: parse(describe()) is
+        the same selection."""
         if self.every:
             return "all"
-        named = [str(i) for i in sorted(self.sysids)]
-        named += [f"{k}:{i}" for k, i in sorted(self.pairs)]
+        named = _runs(self.sysids, "")
+        for k in sorted({k for k, _ in self.pairs}):
+            named += _runs({i for n, i in self.pairs if n == k}, f"{k}:")
         return ",".join(named) or "none"
+
+
+def _runs(ids: set[int] | frozenset[int], prefix: str) -> list[str]:
+    """{1, 2, 3, 7} -> ['1-3', '7'], each item prefixed."""
+    out: list[str] = []
+    run: list[int] = []
+    for i in sorted(ids):
+        if run and i != run[-1] + 1:
+            out.append(prefix + (f"{run[0]}-{run[-1]}" if len(run) > 1 else str(run[0])))
+            run = []
+        run.append(i)
+    if run:
+        out.append(prefix + (f"{run[0]}-{run[-1]}" if len(run) > 1 else str(run[0])))
+    return out
 
 
 ALL = Vehicles(every=True)
@@ -156,6 +173,11 @@ class Forwarding:
         self._asked: dict[tuple[int, int, int], float] = {}  # (network, sysid, msgid) -> until
         self.hidden = 0  # frames of vehicles not shown
         self.thinned = 0  # frames over the rate cap
+
+    def describe(self) -> str:
+        """What the stations are shown, in a line."""
+        cap = "whole" if self.rate == NO_CAP else f"at most {self.rate:g} Hz per type"
+        return f"vehicles {self.vehicles.describe()}, {cap}"
 
     def shown(self, network: int, sysid: int) -> bool:
         """Whether the stations see `sysid` of `network` (swarmd's own 255 always)."""

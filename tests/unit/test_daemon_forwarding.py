@@ -44,7 +44,7 @@ def test_a_list_names_system_ids_on_every_network_and_on_one() -> None:
     assert {i for i in range(1, 255) if (1, i) in shown} == set(range(1, 11))
     assert (2, 3) in shown
     assert (2, 11) not in shown
-    assert shown.describe() == "1,2,3,4,5,6,7,8,9,10,0:17,1:3,1:4,1:5"
+    assert shown.describe() == "1-10,0:17,1:3-5"
 
 
 def test_all_and_none() -> None:
@@ -75,17 +75,29 @@ def test_a_bad_list_is_one_line_naming_the_bad_item(text: str, needle: str) -> N
     assert needle in str(caught.value)
 
 
+@given(
+    st.sets(st.integers(1, 254), max_size=30),
+    st.sets(st.tuples(st.integers(0, 5), st.integers(1, 254)), max_size=30),
+)
+def test_a_list_described_parses_back_to_itself(
+    sysids: set[int], pairs: set[tuple[int, int]]
+) -> None:
+    shown = Vehicles(False, frozenset(sysids), frozenset(pairs))
+    assert Vehicles.parse(shown.describe()) == shown
+
+
 def test_the_first_vehicles_of_a_fleet_follow_the_networks() -> None:
     """Fleet index i flies on network i // ids with system id i % ids + 1 (sim_autopilot)."""
-    assert Vehicles.first(3, 254).describe() == "0:1,0:2,0:3"
-    assert Vehicles.first(5, 2).describe() == "0:1,0:2,1:1,1:2,2:1"
+    assert Vehicles.first(3, 254).describe() == "0:1-3"
+    assert Vehicles.first(5, 2).describe() == "0:1-2,1:1-2,2:1"
 
 
 def test_a_small_fleet_is_forwarded_whole_and_a_large_one_cut_and_thinned() -> None:
     assert defaults(SHOWN_BY_DEFAULT, 254) == (ALL, NO_CAP)
     vehicles, rate = defaults(1000, 254)
-    assert vehicles.describe() == ",".join(f"0:{i}" for i in range(1, SHOWN_BY_DEFAULT + 1))
+    assert vehicles.describe() == f"0:1-{SHOWN_BY_DEFAULT}"
     assert rate == DEFAULT_RATE_HZ
+    assert Forwarding(vehicles, rate).describe() == "vehicles 0:1-7, at most 5 Hz per type"
 
 
 def test_rates() -> None:
