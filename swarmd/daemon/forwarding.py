@@ -169,6 +169,7 @@ class Forwarding:
         self.rate = rate
         self.period = 0.0 if rate == NO_CAP else 1.0 / rate
         self.everything = vehicles.every and rate == NO_CAP  # today's router: ask nothing
+        self._shown: dict[int, frozenset[int]] = {}  # network -> the system ids shown
         self._due: dict[tuple[int, int, int], float] = {}  # (network, sysid, msgid) -> t
         self._asked: dict[tuple[int, int, int], float] = {}  # (network, sysid, msgid) -> until
         self.hidden = 0  # frames of vehicles not shown
@@ -181,7 +182,11 @@ class Forwarding:
 
     def shown(self, network: int, sysid: int) -> bool:
         """Whether the stations see `sysid` of `network` (swarmd's own 255 always)."""
-        return sysid == SWARMD_SYSID or (network, sysid) in self.vehicles
+        ids = self._shown.get(network)
+        if ids is None:  # once per network: asked for every frame
+            named = {i for i in range(1, MAX_SYSID + 1) if (network, i) in self.vehicles}
+            ids = self._shown[network] = frozenset({*named, SWARMD_SYSID})
+        return sysid in ids
 
     def asked(self, network: int, sysid: int, msgid: int, t: float) -> None:
         """A station asked `sysid` (0: every vehicle of `network`) for message `msgid`."""

@@ -16,7 +16,7 @@ import logging
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from types import TracebackType
-from typing import Any, cast
+from typing import Any
 
 import numpy as np
 
@@ -139,8 +139,9 @@ class MavlinkLink:
         admit, t = router.forwarding.admit, router.wall()
         out = []
         for msg in messages:
-            addressed = mav.has(msg, "target_system") and mav.integer(msg, "target_system") != 0
-            if admit(network, msg.get_srcSystem(), cast(Any, msg).get_msgId(), addressed, t):
+            m: Any = msg  # a pymavlink message: a field is an attribute (fast)
+            addressed = getattr(m, "target_system", 0) != 0
+            if admit(network, m.get_srcSystem(), m.get_msgId(), addressed, t):
                 out.append(mav.frame_bytes(msg))
         return b"".join(out), len(out)
 
