@@ -1,12 +1,12 @@
 """What of the fleet's traffic reaches the ground stations: which vehicles are shown (all, some
 by network and system id, or none but swarmd's own component) and a rate cap per vehicle and
-message type, decided frame by frame with the time handed in (no clock, no socket: the link and
-the dispatch only ask). Forwarding all of 1,000 vehicles (40,000 frames a second) is more than
-QGroundControl takes: its maintainers gave 7 vehicles as its most (mavlink/qgroundcontrol#7225),
-users saw it crash at 13 (#6657) and parameters go missing while telemetry floods the link
-(#10060, #6882). So by default a fleet of at most SHOWN_BY_DEFAULT is forwarded whole, as a
-router does, and a larger one shows its first SHOWN_BY_DEFAULT vehicles, thinned to
-DEFAULT_RATE_HZ per message type.
+message type (per aircraft for ADSB_VEHICLE), decided frame by frame with the time handed in
+(no clock, no socket: the link and the dispatch only ask). Forwarding all of 1,000 vehicles
+(40,000 frames a second) is more than QGroundControl takes: its maintainers gave 7 vehicles as
+its most (mavlink/qgroundcontrol#7225), users saw it crash at 13 (#6657) and parameters go
+missing while telemetry floods the link (#10060, #6882). So by default a fleet of at most
+SHOWN_BY_DEFAULT is forwarded whole, as a router does, and a larger one shows its first
+SHOWN_BY_DEFAULT vehicles, thinned to DEFAULT_RATE_HZ per message type.
 
 What a ground station needs to connect, read parameters and get its acks always passes the cap:
 heartbeats, STATUSTEXT, COMMAND_ACK, PARAM_*, MISSION_*, the connect sequence's answers, any
@@ -44,6 +44,13 @@ ALWAYS = frozenset(
         "FILE_TRANSFER_PROTOCOL", "LOG_ENTRY", "LOG_DATA",
     )
 )  # fmt: skip
+
+
+# Types whose frames of one vehicle describe several things, each its own stream under the cap:
+# a vehicle reporting three predators and the target as ADSB_VEHICLE would otherwise pass
+# the same first one every time.
+INSTANCE_FIELDS = {mav.msg_id("ADSB_VEHICLE"): "ICAO_address", mav.msg_id("COLLISION"): "id"}
+DUE_LIMIT = 1 << 16  # streams kept (a vehicle may name any ICAO address): stale ones go
 
 
 def _number(text: str, what: str, item: str, low: int, high: int) -> int:
@@ -170,7 +177,8 @@ class Forwarding:
         self.period = 0.0 if rate == NO_CAP else 1.0 / rate
         self.everything = vehicles.every and rate == NO_CAP  # today's router: ask nothing
         self._shown: dict[int, frozenset[int]] = {}  # network -> the system ids shown
-        self._due: dict[tuple[int, int, int], float] = {}  # (network, sysid, msgid) -> t
+        self._due: dict[tuple[int, int, int, int], float] = {}  # (network, sysid, msgid,
+        # instance) -> when the next frame may pass
         self._asked: dict[tuple[int, int, int], float] = {}  # (network, sysid, msgid) -> until
         self.hidden = 0  # frames of vehicles not shown
         self.thinned = 0  # frames over the rate cap
@@ -196,9 +204,12 @@ class Forwarding:
                 return  # its answer is thinned like any other frame
         self._asked[network, sysid, msgid] = t + REPLY_WINDOW_S
 
-    def admit(self, network: int, sysid: int, msgid: int, addressed: bool, t: float) -> bool:
+    def admit(
+        self, network: int, sysid: int, msgid: int, addressed: bool, t: float, instance: int = 0
+    ) -> bool:
         """Whether a frame of type `msgid` from `sysid` of `network` goes to the stations at
-        wall time `t`; `addressed`: it names a target system (a reply, a conversation)."""
+        wall time `t`; `addressed`: it names a target system (a reply, a conversation);
+        `instance`: what it describes, for the INSTANCE_FIELDS types (its own stream)."""
         if not self.shown(network, sysid):
             self.hidden += 1
             return False
@@ -206,11 +217,15 @@ class Forwarding:
             return True
         if self._asked and (self._answer(network, sysid, msgid, t)):
             return True
-        key = (network, sysid, msgid)
+        key = (network, sysid, msgid, instance)
         due = self._due.get(key)
         if due is not None and t < due:
             self.thinned += 1
             return False
+        if due is None and len(self._due) >= DUE_LIMIT:
+            self._due = {k: d for k, d in self._due.items() if d >= t - self.period}
+            if len(self._due) >= DUE_LIMIT:
+                self._due.clear()  # a flood of streams: start over rather than grow
         start = t if due is None else max(due, t - self.period)  # one frame of credit
         self._due[key] = start + self.period
         return True

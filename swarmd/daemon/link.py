@@ -22,6 +22,7 @@ import numpy as np
 
 from swarmd import mavlink as mav
 from swarmd.clock import Clock
+from swarmd.daemon.forwarding import INSTANCE_FIELDS
 from swarmd.daemon.router import Router
 from swarmd.daemon.tlog import Tlog
 from swarmd.daemon.transport import Addr, Transport
@@ -140,8 +141,11 @@ class MavlinkLink:
         out = []
         for msg in messages:
             m: Any = msg  # a pymavlink message: a field is an attribute (fast)
+            msgid = m.get_msgId()
             addressed = getattr(m, "target_system", 0) != 0
-            if admit(network, m.get_srcSystem(), m.get_msgId(), addressed, t):
+            field = INSTANCE_FIELDS.get(msgid)
+            instance = 0 if field is None else int(getattr(m, field, 0))
+            if admit(network, m.get_srcSystem(), msgid, addressed, t, instance):
                 out.append(mav.frame_bytes(msg))
         return b"".join(out), len(out)
 

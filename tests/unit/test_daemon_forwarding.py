@@ -16,6 +16,7 @@ from swarmd.cli.main import main
 from swarmd.daemon.forwarding import (
     ALL,
     DEFAULT_RATE_HZ,
+    DUE_LIMIT,
     NO_CAP,
     NONE,
     REPLY_WINDOW_S,
@@ -155,6 +156,28 @@ def test_the_cap_is_per_vehicle_per_type_and_per_network() -> None:
     again = [f.admit(k, s, m, False, t + 0.5) for k in (0, 1) for s in (1, 2) for m in (GPI,)]
     assert not any(again)
     assert all(f.admit(k, s, GPI, False, t + 1.0) for k in (0, 1) for s in (1, 2))
+
+
+def test_each_aircraft_a_vehicle_reports_is_its_own_stream() -> None:
+    """Three predators and the target each tick, in that order: each gets the cap, not the
+    first one every time."""
+    f = Forwarding(ALL, 5.0)
+    adsb = mav.msg_id("ADSB_VEHICLE")
+    reported = [
+        icao for k in range(100) for icao in (1, 2, 3, 99)
+        if f.admit(0, 1, adsb, False, k / 10, instance=icao)
+    ]  # fmt: skip
+    assert {icao: reported.count(icao) for icao in (1, 2, 3, 99)} == dict.fromkeys(
+        (1, 2, 3, 99), 50
+    )
+
+
+def test_streams_kept_are_bounded() -> None:
+    f = Forwarding(ALL, 5.0)
+    adsb = mav.msg_id("ADSB_VEHICLE")
+    for k in range(200_000):  # a vehicle naming a new aircraft in every frame
+        assert f.admit(0, 1, adsb, False, 0.0, instance=k)
+    assert len(f._due) <= DUE_LIMIT
 
 
 @pytest.mark.parametrize("name", ALWAYS_PASS)
