@@ -177,8 +177,8 @@ class Forwarding:
         self.period = 0.0 if rate == NO_CAP else 1.0 / rate
         self.everything = vehicles.every and rate == NO_CAP  # today's router: ask nothing
         self._shown: dict[int, frozenset[int]] = {}  # network -> the system ids shown
-        self._due: dict[tuple[int, int, int, int], float] = {}  # (network, sysid, msgid,
-        # instance) -> when the next frame may pass
+        # (network, sysid, msgid, instance) -> when the stream's next frame may pass
+        self._due: dict[tuple[int, int, int, int], float] = {}
         self._asked: dict[tuple[int, int, int], float] = {}  # (network, sysid, msgid) -> until
         self.hidden = 0  # frames of vehicles not shown
         self.thinned = 0  # frames over the rate cap
@@ -215,7 +215,7 @@ class Forwarding:
             return False
         if self.period == 0.0 or msgid in ALWAYS or addressed:
             return True
-        if self._asked and (self._answer(network, sysid, msgid, t)):
+        if self._asked and self._answer(network, sysid, msgid, t):
             return True
         key = (network, sysid, msgid, instance)
         due = self._due.get(key)
