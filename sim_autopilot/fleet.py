@@ -31,18 +31,21 @@ import asyncio
 import contextlib
 import logging
 import math
+import socket
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field, replace
 
 import numpy as np
+import numpy.typing as npt
 
-from sim_autopilot import control, faults, perception, state
+from sim_autopilot import control, faults, perception, state, worldlink
 from sim_autopilot.frames import Origin, Pose, with_geodetic
 from sim_autopilot.injection import FaultInjector
 from sim_autopilot.px4 import Mode
 from sim_autopilot.runner import SimVehicle
 from sim_autopilot.traffic import Traffic
 from sim_autopilot.transport import Addr, Transport, UdpEndpoint, local_address
+from sim_autopilot.worldlink import WorldServer
 from swarmd import cache
 from swarmd.cli.types import IDS_PER_NETWORK
 from swarmd.clock import Clock
@@ -115,6 +118,8 @@ class FleetHost:
         signing_key: bytes | None = None,
         time_scale: float = 1.0,
         link_faults: tuple[faults.Scheduled, ...] = (),
+        hosted: range | None = None,
+        world_serve: Addr | socket.socket | None = None,
     ) -> None:
         self.mission = mission
         self.clock = Clock(time_scale)  # the only source of time: simulated seconds
@@ -127,7 +132,19 @@ class FleetHost:
         self.rng = np.random.default_rng(mission.seed)
         self.connect = connect
         self.gcs = gcs
-        self.slots = slots(mission.fleet.count, ids_per_network)
+        self.rate_hz = rate_hz
+        self.ids_per_network = ids_per_network
+        every = slots(mission.fleet.count, ids_per_network)
+        # The fleet indices whose vehicles (links) this process serves: all, or a slice.
+        self.hosted = range(len(every)) if hosted is None else hosted
+        if not 0 <= self.hosted.start <= self.hosted.stop <= len(every):
+            raise ValueError(f"fleet slice {self.hosted.start}:{self.hosted.stop} is not "
+                             f"within the fleet's 0:{len(every)}")  # fmt: skip
+        self.first = self.hosted.start  # fleet index of vehicles[0]
+        self.slots = every[self.hosted.start : self.hosted.stop]
+        # The world's end of the links to processes that serve the rest of the fleet.
+        self.world_serve = world_serve
+        self.server: WorldServer | None = None
         self.origin = Origin(mission.origin.lat, mission.origin.lon, mission.origin.alt)
         # The physics step is at least as fine as the mission's dt.
         self.dt = mission.dt / max(1, math.ceil(mission.dt * rate_hz - 1e-9))
@@ -164,7 +181,7 @@ class FleetHost:
         on a copy: the host's world and random draws are untouched."""
         if cache.cold():
             log.info("%s", cache.COMPILING)
-        n = len(self.slots)
+        n = self.mission.fleet.count
         n_all = n + self.world.adversaries.pred_pose.shape[0] + 1
         zeros = np.zeros(n)
         for params in (self._held_params, self.params):
@@ -177,11 +194,24 @@ class FleetHost:
             self._vehicle(s, t, now) for s, t in zip(self.slots, transports, strict=True)
         ]
 
+    def remote(self) -> range:
+        """The fleet indices served by other processes (after this one's, to the end)."""
+        return range(self.hosted.stop, self.mission.fleet.count)
+
     async def run(self, ready: asyncio.Event | None = None) -> None:
-        """Compile the world's step, then open every vehicle's socket and serve until
-        cancelled."""
+        """Compile the world's step, then open every vehicle's socket (and wait for the link
+        processes of the rest of the fleet, if any) and serve until cancelled."""
         self.warm_up()  # before any socket: nothing answers until the physics can run
         async with contextlib.AsyncExitStack() as stack:
+            if self.remote() and self.world_serve is None:
+                raise ValueError("a slice of the fleet needs world_serve for the rest")
+            if self.world_serve is not None:
+                digest = worldlink.mission_digest(self.mission, self.rate_hz, self.ids_per_network)
+                server = WorldServer(self.world_serve, digest, self.remote())
+                self.server = await stack.enter_async_context(server)
+                host, port = server.address
+                log.info("the world served at tcp:%s:%d for fleet slice %d:%d", host, port,
+                         self.remote().start, self.remote().stop)  # fmt: skip
             endpoints = []
             bind = local_address(self.connect)  # not the remote's own: swarmd may be elsewhere
             for slot in self.slots:
@@ -193,7 +223,9 @@ class FleetHost:
                 endpoints.append(await stack.enter_async_context(endpoint))
             self.endpoints = endpoints
             self.populate(endpoints)
-            log.info("%s: %d vehicles", FLEET_READY, len(self.vehicles))
+            if self.server is not None:
+                await self.server.covered.wait()
+            log.info("%s: %d vehicles", FLEET_READY, self.mission.fleet.count)
             if ready is not None:
                 ready.set()
             async with asyncio.TaskGroup() as group:
@@ -207,11 +239,12 @@ class FleetHost:
             self.receive(index, data, sender, self.clock.now())
 
     def receive(self, index: int, data: bytes, sender: Addr, now: float) -> None:
-        """One datagram for fleet vehicle `index`; the mission starts if it entered OFFBOARD."""
+        """One datagram for the vehicle at `index` of this process's; the mission starts if
+        it entered OFFBOARD."""
         sim = self.vehicles[index]
         sim.receive(data, sender, now)
         if self.mission_start is None and sim.state.mode is Mode.OFFBOARD:
-            self._start_mission(sim, now)
+            self._start_mission(self._name(self.first + index), now)
 
     async def _physics(self) -> None:
         clock = self.clock
@@ -225,21 +258,27 @@ class FleetHost:
             if behind > MAX_CATCH_UP:  # a stall: resynchronise rather than fly a burst
                 self.stats.skipped_ticks += behind
                 due += behind * self.dt
-            self.step(clock.now())
+            if self.server is None:
+                self.step(clock.now())
+                continue
+            now = clock.now()
+            tick = self.stats.ticks + 1
+            remote = await self.server.exchange(tick, self.mission_time(now))
+            caught, contacts = self.step(now, [(range(p.lo, p.hi), c) for p, c in remote])
+            self.server.publish(tick, self.world.fleet_pose, caught, contacts)
 
     def mission_time(self, now: float) -> float | None:
         """Mission seconds at clock time `now`: since the first vehicle entered OFFBOARD."""
         return None if self.mission_start is None else now - self.mission_start
 
-    def _start_mission(self, sim: SimVehicle, now: float) -> None:
+    def _start_mission(self, who: str, now: float) -> None:
         self.mission_start = now
-        index = self.vehicles.index(sim)
-        log.info("%s entered OFFBOARD: the mission starts", self._name(index))
+        log.info("%s entered OFFBOARD: the mission starts", who)
         self._apply_faults(now)
 
     def _name(self, index: int) -> str:
-        """'vehicle 3 (sysid 4)', with its network when that is not the first."""
-        slot = self.slots[index]
+        """'vehicle 3 (sysid 4)' for fleet index 3, with its network when not the first."""
+        slot = slots(index + 1, self.ids_per_network)[index]
         net = f", network {slot.network}" if slot.network else ""
         return f"vehicle {index} (sysid {slot.sysid}{net})"
 
@@ -247,33 +286,79 @@ class FleetHost:
         """Silence the links the schedule says are silent at `now`, restore the others; then
         the other faults (impairments, deaths) by the injector."""
         self.injector.apply(now)
-        silent = faults.silent(self.faults, self.mission_time(now))
+        mine = range(self.first, self.first + len(self.endpoints))
+        silent = frozenset(
+            i for i in faults.silent(self.faults, self.mission_time(now)) if i in mine
+        )
         if silent == self.silent:
             return
         for index in sorted(silent - self.silent):
-            self.endpoints[index].silent = True
+            self.endpoints[index - self.first].silent = True
             log.info("%s: link silent (mission fault)", self._name(index))
         for index in sorted(self.silent - silent):
-            self.endpoints[index].silent = False
+            self.endpoints[index - self.first].silent = False
             log.info("%s: link back (mission fault over)", self._name(index))
         self.silent = silent
 
-    def step(self, now: float) -> None:
-        """One physics tick of the whole world, then each vehicle's transitions and streams;
-        the links silent at `now` first."""
-        if self.faults:
-            self._apply_faults(now)
-        dt = self.dt
-        n = len(self.vehicles)
+    def kill_body(self, index: int) -> None:
+        """Fleet vehicle `index`'s body out of the world (its process died)."""
+        active = self.world.fleet_active.copy()
+        active[index] = False
+        self.world = self.world._replace(fleet_active=active)
+
+    def boot_body(self, index: int, home: npt.NDArray[np.float64]) -> None:
+        """Fleet vehicle `index`'s body back in the world at `home` (its process restarted)."""
+        pose, active = self.world.fleet_pose.copy(), self.world.fleet_active.copy()
+        pose[index], active[index] = home, True
+        self.world = self.world._replace(fleet_pose=pose, fleet_active=active)
+
+    def local_commands(self) -> tuple[list[control.Command], npt.NDArray[np.bool_]]:
+        """What this process's vehicles fly this tick, and which of them are airborne."""
         commands = [control.command(v.state, v.pose) for v in self.vehicles]
         airborne = np.array(
             [
                 v.pose.alt > 0.0 or c.climb > 0.0
                 for v, c in zip(self.vehicles, commands, strict=True)
-            ]
+            ],
+            dtype=bool,
         )
-        u1 = np.where(airborne, [c.u1 for c in commands], 0.0)
-        u2 = np.where(airborne, [c.u2 for c in commands], 0.0)
+        return commands, airborne
+
+    def step(
+        self, now: float, remote: Sequence[tuple[range, worldlink.Commands]] = ()
+    ) -> tuple[npt.NDArray[np.int32], npt.NDArray[np.float64] | None]:
+        """One physics tick of the whole world, then each vehicle's transitions and streams;
+        the links silent at `now` first. `remote`: the commands of the slices other processes
+        serve, with their world edits (deaths, boots). Returns who was caught by which
+        predator (-1: not caught) and the threats to report now (None: none due), for them."""
+        if self.faults:
+            self._apply_faults(now)
+        dt = self.dt
+        n = self.mission.fleet.count
+        commands, airborne_here = self.local_commands()
+        here = slice(self.first, self.first + len(self.vehicles))
+        airborne = np.zeros(n, dtype=bool)
+        u1, u2 = np.zeros(n), np.zeros(n)
+        airborne[here] = airborne_here
+        u1[here] = [c.u1 for c in commands]
+        u2[here] = [c.u2 for c in commands]
+        offboard = [f"a vehicle of fleet slice {span.start}:{span.stop}"
+                    for span, c in remote if c.offboard]  # fmt: skip
+        home = self.injector.home
+        for span, c in remote:
+            airborne[span.start : span.stop] = c.airborne
+            u1[span.start : span.stop], u2[span.start : span.stop] = c.u1, c.u2
+            for i in np.flatnonzero(c.edits).tolist():
+                if c.edits[i] == worldlink.KILL:
+                    self.kill_body(span.start + i)
+                else:
+                    self.boot_body(span.start + i, home[span.start + i])
+        if self.mission_start is None:  # a vehicle put in OFFBOARD elsewhere than by a datagram
+            offboard += [self._name(self.first + i) for i, v in enumerate(self.vehicles)
+                         if v.state.mode is Mode.OFFBOARD]  # fmt: skip
+            if offboard:
+                self._start_mission(offboard[0], now)
+        u1, u2 = np.where(airborne, u1, 0.0), np.where(airborne, u2, 0.0)
         n_adv = self.world.adversaries.pred_pose.shape[0] + 1
         disturbance = disc_disturbance(self.rng, n + n_adv, self.mission.disturbance.bound)
         disturbance[:n][~airborne] = 0.0
@@ -287,26 +372,46 @@ class FleetHost:
         else:
             self.world, caught = advance(self.world, u1, u2, self.params, dt, disturbance)
         self.stats.ticks += 1
-        poses = []
-        for i, (sim, cmd) in enumerate(zip(self.vehicles, commands, strict=True)):
-            x, y, heading = (float(v) for v in self.world.fleet_pose[i])
-            poses.append(Pose(x, y, heading, max(0.0, sim.pose.alt + cmd.climb * dt)))
-        for sim, pose in zip(self.vehicles, with_geodetic(self.origin, poses), strict=True):
-            sim.pose = pose
-        for hit in np.flatnonzero(caught >= 0).tolist():
+        catches: npt.NDArray[np.int32] = np.asarray(caught, dtype=np.int32)
+        for hit in np.flatnonzero(catches >= 0).tolist():
             self.stats.caught.append(hit)
-            predator = perception.predator_callsign(int(caught[hit]))
-            self.vehicles[hit].terminate(f"caught by {predator}")
-        for sim in self.vehicles:
-            sim.publish(now)
+        contacts = None
         if now >= self._next_perception:
             self._next_perception = now + self.mission.dt
             with_target = now >= self._next_target
             if with_target:
                 self._next_target = now + TARGET_PERIOD
-            self._report_threats(dt, with_target)
+            contacts = self.threats(dt, with_target)
+        self.apply(now, self.world.fleet_pose[here], catches[here], contacts, commands)
         self._pred_prev = self.world.adversaries.pred_pose[:, :2].copy()
         self._target_prev = self.world.adversaries.target_pose[:2].copy()
+        return catches, None if contacts is None else contacts_array(contacts)
+
+    def apply(
+        self,
+        now: float,
+        pose: npt.NDArray[np.float64],
+        caught: npt.NDArray[np.int32],
+        contacts: list[perception.Contact] | None,
+        commands: Sequence[control.Command],
+    ) -> None:
+        """A physics tick's outcome for this process's vehicles: their planar poses (the
+        altitude climbed by `commands`, each vehicle's own), the catches, the streams and
+        the threats each senses."""
+        dt = self.dt
+        poses = []
+        for i, (sim, cmd) in enumerate(zip(self.vehicles, commands, strict=True)):
+            x, y, heading = (float(v) for v in pose[i])
+            poses.append(Pose(x, y, heading, max(0.0, sim.pose.alt + cmd.climb * dt)))
+        for sim, p in zip(self.vehicles, with_geodetic(self.origin, poses), strict=True):
+            sim.pose = p
+        for hit in np.flatnonzero(caught >= 0).tolist():
+            predator = perception.predator_callsign(int(caught[hit]))
+            self.vehicles[hit].terminate(f"caught by {predator}")
+        for sim in self.vehicles:
+            sim.publish(now)
+        if contacts is not None:
+            self._report_threats(contacts)
 
     def report(self) -> dict[str, int]:
         """The process's stats: physics ticks, late and skipped ticks, catches, and every
@@ -365,8 +470,11 @@ class FleetHost:
         )
         return out
 
-    def _report_threats(self, dt: float, with_target: bool) -> None:
-        raw = [c for c in self.contacts(dt) if with_target or c.icao != perception.ICAO_TARGET]
+    def threats(self, dt: float, with_target: bool) -> list[perception.Contact]:
+        """The contacts the vehicles report now: the predators, and the target if due."""
+        return [c for c in self.contacts(dt) if with_target or c.icao != perception.ICAO_TARGET]
+
+    def _report_threats(self, raw: list[perception.Contact]) -> None:
         located = with_geodetic(self.origin, [Pose(c.x, c.y, 0.0, c.alt) for c in raw])
         contacts = [replace(c, geo=p.geo) for c, p in zip(raw, located, strict=True)]
         sensing = self.params.fleet.sensing_range
@@ -375,3 +483,27 @@ class FleetHost:
                 continue
             for c in perception.sensed((sim.pose.x, sim.pose.y), contacts, sensing):
                 sim.broadcast(perception.adsb_vehicle(self.origin, c))
+
+
+def contacts_array(contacts: Sequence[perception.Contact]) -> npt.NDArray[np.float64]:
+    """Contacts as rows (icao, x, y, vx, vy), as the world link carries them."""
+    return np.array([(c.icao, c.x, c.y, c.vx, c.vy) for c in contacts], dtype=np.float64).reshape(
+        -1, 5
+    )
+
+
+def contacts_of(
+    rows: npt.NDArray[np.float64], n_predators: int, alt: float
+) -> list[perception.Contact]:
+    """Contacts from rows (icao, x, y, vx, vy); ValueError for an address no threat has."""
+    out = []
+    for icao_f, x, y, vx, vy in rows.tolist():
+        icao = int(icao_f)
+        if icao == perception.ICAO_TARGET:
+            name = perception.TARGET_CALLSIGN
+        elif 0 <= icao - perception.ICAO_PREDATOR < n_predators and icao == icao_f:
+            name = perception.predator_callsign(icao - perception.ICAO_PREDATOR)
+        else:
+            raise ValueError(f"world link: a threat with ICAO address {icao_f!r}")
+        out.append(perception.Contact(icao, name, x, y, vx, vy, alt))
+    return out

@@ -1,5 +1,7 @@
 """The fault injector of a fleet host: the pure schedule (sim_autopilot.faults) applied, each
-physics tick, to the host's sockets, vehicles and world.
+physics tick, to the host's sockets, vehicles and world. A host serving a slice of the fleet
+(sim_autopilot.worldlink) acts on its slice's, the world's part through `kill_body` and
+`boot_body`, which the host of a slice sends to the world's process as edits.
 
 Link impairments set each socket's chains (its generators seeded from the mission seed and the
 fleet index). A process death closes the vehicle's socket and takes its body out of the world
@@ -31,6 +33,7 @@ class Host(Protocol):
     mission: Mission
     clock: Clock
     world: World
+    first: int  # the fleet index of vehicles[0] and endpoints[0]: a process serves a slice
     faults: tuple[faults.Scheduled, ...]
     endpoints: list[UdpEndpoint]
     vehicles: list[SimVehicle]
@@ -40,6 +43,8 @@ class Host(Protocol):
     def mission_time(self, now: float) -> float | None: ...
     def _vehicle(self, slot: Any, endpoint: UdpEndpoint, now: float) -> SimVehicle: ...
     def _name(self, index: int) -> str: ...
+    def kill_body(self, index: int) -> None: ...
+    def boot_body(self, index: int, home: Any) -> None: ...
 
 
 log = logging.getLogger(__name__)
@@ -69,10 +74,11 @@ class FaultInjector:
         acting = tuple(faults.acting(f, t) for f in host.faults)
         if acting != self._acting:
             self._acting = acting
-            for i, endpoint in enumerate(host.endpoints):
+            for i, endpoint in enumerate(host.endpoints, host.first):
                 endpoint.chain_in = faults.channels(host.faults, i, "to_vehicle", t)
                 endpoint.chain_out = faults.channels(host.faults, i, "from_vehicle", t)
-        dead = faults.dead(host.faults, t)
+        mine = range(host.first, host.first + len(host.vehicles))
+        dead = frozenset(i for i in faults.dead(host.faults, t) if i in mine)
         for index in sorted(dead - self.dead):
             self._kill(index)
         for index in sorted(self.dead - dead):
@@ -86,21 +92,20 @@ class FaultInjector:
         self._acting = None  # new sockets: their chains are set below
         for i in range(self._seeded, len(host.endpoints)):
             endpoint = host.endpoints[i]
-            endpoint.rng_in = faults.link_rng(host.mission.seed, i, "to_vehicle")
-            endpoint.rng_out = faults.link_rng(host.mission.seed, i, "from_vehicle")
+            index = host.first + i  # the fleet index: the same fates whatever the split
+            endpoint.rng_in = faults.link_rng(host.mission.seed, index, "to_vehicle")
+            endpoint.rng_out = faults.link_rng(host.mission.seed, index, "from_vehicle")
             endpoint.time_scale = host.clock.scale
         self._seeded = len(host.endpoints)
 
     def _kill(self, index: int) -> None:
         host = self.host
-        sim = host.vehicles[index]
-        host.endpoints[index].close()
+        sim = host.vehicles[index - host.first]
+        host.endpoints[index - host.first].close()
         if sim.state.terminated is not None:
             self.lost.add(index)
         sim.state = replace(sim.state, terminated=DIED, setpoint=None)
-        active = host.world.fleet_active.copy()
-        active[index] = False
-        host.world = host.world._replace(fleet_active=active)
+        host.kill_body(index)
         self.deaths += 1
         log.info("%s: process died (mission fault)", host._name(index))
 
@@ -108,13 +113,12 @@ class FaultInjector:
         host = self.host
         if index in self.lost:
             return
-        world = host.world
-        pose, active = world.fleet_pose.copy(), world.fleet_active.copy()
-        pose[index], active[index] = self.home[index], True
-        host.world = world._replace(fleet_pose=pose, fleet_active=active)
-        endpoint = host.endpoints[index]
-        fresh = host._vehicle(host.slots[index], endpoint, now)
-        sim = host.vehicles[index]  # the same shell (its receive task holds it), booted afresh
+        host.boot_body(index, self.home[index])
+        endpoint = host.endpoints[index - host.first]
+        fresh = host._vehicle(host.slots[index - host.first], endpoint, now)
+        sim = host.vehicles[
+            index - host.first
+        ]  # the same shell (its receive task holds it), booted afresh
         sim.state, sim.pose, sim.codec = fresh.state, fresh.pose, fresh.codec
         task = asyncio.get_running_loop().create_task(endpoint.reopen())
         self._opening.add(task)
