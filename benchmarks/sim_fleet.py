@@ -9,6 +9,12 @@ kept against the one asked for, late ticks, CPU per vehicle (process time over w
 core = 100 %), datagrams per second, and resident memory per vehicle (RSS growth from before
 the host was built, over N). Target (issue 3): 1000 vehicles on one core at 10 Hz position
 telemetry, <= 50 KiB per vehicle. Run: `.venv/bin/python benchmarks/sim_fleet.py [--seconds S]`.
+
+Then the same fleets split over K processes (`--processes K`, default 2, as `sim-autopilot
+--processes K` splits them: the world's process serves the first slice and steps the physics,
+K - 1 link processes the rest, each tick exchanged over TCP on loopback): the physics rate the
+world's process keeps, its late ticks, the CPU of each process, and the memory per vehicle
+summed over the processes. Target (issue 15): 10 ticks/s at N = 1000 with full telemetry.
 """
 
 from __future__ import annotations
@@ -25,11 +31,15 @@ import time
 from typing import Any
 
 from sim_autopilot import telemetry
+from sim_autopilot.cli import split
 from sim_autopilot.fleet import FleetHost
+from sim_autopilot.slicehost import SliceHost
+from swarmd.cli.types import IDS_PER_NETWORK
 from swarmd.mavlink import msg_id
 from swarmd.mission import load_mission, mission_from_data
 
 SIZES = [25, 254, 1000]
+SPLIT_SIZES = [254, 1000]
 RATE_HZ = 10.0  # physics ticks per second asked for (the mission's dt)
 POSITION_HZ = 10.0
 
@@ -41,13 +51,34 @@ def rss_kib() -> int:
     return pages * resource.getpagesize() // 1024
 
 
-def one(n: int, seconds: float) -> dict[str, Any]:
-    """Serve N vehicles for `seconds` after a one-second warm-up; measure."""
+def grown(n: int) -> Any:
+    """The attack scenario's mission with its fleet grown to n."""
     soft, hard = resource.getrlimit(resource.RLIMIT_NOFILE)
     resource.setrlimit(resource.RLIMIT_NOFILE, (max(soft, min(hard, n + 256)), hard))
     base = load_mission("missions/attack.json").model_dump(mode="json")
     base["fleet"]["count"] = n
-    mission = mission_from_data(base)
+    return mission_from_data(base)
+
+
+def instrument(host: FleetHost, sent: list[int]) -> None:
+    """Position telemetry at POSITION_HZ on every vehicle, and every datagram counted."""
+    now = host.clock.now()
+    for sim in host.vehicles:
+        for name in ("GLOBAL_POSITION_INT", "LOCAL_POSITION_NED"):
+            sim.state = telemetry.reschedule(sim.state, msg_id(name), 1 / POSITION_HZ, now)
+        original = sim.transport.send
+
+        def counting(data: bytes, addr: Any, original: Any = original) -> None:
+            sent[0] += 1
+            original(data, addr)
+
+        sim.transport.send = counting  # type: ignore[method-assign]
+
+
+def one(n: int, seconds: float, processes: int = 1) -> dict[str, Any]:
+    """Serve N vehicles for `seconds` after a one-second warm-up; measure. With processes >
+    1 this process owns the world and the first slice, and starts the link processes."""
+    mission = grown(n)
     sinks = []
     port = 0
     for _ in range(50):  # consecutive ports, one per network
@@ -65,24 +96,36 @@ def one(n: int, seconds: float) -> dict[str, Any]:
             for s in sinks:
                 s.close()
     before = rss_kib()
-    host = FleetHost(mission, ("127.0.0.1", port), rate_hz=RATE_HZ)
+    slices = split(n, IDS_PER_NETWORK, processes)
+    listener = socket.create_server(("127.0.0.1", 0)) if processes > 1 else None
+    host = FleetHost(
+        mission, ("127.0.0.1", port), rate_hz=RATE_HZ, hosted=slices[0], world_serve=listener
+    )
     sent = [0]
+    links = []
+    if listener is not None:
+        world = listener.getsockname()[1]
+        links = [
+            subprocess.Popen(
+                [
+                    sys.executable,
+                    __file__,
+                    "--link",
+                    f"{n}:{s.start}:{s.stop}:{port}:{world}",
+                    "--seconds",
+                    str(seconds),
+                ],
+                stdout=subprocess.PIPE,
+                text=True,
+            )
+            for s in slices[1:]
+        ]
 
     async def main() -> dict[str, Any]:
         ready = asyncio.Event()
         task = asyncio.create_task(host.run(ready))
         await ready.wait()
-        now = host.clock.now()
-        for sim in host.vehicles:
-            for name in ("GLOBAL_POSITION_INT", "LOCAL_POSITION_NED"):
-                sim.state = telemetry.reschedule(sim.state, msg_id(name), 1 / POSITION_HZ, now)
-            original = sim.transport.send
-
-            def counting(data: bytes, addr: Any, original: Any = original) -> None:
-                sent[0] += 1
-                original(data, addr)
-
-            sim.transport.send = counting  # type: ignore[method-assign]
+        instrument(host, sent)
         await asyncio.sleep(1.0)
         ticks0, late0, sent0 = host.stats.ticks, host.stats.late_ticks, sent[0]
         cpu0, wall0 = time.process_time(), time.perf_counter()
@@ -91,33 +134,81 @@ def one(n: int, seconds: float) -> dict[str, Any]:
         ticks = host.stats.ticks - ticks0
         late = host.stats.late_ticks - late0
         datagrams = sent[0] - sent0
+        kib = rss_kib() - before
+        others = [json.loads(await asyncio.to_thread(_line, p)) for p in links]
         task.cancel()
         with contextlib.suppress(asyncio.CancelledError):
             await task
+        cpus = [100.0 * cpu / wall] + [o["cpu_pct"] for o in others]
         return {
             "n": n,
+            "processes": processes,
             "rate": ticks / wall,
             "late_pct": 100.0 * late / max(ticks, 1),
-            "cpu_pct": 100.0 * cpu / wall,
-            "cpu_per_vehicle_pct": 100.0 * cpu / wall / n,
-            "datagrams_s": datagrams / wall,
-            "kib_per_vehicle": (rss_kib() - before) / n,
+            "cpu_pct": sum(cpus),
+            "cpu_each": cpus,
+            "cpu_per_vehicle_pct": sum(cpus) / n,
+            "datagrams_s": (datagrams + sum(o["datagrams"] for o in others)) / wall,
+            "kib_per_vehicle": (kib + sum(o["kib"] for o in others)) / n,
         }
 
     try:
         return asyncio.run(main())
     finally:
+        for p in links:
+            p.terminate()
+            p.wait()
         for s in sinks:
             s.close()
+
+
+def _line(proc: subprocess.Popen[str]) -> str:
+    assert proc.stdout is not None
+    return proc.stdout.readline()
+
+
+def link(spec: str, seconds: float) -> None:
+    """A link process of `one`: serve slice LO:HI of N's fleet, measure the same window, print
+    its CPU, datagrams and memory as a JSON line, and serve on until terminated."""
+    n, lo, hi, port, world = (int(v) for v in spec.split(":"))
+    mission = grown(n)
+    before = rss_kib()
+    host = SliceHost(
+        mission, ("127.0.0.1", port), ("127.0.0.1", world), range(lo, hi), rate_hz=RATE_HZ
+    )
+    sent = [0]
+
+    async def main() -> None:
+        ready = asyncio.Event()
+        task = asyncio.create_task(host.run(ready))
+        await ready.wait()
+        instrument(host, sent)
+        await asyncio.sleep(1.0)
+        sent0, cpu0, wall0 = sent[0], time.process_time(), time.perf_counter()
+        await asyncio.sleep(seconds)
+        cpu, wall = time.process_time() - cpu0, time.perf_counter() - wall0
+        out = {"cpu_pct": 100.0 * cpu / wall, "datagrams": (sent[0] - sent0) * 1.0,
+               "kib": rss_kib() - before}  # fmt: skip
+        print(json.dumps(out), flush=True)
+        await task
+
+    asyncio.run(main())
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seconds", type=float, default=5.0, help="measured wall time per size")
+    parser.add_argument(
+        "--processes", type=int, default=2, help="processes of the split fleets (default 2)"
+    )
     parser.add_argument("--one", type=int, help=argparse.SUPPRESS)
+    parser.add_argument("--link", help=argparse.SUPPRESS)
     args = parser.parse_args()
+    if args.link:
+        link(args.link, args.seconds)
+        return
     if args.one:
-        print(json.dumps(one(args.one, args.seconds)))
+        print(json.dumps(one(args.one, args.seconds, args.processes)))
         return
     print(f"# sim-autopilot fleet host: physics asked {RATE_HZ:g} Hz, position telemetry "
           f"{POSITION_HZ:g} Hz, {args.seconds:g} s measured per size")  # fmt: skip
@@ -128,19 +219,36 @@ def main() -> None:
     print(header)
     print("-" * len(header))
     for n in SIZES:
-        out = subprocess.run(
-            [sys.executable, __file__, "--one", str(n), "--seconds", str(args.seconds)],
-            capture_output=True,
-            text=True,
-            check=True,
-        )
-        r = json.loads(out.stdout.strip().splitlines()[-1])
+        r = _measure(n, args.seconds, 1)
         print(
             f"{r['n']:6d} {r['rate']:8.1f} {r['late_pct']:7.1f} {r['cpu_pct']:7.1f} "
             f"{r['cpu_per_vehicle_pct']:10.3f} {r['datagrams_s']:12.0f} {r['kib_per_vehicle']:8.1f}"
         )
     print(f"target: 1000 vehicles on one core (CPU % <= 100) keeping {RATE_HZ:g} ticks/s, "
           "<= 50 KiB per vehicle")  # fmt: skip
+    print(f"\n# the same fleets over {args.processes} processes (world + first slice, links)")
+    header = (
+        f"{'N':>6} {'ticks/s':>8} {'late %':>7} {'CPU % per process':>20} "
+        f"{'datagrams/s':>12} {'KiB/veh':>8}"
+    )
+    print(header)
+    print("-" * len(header))
+    for n in SPLIT_SIZES:
+        r = _measure(n, args.seconds, args.processes)
+        each = " + ".join(f"{c:.0f}" for c in r["cpu_each"])
+        print(
+            f"{r['n']:6d} {r['rate']:8.1f} {r['late_pct']:7.1f} {each:>20} "
+            f"{r['datagrams_s']:12.0f} {r['kib_per_vehicle']:8.1f}"
+        )
+    print(f"target (issue 15): {RATE_HZ:g} ticks/s at N = 1000, <= 50 KiB per vehicle")
+
+
+def _measure(n: int, seconds: float, processes: int) -> dict[str, Any]:
+    cmd = [sys.executable, __file__, "--one", str(n), "--seconds", str(seconds),
+           "--processes", str(processes)]  # fmt: skip
+    out = subprocess.run(cmd, capture_output=True, text=True, check=True)
+    result: dict[str, Any] = json.loads(out.stdout.strip().splitlines()[-1])
+    return result
 
 
 if __name__ == "__main__":
