@@ -1,5 +1,7 @@
 """The simulated world of a mission: every fleet UAV a MAVLink vehicle with its own UDP socket and
-system id, the predators and the target flown by the model core, all in one asyncio process.
+system id, the predators and the target flown by the model core, in one asyncio process; or
+the world and the first slice of the fleet here, the rest served by link processes
+(sim_autopilot.slicehost) that exchange each physics tick with this one (sim_autopilot.worldlink).
 
 Physics is the core's `world.advance`, the single definition of the world: the fleet's (u1, u2)
 come from each vehicle's flight mode (its offboard setpoints in OFFBOARD), the predators and the
@@ -13,12 +15,13 @@ networks, each with its own id space. Network k sends to the --connect port + k.
 
 All time comes from one Clock (swarmd.clock), which may run faster than the wall clock:
 physics, telemetry, timeouts and time_boot_ms are simulated seconds. The mission starts when
-the first vehicle of the fleet enters OFFBOARD: the mission's faults (sim_autopilot.faults) are
-timed from then, and so is the world's own clock. Before it the predators and the target are
-held at their initial poses (advanced with no speed and no disturbance, their state kept, and
-no catch counted), so that from mission time 0 they fly as the offline simulator flies them;
-the fleet's vehicles move as their flight modes say (arming, taking off) from the start. The
-mission's faults, and the command line's from the start, are applied to the vehicles' sockets,
+the first vehicle of the fleet enters OFFBOARD (one of another process's: at the next tick):
+the mission's faults (sim_autopilot.faults) are timed from then, and so is the world's clock.
+Before it the predators and the target are held at their initial poses (advanced with no
+speed and no disturbance, their state kept, and no catch counted), so that from mission time 0
+they fly as the offline simulator flies them; the fleet's vehicles move as their flight modes
+say (arming, taking off) from the start. The mission's faults, and the command line's from the
+start, are applied to the vehicles' sockets,
 the vehicles and the world at every physics tick (sim_autopilot.injection).
 
 The world's compiled step is compiled (or loaded from the disk cache) before any vehicle's
