@@ -32,10 +32,11 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import functools
 import logging
 import math
 import socket
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field, replace
 
 import numpy as np
@@ -59,6 +60,9 @@ from swarmd.daemon.demo import FLEET_READY
 from swarmd.mission import Mission, fleet_poses, predator_poses, target_pose, world_params
 
 log = logging.getLogger(__name__)
+
+Catches = npt.NDArray[np.int32]  # per fleet vehicle: the predator that caught it, or -1
+Rows = npt.NDArray[np.float64]  # threats as rows (icao, x, y, vx, vy): sim_autopilot.worldlink
 
 # A vehicle reports the predators it senses once per mission dt, the rate at which the paper's
 # fleet senses them (with 0.5 s between reports, live evasions started late enough to differ
@@ -267,8 +271,13 @@ class FleetHost:
             now = clock.now()
             tick = self.stats.ticks + 1
             remote = await self.server.exchange(tick, self.mission_time(now))
-            caught, contacts = self.step(now, [(range(p.lo, p.hi), c) for p, c in remote])
-            self.server.publish(tick, self.world.fleet_pose, caught, contacts)
+            publish = functools.partial(self._publish_remote, tick)
+            self.step(now, [(range(p.lo, p.hi), c) for p, c in remote], publish)
+
+    def _publish_remote(self, tick: int, caught: Catches, rows: Rows | None) -> None:
+        """The world's outcome of `tick` to the link processes."""
+        if self.server is not None:
+            self.server.publish(tick, self.world.fleet_pose, caught, rows)
 
     def mission_time(self, now: float) -> float | None:
         """Mission seconds at clock time `now`: since the first vehicle entered OFFBOARD."""
@@ -328,12 +337,17 @@ class FleetHost:
         return commands, airborne
 
     def step(
-        self, now: float, remote: Sequence[tuple[range, worldlink.Commands]] = ()
-    ) -> tuple[npt.NDArray[np.int32], npt.NDArray[np.float64] | None]:
+        self,
+        now: float,
+        remote: Sequence[tuple[range, worldlink.Commands]] = (),
+        publish: Callable[[Catches, Rows | None], None] | None = None,
+    ) -> tuple[Catches, Rows | None]:
         """One physics tick of the whole world, then each vehicle's transitions and streams;
         the links silent at `now` first. `remote`: the commands of the slices other processes
-        serve, with their world edits (deaths, boots). Returns who was caught by which
-        predator (-1: not caught) and the threats to report now (None: none due), for them."""
+        serve, with their world edits (deaths, boots); `publish` is given, as soon as the
+        world has stepped (before this process's vehicles send their streams, so that the
+        other processes send theirs meanwhile), who was caught by which predator (-1: not
+        caught) and the threats to report now (None: none due); so is the return value."""
         if self.faults:
             self._apply_faults(now)
         dt = self.dt
@@ -385,10 +399,13 @@ class FleetHost:
             if with_target:
                 self._next_target = now + TARGET_PERIOD
             contacts = self.threats(dt, with_target)
+        rows = None if contacts is None else contacts_array(contacts)
+        if publish is not None:
+            publish(catches, rows)
         self.apply(now, self.world.fleet_pose[here], catches[here], contacts, commands)
         self._pred_prev = self.world.adversaries.pred_pose[:, :2].copy()
         self._target_prev = self.world.adversaries.target_pose[:2].copy()
-        return catches, None if contacts is None else contacts_array(contacts)
+        return catches, rows
 
     def apply(
         self,
