@@ -126,7 +126,20 @@ def one(n: int, seconds: float, processes: int = 1) -> dict[str, Any]:
         task = asyncio.create_task(host.run(ready))
         await ready.wait()
         instrument(host, sent)
+        waited = [0.0]
+        if host.server is not None:  # the world's wall time spent waiting for the links' answers
+            exchange = host.server.exchange
+
+            async def timed(tick: int, t: float | None) -> Any:
+                start = time.perf_counter()
+                try:
+                    return await exchange(tick, t)
+                finally:
+                    waited[0] += time.perf_counter() - start
+
+            host.server.exchange = timed  # type: ignore[method-assign]
         await asyncio.sleep(1.0)
+        waited0 = waited[0]
         ticks0, late0, sent0 = host.stats.ticks, host.stats.late_ticks, sent[0]
         cpu0, wall0 = time.process_time(), time.perf_counter()
         await asyncio.sleep(seconds)
@@ -150,6 +163,7 @@ def one(n: int, seconds: float, processes: int = 1) -> dict[str, Any]:
             "cpu_per_vehicle_pct": sum(cpus) / n,
             "datagrams_s": (datagrams + sum(o["datagrams"] for o in others)) / wall,
             "kib_per_vehicle": (kib + sum(o["kib"] for o in others)) / n,
+            "wait_pct": 100.0 * (waited[0] - waited0) / wall,
         }
 
     try:
@@ -229,7 +243,7 @@ def main() -> None:
     print(f"\n# the same fleets over {args.processes} processes (world + first slice, links)")
     header = (
         f"{'N':>6} {'ticks/s':>8} {'late %':>7} {'CPU % per process':>20} "
-        f"{'datagrams/s':>12} {'KiB/veh':>8}"
+        f"{'datagrams/s':>12} {'KiB/veh':>8} {'wait %':>7}"
     )
     print(header)
     print("-" * len(header))
@@ -238,8 +252,9 @@ def main() -> None:
         each = " + ".join(f"{c:.0f}" for c in r["cpu_each"])
         print(
             f"{r['n']:6d} {r['rate']:8.1f} {r['late_pct']:7.1f} {each:>20} "
-            f"{r['datagrams_s']:12.0f} {r['kib_per_vehicle']:8.1f}"
+            f"{r['datagrams_s']:12.0f} {r['kib_per_vehicle']:8.1f} {r['wait_pct']:7.1f}"
         )
+    print("wait %: the world's wall time waiting for the link processes' commands")
     print(f"target (issue 15): {RATE_HZ:g} ticks/s at N = 1000, <= 50 KiB per vehicle")
 
 
