@@ -7,8 +7,11 @@ messages (GLOBAL_POSITION_INT, LOCAL_POSITION_NED) raised to 10 Hz, into sink so
 reads (the kernel drops what overflows; the sending is what costs). Reported: the physics rate
 kept against the one asked for, late ticks, CPU per vehicle (process time over wall time, one
 core = 100 %), datagrams per second, and resident memory per vehicle (RSS growth from before
-the host was built, over N). Target (issue 3): 1000 vehicles on one core at 10 Hz position
-telemetry, <= 50 KiB per vehicle. Run: `.venv/bin/python benchmarks/sim_fleet.py [--seconds S]`.
+the host was built, over N; that growth includes what every fleet loads once, the compiled
+laws, so the figure to hold to the target is the marginal one printed under the table: the
+growth from the smallest fleet to the largest over the vehicles added). Target (issue 3): 1000
+vehicles on one core at 10 Hz position telemetry, <= 50 KiB per vehicle.
+Run: `.venv/bin/python benchmarks/sim_fleet.py [--seconds S]`.
 
 Then the same fleets split over K processes (`--processes K`, default 2, as `sim-autopilot
 --processes K` splits them: the world's process serves the first slice and steps the physics,
@@ -232,12 +235,18 @@ def main() -> None:
     )
     print(header)
     print("-" * len(header))
+    grown: dict[int, float] = {}
     for n in SIZES:
         r = _measure(n, args.seconds, 1)
+        grown[n] = r["kib_per_vehicle"] * n
         print(
             f"{r['n']:6d} {r['rate']:8.1f} {r['late_pct']:7.1f} {r['cpu_pct']:7.1f} "
             f"{r['cpu_per_vehicle_pct']:10.3f} {r['datagrams_s']:12.0f} {r['kib_per_vehicle']:8.1f}"
         )
+    lo, hi = min(grown), max(grown)
+    if hi > lo:  # the growth over N includes what any fleet loads once (the compiled laws)
+        marginal = (grown[hi] - grown[lo]) / (hi - lo)
+        print(f"memory per vehicle, marginal (N = {lo} -> {hi}): {marginal:.1f} KiB")
     print(f"target: 1000 vehicles on one core (CPU % <= 100) keeping {RATE_HZ:g} ticks/s, "
           "<= 50 KiB per vehicle")  # fmt: skip
     print(f"\n# the same fleets over {args.processes} processes (world + first slice, links)")
