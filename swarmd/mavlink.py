@@ -39,6 +39,7 @@ __all__ = [
     "signed",
     "text",
     "velocity_setpoint",
+    "wire_layout",
 ]
 
 Field = int | float | str | bytes | Sequence[int] | Sequence[float]
@@ -57,6 +58,27 @@ def build(name: str, /, **fields: Field) -> Message:
     cls = getattr(dialect, f"MAVLink_{name.lower()}_message")
     args = {k: v.encode("ascii", "replace") if isinstance(v, str) else v for k, v in fields.items()}
     return cast(Message, cls(**args))
+
+
+@dataclass(frozen=True, slots=True)
+class WireLayout:
+    """How pymavlink's dialect lays out a message's payload (for the bulk path, mavlink_bulk.py)."""
+
+    msgid: int
+    crc_extra: int
+    unpack_format: str  # struct format of the whole payload, wire order
+    fieldnames: tuple[str, ...]  # declaration order
+    orders: tuple[int, ...]  # orders[k]: the wire position of fieldnames[k]
+    size: int  # bytes of the whole payload
+
+
+def wire_layout(name: str) -> WireLayout:
+    """The payload layout of message type `name`, as pymavlink's generated dialect has it."""
+    cls = getattr(dialect, f"MAVLink_{name.lower()}_message")
+    return WireLayout(
+        int(cls.id), int(cls.crc_extra), str(cls.unpacker.format), tuple(cls.fieldnames),
+        tuple(int(k) for k in cls.orders), int(cls.unpacker.size),
+    )  # fmt: skip
 
 
 def msg_id(name: str) -> int:
@@ -248,6 +270,28 @@ class Codec:
         return self._mav.signing.secret_key is not None
 
     @property
+    def key(self) -> bytes | None:
+        """The signing key, None on an unsigned link."""
+        key = self._mav.signing.secret_key
+        return None if key is None else bytes(key)
+
+    @property
+    def stream_timestamps(self) -> dict[tuple[int, int, int], int]:
+        """The newest verified timestamp of each signing stream (link id, system, component):
+        pymavlink's own table, which the bulk path (mavlink_bulk.py) reads and moves on too."""
+        return cast(dict[tuple[int, int, int], int], self._mav.signing.stream_timestamps)
+
+    @property
+    def signing_timestamp(self) -> int:
+        """The signing clock (10 us units since 2015): the next frame sent is stamped with it;
+        a frame received verified moves it on to its own timestamp if newer."""
+        return int(self._mav.signing.timestamp)
+
+    @signing_timestamp.setter
+    def signing_timestamp(self, value: int) -> None:
+        self._mav.signing.timestamp = value
+
+    @property
     def sysid(self) -> int:
         return int(self._mav.srcSystem)
 
@@ -273,25 +317,18 @@ class Codec:
         """SET_POSITION_TARGET_LOCAL_NED frames, body frame, velocity + yaw rate (type_mask
         1479), one per target system, as `encode` would make them one by one (the tests hold
         the bytes equal) but built for the whole fleet at once: at hundreds of vehicles per
-        tick, pymavlink's per-message packing is most of the daemon's latency. Signed links
-        go through `encode`, whose signature state stays pymavlink's. `seq`: each frame's
-        sequence number (its destination's), instead of this codec's running on."""
+        tick, pymavlink's per-message packing is most of the daemon's latency. On a signed
+        link each frame is signed as pymavlink's `sign_packet` does (link id, the signing
+        clock, one tick more per frame, SHA-256 of key and frame cut to 48 bits), and the
+        clock left where pymavlink would leave it. `seq`: each frame's sequence number (its
+        destination's), instead of this codec's running on."""
         n = len(target_system)
-        if self.signed:
-            return [
-                self.encode(
-                    velocity_setpoint(
-                        int(target_system[k]), time_boot_ms, float(forward[k]),
-                        float(yaw_rate[k]), float(down[k]),
-                    ),
-                    None if seq is None else int(seq[k]),
-                )
-                for k in range(n)
-            ]  # fmt: skip
         mav = self._mav
         rows = np.zeros(n, dtype=_SETPOINT_FRAME)
+        key = self.key
         rows["stx"] = 0xFD
         rows["len"] = _SETPOINT_PAYLOAD
+        rows["incompat"] = 0 if key is None else 1  # MAVLINK_IFLAG_SIGNED
         rows["seq"] = (mav.seq + np.arange(n)) % 256 if seq is None else seq
         rows["sysid"] = mav.srcSystem
         rows["compid"] = mav.srcComponent
@@ -309,10 +346,20 @@ class Codec:
         extra = bytes([_SETPOINT_CRC_EXTRA])
         mav.seq = (mav.seq + n) % 256
         # CRC-16/MCRF4XX over header and payload, then the CRC extra, little-endian at the end.
-        return [
+        frames = [
             (f := raw[k * size : (k + 1) * size])
             + mcrf4xx(extra, mcrf4xx(f[1:])).to_bytes(2, "little")
             for k in range(n)
+        ]
+        if key is None:
+            return frames
+        signing = mav.signing
+        link, stamp = bytes([signing.link_id]), int(signing.timestamp)
+        signing.timestamp = stamp + n
+        sha = hashlib.sha256
+        return [
+            (g := f + link + (stamp + k).to_bytes(6, "little")) + sha(key + g).digest()[:6]
+            for k, f in enumerate(frames)
         ]
 
     def parse(self, datagram: bytes) -> Parsed:

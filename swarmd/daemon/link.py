@@ -7,12 +7,18 @@ in a sender's sequence as loss (one counter for everything showed MAVProxy 9.1 %
 `async with MavlinkLink(...) as link:` opens the transport; every parsed frame goes to
 `on_message(network, addr, msg)` (or `on_gcs` when a ground station sent it, forwarding the
 rest to the ground stations as a router does) and to the tlog, every frame sent too.
+
+The hot path (`attach_bulk`): a datagram from a fleet vehicle's own address holding nothing
+but its autopilot's good HEARTBEAT, ATTITUDE, GLOBAL_POSITION_INT and ADSB_VEHICLE frames
+(mavlink_bulk.py) is not parsed by pymavlink: its frames are gathered with those of the next
+such datagrams of the burst the transport read, and handed over as arrays (`on_bulk`) before
+any other datagram is handled, so that everything is still seen in the order it came.
 """
 
 from __future__ import annotations
 
 import logging
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from types import TracebackType
 
@@ -20,13 +26,17 @@ import numpy as np
 
 from swarmd import mavlink as mav
 from swarmd.clock import Clock
+from swarmd.daemon.protocol import AUTOPILOT
 from swarmd.daemon.router import Router
 from swarmd.daemon.tlog import Tlog
 from swarmd.daemon.transport import Addr, Transport
+from swarmd.mavlink_bulk import BulkDecoder, Burst, Rows
 
 log = logging.getLogger(__name__)
 
 OnMessage = Callable[[int, Addr, mav.Message], None]
+Owner = Callable[[int, Addr], tuple[int, int] | None]  # (network, addr) -> (sysid, fleet index)
+OnBulk = Callable[[Mapping[str, Rows]], None]
 
 SYSID = 255  # the ground-station id: vehicles take 1..254 of each network
 COMPID = 191  # MAV_COMP_ID_ONBOARD_COMPUTER: swarmd is a mission computer, not a GCS UI
@@ -70,10 +80,18 @@ class MavlinkLink:
         self.counts = LinkCounts()
         self.on_message: OnMessage = _ignore
         self.on_gcs: OnMessage | None = None
+        self.decoders = [BulkDecoder(codec) for codec in self.codecs]
+        self.owner: Owner | None = None
+        self.on_bulk: OnBulk | None = None
 
     def attach(self, on_message: OnMessage, on_gcs: OnMessage | None = None) -> None:
         """Who hears what comes in: the vehicles' frames, and the ground stations'."""
         self.on_message, self.on_gcs = on_message, on_gcs
+
+    def attach_bulk(self, owner: Owner, on_bulk: OnBulk) -> None:
+        """The hot path: `owner(network, addr)` says which fleet vehicle's own address `addr`
+        is ((system id, fleet index), or None), and `on_bulk` takes a burst's hot frames."""
+        self.owner, self.on_bulk = owner, on_bulk
 
     async def __aenter__(self) -> MavlinkLink:
         await self.transport.open(self.networks, self._received, self._send_error)
@@ -94,7 +112,51 @@ class MavlinkLink:
     def _send_error(self) -> None:
         self.counts.send_errors += 1
 
-    def _received(self, network: int, data: bytes, addr: Addr) -> None:
+    def _received(self, network: int, burst: list[tuple[bytes, Addr]]) -> None:
+        """A burst of datagrams read from `network`'s socket, in the order they came."""
+        owner, router = self.owner, self.router
+        if owner is None or self.on_bulk is None:
+            for data, addr in burst:
+                self._parse(network, data, addr)
+            return
+        decoder, hot = self.decoders[network], Burst()
+        tlog = self.tlog
+        stamp = self.clock.unix(self.clock.now()) if tlog is not None else 0.0
+        for data, addr in burst:
+            from_gcs = router is not None and router.is_gcs(network, addr)
+            own = None if from_gcs else owner(network, addr)
+            frames = None if own is None else decoder.scan(data, own[0], AUTOPILOT)
+            if own is None or frames is None:
+                if hot.frames:
+                    self._flush(hot)
+                    hot = Burst()
+                self._parse(network, data, addr)
+                continue
+            self.counts.datagrams_in += 1
+            self.counts.frames_in += len(frames)
+            hot.add(own[1], frames)
+            if tlog is not None:
+                for frame in frames:
+                    tlog.write(frame[3], stamp)
+            if router is not None:
+                forward = router.endpoints(network)
+                for gcs in forward:
+                    self._sendto(network, data, gcs)
+                router.frames_to_gcs += len(frames) * len(forward)
+        if hot.frames:
+            self._flush(hot)
+
+    def _flush(self, hot: Burst) -> None:
+        assert self.on_bulk is not None
+        try:
+            self.on_bulk(hot.rows())
+        except Exception:  # a trust boundary: no frame may stop the daemon
+            self.counts.handler_errors += 1
+            if self.counts.handler_errors == 1:
+                log.exception("handling a burst of %d hot frames failed (counted)", hot.frames)
+
+    def _parse(self, network: int, data: bytes, addr: Addr) -> None:
+        """One datagram through pymavlink (the full path)."""
         self.counts.datagrams_in += 1
         parsed = self.codecs[network].parse(data)
         self.counts.parse_errors += parsed.errors

@@ -1,6 +1,8 @@
 """Where swarmd's MAVLink datagrams go: the one seam between the link (codecs, routing, tlog,
 link.py) and the wire. `UdpTransport` is one UDP socket per MAVLink network (network k on the
-base port + k); `MemoryTransport` keeps every datagram in memory and hands it to a peer (a
+base port + k), read in bursts: on readiness, every datagram waiting (up to MAX_BURST) is read
+and handed over at once, rather than one per turn of the event loop; `MemoryTransport` keeps
+every datagram in memory and hands it to a peer (a
 simulated fleet in the tests), so the whole daemon runs without a socket.
 
 A transport moves bytes only: it never parses, encodes or routes."""
@@ -8,9 +10,9 @@ A transport moves bytes only: it never parses, encodes or routes."""
 from __future__ import annotations
 
 import asyncio
-import functools
 import logging
 import socket
+from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Protocol
@@ -20,11 +22,13 @@ from swarmd.errors import LinkError
 log = logging.getLogger(__name__)
 
 Addr = tuple[str, int]
-Receive = Callable[[int, bytes, Addr], None]  # (network, datagram, sender)
-"""What a transport calls with every datagram it receives."""
+Receive = Callable[[int, list[tuple[bytes, Addr]]], None]  # (network, [(datagram, sender)])
+"""What a transport calls with the datagrams it receives, a burst at a time, in order."""
 OnSendError = Callable[[], None]
 
 RECEIVE_BUFFER = 4 << 20  # bytes: a whole fleet's telemetry burst of one physics tick
+MAX_BURST = 1024  # datagrams read at most per readiness: the loop's other work waits no longer
+MAX_DATAGRAM = 65535
 
 
 class Transport(Protocol):
@@ -57,18 +61,64 @@ def _grow_receive_buffer(sock: socket.socket) -> None:
         log.info("UDP receive buffer %d bytes (net.core.rmem_max caps it)", got)
 
 
-class _Protocol(asyncio.DatagramProtocol):
-    def __init__(self, receive: Receive, on_error: OnSendError, network: int) -> None:
+class _Socket:
+    """One network's socket: read in bursts, sent to directly, a buffered send queued when the
+    kernel's buffer is full and flushed when it drains."""
+
+    def __init__(self, sock: socket.socket, network: int, receive: Receive, on_error: OnSendError):
+        self.sock = sock
+        self.network = network
         self.receive = receive
         self.on_error = on_error
-        self.network = network
+        self.queue: deque[tuple[bytes, Addr]] = deque()
+        self.loop = asyncio.get_running_loop()
+        self.loop.add_reader(sock.fileno(), self._readable)
 
-    def datagram_received(self, data: bytes, addr: tuple[str | int, ...]) -> None:
-        self.receive(self.network, data, (str(addr[0]), int(addr[1])))
+    def _readable(self) -> None:
+        recv, burst = self.sock.recvfrom, []
+        for _ in range(MAX_BURST):
+            try:
+                data, addr = recv(MAX_DATAGRAM)
+            except (BlockingIOError, InterruptedError):
+                break
+            except OSError:  # ICMP unreachable from a vehicle that went away: UDP is fire
+                self.on_error()  # and forget
+                continue
+            burst.append((data, (str(addr[0]), int(addr[1]))))
+        if burst:
+            self.receive(self.network, burst)
 
-    def error_received(self, exc: Exception) -> None:
-        del exc  # ICMP unreachable from a vehicle that went away: UDP is fire and forget
-        self.on_error()
+    def send_buffered(self, data: bytes, addr: Addr) -> None:
+        if not self.queue:
+            try:
+                self.sock.sendto(data, addr)
+            except (BlockingIOError, InterruptedError):
+                self.loop.add_writer(self.sock.fileno(), self._writable)
+            except OSError:
+                self.on_error()
+                return
+            else:
+                return
+        self.queue.append((data, addr))
+
+    def _writable(self) -> None:
+        while self.queue:
+            data, addr = self.queue[0]
+            try:
+                self.sock.sendto(data, addr)
+            except (BlockingIOError, InterruptedError):
+                return
+            except OSError:
+                self.on_error()
+            self.queue.popleft()
+        self.loop.remove_writer(self.sock.fileno())
+
+    def close(self) -> None:
+        fd = self.sock.fileno()
+        if fd >= 0:
+            self.loop.remove_reader(fd)
+            self.loop.remove_writer(fd)
+        self.sock.close()
 
 
 class UdpTransport:
@@ -76,11 +126,10 @@ class UdpTransport:
 
     def __init__(self, listen: Addr) -> None:
         self.listen = listen
-        self._transports: list[asyncio.DatagramTransport] = []
-        self._socks: list[socket.socket] = []  # the transports' sockets, for direct sends
+        self._open: list[_Socket] = []
+        self._socks: list[socket.socket] = []  # every socket made, for direct sends
 
     async def open(self, networks: int, receive: Receive, on_error: OnSendError) -> None:
-        loop = asyncio.get_running_loop()
         host, port = self.listen
         try:
             for k in range(networks):
@@ -89,32 +138,29 @@ class UdpTransport:
                 sock.setblocking(False)
                 _grow_receive_buffer(sock)
                 sock.bind((host, port + k))
-                transport, _ = await loop.create_datagram_endpoint(
-                    functools.partial(_Protocol, receive, on_error, k), sock=sock
-                )
-                self._transports.append(transport)
+                self._open.append(_Socket(sock, k, receive, on_error))
         except OSError as exc:
             self.close()
-            where = f"udp:{host}:{port + len(self._transports)}"
+            where = f"udp:{host}:{port + len(self._open)}"
             raise LinkError(f"--listen: cannot bind {where}: {exc.strerror}") from None
 
     def close(self) -> None:
-        for transport in self._transports:
-            transport.close()
-        for sock in self._socks[len(self._transports) :]:
-            sock.close()  # bound but never handed to a transport
-        self._transports = []
+        for s in self._open:
+            s.close()
+        for sock in self._socks[len(self._open) :]:
+            sock.close()  # bound but never read
+        self._open = []
         self._socks = []
 
     @property
     def ports(self) -> list[int]:
-        return [int(t.get_extra_info("sockname")[1]) for t in self._transports]
+        return [int(s.sock.getsockname()[1]) for s in self._open]
 
     def sendto(self, network: int, data: bytes, addr: Addr, *, buffered: bool = False) -> bool:
-        if network >= len(self._transports):
+        if network >= len(self._open):
             return False
         if buffered:
-            self._transports[network].sendto(data, addr)
+            self._open[network].send_buffered(data, addr)
             return True
         try:  # straight to the socket: a tick's setpoints are hundreds of datagrams
             self._socks[network].sendto(data, addr)
@@ -123,7 +169,7 @@ class UdpTransport:
         return True
 
     def send_batch(self, network: int, frames: list[bytes], addrs: list[Addr]) -> int:
-        if network >= len(self._transports):
+        if network >= len(self._open):
             return len(frames)
         send = self._socks[network].sendto
         dropped = 0
@@ -189,4 +235,9 @@ class MemoryTransport:
         """A datagram arriving at swarmd's port of `network` from `addr` (dropped when the
         transport is not open, as a closed socket drops it)."""
         if self._receive is not None:
-            self._receive(network, data, addr)
+            self._receive(network, [(data, addr)])
+
+    def inject_burst(self, network: int, burst: list[tuple[bytes, Addr]]) -> None:
+        """Datagrams arriving together, read in one burst (as UdpTransport reads them)."""
+        if self._receive is not None:
+            self._receive(network, burst)

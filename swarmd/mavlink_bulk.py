@@ -1,0 +1,193 @@
+"""The MAVLink hot path in bulk: the frames every vehicle sends every tick (HEARTBEAT, ATTITUDE,
+GLOBAL_POSITION_INT, ADSB_VEHICLE) found in a datagram and decoded into numpy structured arrays,
+without one pymavlink object per frame; everything else stays pymavlink's (mavlink.py).
+
+A datagram is taken here only if it is nothing but well-formed MAVLink 2 frames of those types
+from the one sender expected: the frame marker, the length, the CRC with the message's CRC
+extra, and with signing on the signature and its timestamp, checked as pymavlink's
+`MAVLink.decode` and `check_signature` do (mavlink.py's `_verified_first`: a stream's
+timestamp moves on verified frames only). Anything else (another type, MAVLink 1, a bad CRC, a
+wrong or missing signature, a replay, garbage, a truncated tail, another sender) makes the
+whole datagram `None`: the caller hands it to `Codec.parse` unchanged, which counts and refuses
+exactly what pymavlink refuses. The signing state is the codec's own (one per MAVLink network),
+so the two paths share every stream's timestamps.
+
+The payload dtypes are made from the dialect's own unpack formats and field orders, so the wire
+layout is written once, in pymavlink's generated dialect.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import re
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from fastcrc.crc16 import mcrf4xx
+
+from swarmd import mavlink as mav
+
+__all__ = ["HOT", "BulkDecoder", "Burst", "Rows", "payload_dtype"]
+
+HOT = ("HEARTBEAT", "ATTITUDE", "GLOBAL_POSITION_INT", "ADSB_VEHICLE")
+_STX = 0xFD  # MAVLink 2
+_SIGNED = 0x01  # MAVLINK_IFLAG_SIGNED
+_HEADER = 10
+_SIGNATURE = 13  # link id, 6-byte timestamp, 6-byte signature
+_NEW_STREAM_SLACK = 6000 * 1000  # pymavlink: a new stream may be a minute behind, 10 us units
+
+_NUMPY = {"B": "u1", "b": "i1", "H": "<u2", "h": "<i2", "I": "<u4", "i": "<i4", "Q": "<u8",
+          "q": "<i8", "f": "<f4", "d": "<f8", "c": "S1"}  # fmt: skip
+
+
+def payload_dtype(name: str) -> np.dtype[Any]:
+    """The numpy dtype of message `name`'s payload in wire order (fields by size, as MAVLink 2
+    lays them out), from pymavlink's unpack format and field order for it."""
+    layout = mav.wire_layout(name)
+    items = re.findall(r"(\d*)([a-zA-Z])", layout.unpack_format.lstrip("<"))
+    at_wire = {pos: layout.fieldnames[k] for k, pos in enumerate(layout.orders)}
+    fields: list[tuple[Any, ...]] = []
+    for j, (count, code) in enumerate(items):
+        if code == "s":
+            fields.append((at_wire[j], f"S{count or 1}"))
+        elif count and int(count) > 1:
+            fields.append((at_wire[j], _NUMPY[code], (int(count),)))
+        else:
+            fields.append((at_wire[j], _NUMPY[code]))
+    dtype = np.dtype(fields)
+    if dtype.itemsize != layout.size:  # the layout is pymavlink's, or nothing
+        raise AssertionError(f"{name}: dtype of {dtype.itemsize} bytes for {layout.size}")
+    return dtype
+
+
+@dataclass(frozen=True, slots=True)
+class _Kind:
+    name: str
+    crc_extra: bytes
+    size: int  # the full payload (MAVLink 2 may send it with its trailing zeros cut)
+    dtype: np.dtype[Any]
+    unsigned_ok: bool  # taken unsigned with signing on (mav.UNSIGNED_ALLOWED)
+
+
+_KINDS = {
+    mav.msg_id(name): _Kind(
+        name,
+        bytes([mav.wire_layout(name).crc_extra]),
+        payload_dtype(name).itemsize,
+        payload_dtype(name),
+        name in mav.UNSIGNED_ALLOWED,
+    )
+    for name in HOT
+}
+
+Frame = tuple[int, bytes, bool, bytes]  # (msgid, payload zero-padded to full size, signed, frame)
+
+
+class BulkDecoder:
+    """The hot frames of one MAVLink network's datagrams, checked with its codec's key and
+    signing streams."""
+
+    def __init__(self, codec: mav.Codec) -> None:
+        self.codec = codec
+
+    def scan(self, data: bytes, sysid: int, compid: int) -> list[Frame] | None:  # noqa: PLR0911
+        """Every frame of `data`, if it holds one or more good hot frames from (sysid, compid)
+        and nothing else; None otherwise (then nothing of it was taken: the signing streams
+        are unchanged). One return per reason a frame is not the hot path's."""
+        key = self.codec.key
+        stamps: dict[tuple[int, int, int], int] = {}  # this datagram's, committed at the end
+        clock = self.codec.signing_timestamp if key is not None else 0
+        kinds = _KINDS
+        out: list[Frame] = []
+        pos, end = 0, len(data)
+        while pos < end:
+            if end - pos < _HEADER + 2 or data[pos] != _STX:
+                return None
+            plen, incompat = data[pos + 1], data[pos + 2]
+            if incompat & ~_SIGNED or data[pos + 5] != sysid or data[pos + 6] != compid:
+                return None
+            msgid = data[pos + 7] | data[pos + 8] << 8 | data[pos + 9] << 16
+            kind = kinds.get(msgid)
+            if kind is None:
+                return None
+            body = pos + _HEADER + plen
+            stop = body + 2 + (_SIGNATURE if incompat else 0)
+            if stop > end:
+                return None
+            crc = mcrf4xx(kind.crc_extra, mcrf4xx(data[pos + 1 : body]))
+            if crc != data[body] | data[body + 1] << 8:
+                return None
+            signed = False
+            if key is not None:
+                if incompat:
+                    stream = (data[body + 2], sysid, compid)
+                    stamp = int.from_bytes(data[body + 3 : body + 9], "little")
+                    last = stamps.get(stream)
+                    if last is None:
+                        last = self.codec.stream_timestamps.get(stream)
+                    if last is not None:
+                        if stamp <= last:
+                            return None  # a replay: pymavlink refuses it (or takes it unsigned)
+                    elif stamp + _NEW_STREAM_SLACK < clock:
+                        return None
+                    digest = hashlib.sha256(key + data[pos : stop - 6]).digest()
+                    if digest[:6] != data[stop - 6 : stop]:
+                        return None
+                    stamps[stream] = stamp
+                    clock = max(clock, stamp)
+                    signed = True
+                elif not kind.unsigned_ok:
+                    return None
+            payload = data[pos + _HEADER : body]
+            if plen < kind.size:
+                payload += bytes(kind.size - plen)
+            elif plen > kind.size:
+                payload = payload[: kind.size]  # extensions this dialect has not: pymavlink's cut
+            out.append((msgid, payload, signed, data[pos:stop]))
+            pos = stop
+        if stamps:
+            self.codec.stream_timestamps.update(stamps)
+            self.codec.signing_timestamp = clock
+        return out or None
+
+
+@dataclass(frozen=True, slots=True)
+class Rows:
+    """One hot message type's frames of a burst: their fields, who sent each (a fleet index)
+    and whether its signature verified."""
+
+    fields: np.ndarray  # structured, payload_dtype(name)
+    index: np.ndarray  # int64, the sender's fleet index
+    signed: np.ndarray  # bool
+
+
+class Burst:
+    """The hot frames of consecutive datagrams, gathered per type until `rows()`."""
+
+    def __init__(self) -> None:
+        self._payloads: dict[int, list[bytes]] = {k: [] for k in _KINDS}
+        self._index: dict[int, list[int]] = {k: [] for k in _KINDS}
+        self._signed: dict[int, list[bool]] = {k: [] for k in _KINDS}
+        self.frames = 0
+
+    def add(self, index: int, frames: list[Frame]) -> None:
+        """The frames of one datagram from fleet vehicle `index`."""
+        for msgid, payload, signed, _ in frames:
+            self._payloads[msgid].append(payload)
+            self._index[msgid].append(index)
+            self._signed[msgid].append(signed)
+        self.frames += len(frames)
+
+    def rows(self) -> dict[str, Rows]:
+        """Per type name, its frames in arrival order (types with none are left out)."""
+        out: dict[str, Rows] = {}
+        for msgid, kind in _KINDS.items():
+            payloads = self._payloads[msgid]
+            if payloads:
+                out[kind.name] = Rows(
+                    np.frombuffer(b"".join(payloads), dtype=kind.dtype),
+                    np.array(self._index[msgid], dtype=np.int64),
+                    np.array(self._signed[msgid], dtype=bool),
+                )
+        return out
