@@ -6,8 +6,11 @@ Daemon on loopback. Once the mission has started (every vehicle in OFFBOARD), th
 loop is measured for `--seconds` of wall time: late ticks (setpoints out more than a tenth of
 a period after the deadline), tick latency (newest telemetry read to the last setpoint sent)
 p50 / p99, and the CPU of swarmd and of the simulator (process time over wall time; one core
-= 100 %). The mission is then stopped with a hold. Targets (issue 4) at N = 254: < 0.1 % late
-ticks, p99 <= 5 ms.
+= 100 %). The mission is then stopped with a hold. Targets: issue 4 at N = 254, < 0.1 % late
+ticks and p99 <= 5 ms; issue 15 at N = 1000 (4 MAVLink networks), < 0.5 % late ticks, p99 <=
+10 ms, swarmd <= 60 % of a core. A fleet whose mission has not started within
+`--start-timeout` (the simulator cannot keep up) is reported as such, with how many vehicles
+swarmd heard, instead of waiting for ever.
 
 On a machine with two cores or more each process gets a core of its own (sched_setaffinity:
 swarmd on CPU 0, the simulator on CPU 1), as they would have on separate machines in the field;
@@ -21,6 +24,7 @@ from __future__ import annotations
 import argparse
 import asyncio
 import json
+import math
 import os
 import subprocess
 import sys
@@ -34,9 +38,11 @@ from swarmd.daemon.demo import free_ports, stop_fleet
 from swarmd.daemon.settings import Settings
 from swarmd.mission import load_mission, mission_from_data
 
-SIZES = [25, 100, 254]
-TARGET_LATE_PCT = 0.1
-TARGET_P99_MS = 5.0
+SIZES = [25, 254, 508, 1000]
+TARGETS = {  # N: (late %, p99 ms, swarmd CPU %), below which the size is on target
+    254: (0.1, 5.0, math.inf),
+    1000: (0.5, 10.0, 60.0),
+}
 ROOT = Path(__file__).resolve().parents[1]
 
 
@@ -51,7 +57,7 @@ def pinned() -> bool:
     return len(os.sched_getaffinity(0)) >= 2
 
 
-def one(n: int, seconds: float, pin: bool) -> dict[str, Any]:
+def one(n: int, seconds: float, pin: bool, start_timeout: float) -> dict[str, Any]:
     data = load_mission(ROOT / "missions" / "attack.json").model_dump(mode="json")
     data["fleet"]["count"] = n
     data["fleet"]["altitude"] = 5.0  # a short climb: the loop is what is measured
@@ -77,17 +83,26 @@ def one(n: int, seconds: float, pin: bool) -> dict[str, Any]:
             os.sched_setaffinity(0, {cpus[0]})
             os.sched_setaffinity(sim.pid, {cpus[1]})
         try:
-            return asyncio.run(_measure(mission, port, sim.pid, n, seconds))
+            return asyncio.run(_measure(mission, port, sim.pid, n, seconds, start_timeout))
         finally:
             stop_fleet(sim)
 
 
-async def _measure(mission: Any, port: int, pid: int, n: int, seconds: float) -> dict[str, Any]:
+async def _measure(
+    mission: Any, port: int, pid: int, n: int, seconds: float, start_timeout: float
+) -> dict[str, Any]:
     daemon = Daemon(Settings(mission, listen=("127.0.0.1", port), discovery_timeout=60.0))
     task = asyncio.create_task(daemon.run())
+    deadline = time.perf_counter() + start_timeout
     while daemon.sortie.mission_t0 is None:
         if task.done():
             task.result()
+        if time.perf_counter() > deadline:
+            heard = len(daemon.roster.candidates)
+            daemon.stop("benchmark", land=False)
+            await task
+            why = f"mission not started within {start_timeout:g} s ({heard} of {n} vehicles heard)"
+            return {"n": n, "not_started": why}
         await asyncio.sleep(0.05)
     await asyncio.sleep(1.0)  # warm-up
     t0 = daemon.sortie.timing
@@ -133,31 +148,53 @@ def main() -> None:
     parser.add_argument(
         "--shared", action="store_true", help="do not give each process a core of its own"
     )
+    parser.add_argument(
+        "--start-timeout", type=float, default=300.0, help="wall s to wait for the mission"
+    )
     parser.add_argument("--one", type=int, help=argparse.SUPPRESS)
     args = parser.parse_args()
     pin = pinned() and not args.shared
     if args.one:
-        print(json.dumps(one(args.one, args.seconds, pin)))
+        print(json.dumps(one(args.one, args.seconds, pin, args.start_timeout)))
         return
     cores = "one core each (swarmd CPU 0, simulator CPU 1)" if pin else "cores shared"
     print(f"# swarmd run on loopback, guidance at 10 Hz in real time, {args.seconds:g} s "
           f"measured per size after the fleet is in OFFBOARD; {cores}")  # fmt: skip
     header = (
         f"{'N':>5} {'flown':>6} {'ticks/s':>8} {'late %':>7} {'p50 ms':>7} {'p99 ms':>7} "
-        f"{'swarmd CPU %':>13} {'sim CPU %':>10}   target (N = 254)"
+        f"{'swarmd CPU %':>13} {'sim CPU %':>10}   target"
     )
     print(header)
     print("-" * len(header))
     for n in args.sizes:
         out = subprocess.run(
-            [sys.executable, __file__, "--one", str(n), "--seconds", str(args.seconds)]
+            [
+                sys.executable,
+                __file__,
+                "--one",
+                str(n),
+                "--seconds",
+                str(args.seconds),
+                "--start-timeout",
+                str(args.start_timeout),
+            ]
             + (["--shared"] if args.shared else []),
             capture_output=True,
             text=True,
             check=True,
         )
         r = json.loads(out.stdout.strip().splitlines()[-1])
-        target = f"late < {TARGET_LATE_PCT} %, p99 <= {TARGET_P99_MS} ms" if n == 254 else ""
+        if "not_started" in r:
+            print(f"{n:5d}   {r['not_started']}")
+            continue
+        target = ""
+        if n in TARGETS:
+            late, p99, cpu = TARGETS[n]
+            met = r["late_pct"] < late and r["p99_ms"] <= p99 and r["swarmd_cpu_pct"] <= cpu
+            target = f"late < {late} %, p99 <= {p99} ms" + (
+                f", CPU <= {cpu:g} %" if math.isfinite(cpu) else ""
+            )
+            target += " (met)" if met else " (missed)"
         print(
             f"{r['n']:5d} {r['flown']:6d} {r['rate']:8.2f} {r['late_pct']:7.2f} "
             f"{r['p50_ms']:7.2f} {r['p99_ms']:7.2f} {r['swarmd_cpu_pct']:13.1f} "
