@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import hashlib
 import re
+import struct
 from dataclasses import dataclass
 from typing import Any
 
@@ -28,7 +29,7 @@ from fastcrc.crc16 import mcrf4xx
 
 from swarmd import mavlink as mav
 
-__all__ = ["HOT", "BulkDecoder", "Burst", "Rows", "payload_dtype"]
+__all__ = ["HOT", "BulkDecoder", "Burst", "HotMessage", "Rows", "payload_dtype"]
 
 HOT = ("HEARTBEAT", "ATTITUDE", "GLOBAL_POSITION_INT", "ADSB_VEHICLE")
 _STX = 0xFD  # MAVLink 2
@@ -68,6 +69,7 @@ class _Kind:
     size: int  # the full payload (MAVLink 2 may send it with its trailing zeros cut)
     dtype: np.dtype[Any]
     unsigned_ok: bool  # taken unsigned with signing on (mav.UNSIGNED_ALLOWED)
+    unpack: struct.Struct  # the payload in wire order, for HotMessage
 
 
 _KINDS = {
@@ -77,6 +79,7 @@ _KINDS = {
         payload_dtype(name).itemsize,
         payload_dtype(name),
         name in mav.UNSIGNED_ALLOWED,
+        struct.Struct(mav.wire_layout(name).unpack_format),
     )
     for name in HOT
 }
@@ -150,6 +153,40 @@ class BulkDecoder:
             self.codec.stream_timestamps.update(stamps)
             self.codec.signing_timestamp = clock
         return out or None
+
+
+class HotMessage:
+    """One hot frame as a message (mavlink.Message and its accessors: the fields as attributes,
+    char[] cut at the first NUL as pymavlink cuts it), for a burst too small to be worth arrays:
+    the roster's own per-message handlers read it, without pymavlink's parse."""
+
+    def __init__(self, frame: Frame, sysid: int, compid: int) -> None:
+        msgid, payload, signed, raw = frame
+        kind = _KINDS[msgid]
+        values = kind.unpack.unpack(payload)
+        for name, value in zip(kind.dtype.names or (), values, strict=True):
+            setattr(self, name, value.split(b"\0", 1)[0] if isinstance(value, bytes) else value)
+        self._type, self._src, self._comp = kind.name, sysid, compid
+        self._signed, self._frame = signed, raw
+        self._names = kind.dtype.names or ()
+
+    def get_type(self) -> str:
+        return self._type
+
+    def get_srcSystem(self) -> int:  # noqa: N802 (pymavlink's name)
+        return self._src
+
+    def get_srcComponent(self) -> int:  # noqa: N802
+        return self._comp
+
+    def get_signed(self) -> bool:
+        return self._signed
+
+    def get_msgbuf(self) -> bytes:
+        return self._frame
+
+    def get_fieldnames(self) -> tuple[str, ...]:
+        return self._names
 
 
 @dataclass(frozen=True, slots=True)

@@ -12,7 +12,10 @@ The hot path (`attach_bulk`): a datagram from a fleet vehicle's own address hold
 but its autopilot's good HEARTBEAT, ATTITUDE, GLOBAL_POSITION_INT and ADSB_VEHICLE frames
 (mavlink_bulk.py) is not parsed by pymavlink: its frames are gathered with those of the next
 such datagrams of the burst the transport read, and handed over as arrays (`on_bulk`) before
-any other datagram is handled, so that everything is still seen in the order it came.
+any other datagram is handled, so that everything is still seen in the order it came. A burst
+of fewer than `small_burst` datagrams (a fleet's sends trickling in while swarmd keeps up)
+is not worth numpy's cost per call: its hot frames go to `on_message` one by one, each as a
+light HotMessage instead of a pymavlink object.
 """
 
 from __future__ import annotations
@@ -30,7 +33,7 @@ from swarmd.daemon.protocol import AUTOPILOT
 from swarmd.daemon.router import Router
 from swarmd.daemon.tlog import Tlog
 from swarmd.daemon.transport import Addr, Transport
-from swarmd.mavlink_bulk import BulkDecoder, Burst, Rows
+from swarmd.mavlink_bulk import BulkDecoder, Burst, HotMessage, Rows
 
 log = logging.getLogger(__name__)
 
@@ -38,6 +41,7 @@ OnMessage = Callable[[int, Addr, mav.Message], None]
 Owner = Callable[[int, Addr], tuple[int, int] | None]  # (network, addr) -> (sysid, fleet index)
 OnBulk = Callable[[Mapping[str, Rows]], None]
 
+SMALL_BURST = 16  # datagrams: a burst with fewer goes one message at a time (measured)
 SYSID = 255  # the ground-station id: vehicles take 1..254 of each network
 COMPID = 191  # MAV_COMP_ID_ONBOARD_COMPUTER: swarmd is a mission computer, not a GCS UI
 
@@ -83,6 +87,7 @@ class MavlinkLink:
         self.decoders = [BulkDecoder(codec) for codec in self.codecs]
         self.owner: Owner | None = None
         self.on_bulk: OnBulk | None = None
+        self.small_burst = SMALL_BURST
 
     def attach(self, on_message: OnMessage, on_gcs: OnMessage | None = None) -> None:
         """Who hears what comes in: the vehicles' frames, and the ground stations'."""
@@ -120,6 +125,7 @@ class MavlinkLink:
                 self._parse(network, data, addr)
             return
         decoder, hot = self.decoders[network], Burst()
+        arrays = len(burst) >= self.small_burst
         tlog = self.tlog
         stamp = self.clock.unix(self.clock.now()) if tlog is not None else 0.0
         for data, addr in burst:
@@ -134,7 +140,13 @@ class MavlinkLink:
                 continue
             self.counts.datagrams_in += 1
             self.counts.frames_in += len(frames)
-            hot.add(own[1], frames)
+            if arrays:
+                hot.add(own[1], frames)
+            else:
+                for frame in frames:
+                    self._handle(
+                        self.on_message, network, addr, HotMessage(frame, own[0], AUTOPILOT)
+                    )
             if tlog is not None:
                 for frame in frames:
                     tlog.write(frame[3], stamp)
@@ -145,6 +157,14 @@ class MavlinkLink:
                 router.frames_to_gcs += len(frames) * len(forward)
         if hot.frames:
             self._flush(hot)
+
+    def _handle(self, handle: OnMessage, network: int, addr: Addr, msg: mav.Message) -> None:
+        try:
+            handle(network, addr, msg)
+        except Exception:  # a trust boundary: no frame may stop the daemon
+            self.counts.handler_errors += 1
+            if self.counts.handler_errors == 1:
+                log.exception("handling %s from %s failed (counted)", msg.get_type(), addr)
 
     def _flush(self, hot: Burst) -> None:
         assert self.on_bulk is not None
@@ -176,12 +196,7 @@ class MavlinkLink:
                 if tlog is not None:
                     tlog.write(frame, stamp)
                 good.append(frame)
-            try:
-                handle(network, addr, msg)
-            except Exception:  # a trust boundary: no frame may stop the daemon
-                self.counts.handler_errors += 1
-                if self.counts.handler_errors == 1:
-                    log.exception("handling %s from %s failed (counted)", msg.get_type(), addr)
+            self._handle(handle, network, addr, msg)
         if forward and parsed.messages and router is not None:
             out = data if clean else b"".join(good)
             for gcs in forward:

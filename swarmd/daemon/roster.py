@@ -1,10 +1,12 @@
 """The fleet as swarmd hears it: discovery by heartbeat, then the newest state of each vehicle,
 kept in arrays indexed by fleet index so a tick reads the whole fleet at once.
 
-Inbound messages go through a dispatch table (`Roster.handle`). Only a vehicle's own link
-changes what swarmd believes about it: a vehicle's address is learned from an authentic frame
-(one whose signature verifies with signing on; the vehicle's own HEARTBEAT without), and
-everything its autopilot's system id sends from another address is discarded
+Inbound messages go through a dispatch table (`Roster.handle`); the hot frames of a burst
+(HEARTBEAT, ATTITUDE, GLOBAL_POSITION_INT, ADSB_VEHICLE from a fleet vehicle's own address,
+`owner`) come as arrays (`Roster.handle_bulk`, the same rules, tested equal). Only a
+vehicle's own link changes what swarmd believes about it: a vehicle's address is learned from
+an authentic frame (one whose signature verifies with signing on; the vehicle's own HEARTBEAT
+without), and everything its autopilot's system id sends from another address is discarded
 (`wrong_address`): a spoofed heartbeat neither latches termination nor changes a mode, and
 unsigned traffic (ADSB_VEHICLE, accepted unsigned as PX4 does) counts only from the known
 address, and not at all from a vehicle once it has been heard signing it (with signing on,

@@ -114,6 +114,7 @@ class _Socket:
         self.loop.remove_writer(self.sock.fileno())
 
     def close(self) -> None:
+        self._writable()  # what is still queued gets one last try
         fd = self.sock.fileno()
         if fd >= 0:
             self.loop.remove_reader(fd)

@@ -114,7 +114,9 @@ class _Senders:
         return out
 
 
-def _side(signing: bool, bulk: bool, clock: Clock) -> tuple[Roster, MavlinkLink, MemoryTransport]:
+def _side(
+    signing: bool, bulk: bool, clock: Clock, small_burst: int = 0
+) -> tuple[Roster, MavlinkLink, MemoryTransport]:
     transport = MemoryTransport()
     contacts = Contacts(2, np.zeros(2), GEO, speed=40.0)
     roster = Roster(GEO, contacts, signing=signing)
@@ -122,6 +124,7 @@ def _side(signing: bool, bulk: bool, clock: Clock) -> tuple[Roster, MavlinkLink,
     link.codecs = [mav.Codec(255, 191, key=KEY if signing else None, now=NOW)]
     link.decoders[0].codec = link.codecs[0]
     link.attach(lambda net, addr, msg: roster.handle(net, addr, msg, clock.now()))
+    link.small_burst = small_burst
     if bulk:
         link.attach_bulk(roster.owner, lambda rows: roster.handle_bulk(rows, clock.now()))
     asyncio.run(link.__aenter__())
@@ -152,11 +155,13 @@ def _equal(a: Any, b: Any) -> bool:
     return bool(a == b)
 
 
-def _fly(traffic: Any, signing: bool) -> int:
+def _fly(traffic: Any, signing: bool, small_burst: int = 0) -> int:
+    """Both paths through `traffic`; how many frames went as arrays (every burst does with
+    `small_burst` 0; bursts of fewer datagrams go as HotMessages, one by one)."""
     t = [0.0]
     clock = Clock(wall=lambda: t[0])
     full, full_link, full_tx = _side(signing, False, clock)
-    bulk, bulk_link, bulk_tx = _side(signing, True, clock)
+    bulk, bulk_link, bulk_tx = _side(signing, True, clock, small_burst)
     taken = [0]
     inner = bulk_link.on_bulk
     assert inner is not None
@@ -189,9 +194,12 @@ def _fly(traffic: Any, signing: bool) -> int:
 
 
 @settings(max_examples=150, deadline=None)
-@given(bursts(), st.booleans())
-def test_the_hot_path_leaves_the_roster_as_the_full_path_does(traffic: Any, signing: bool) -> None:
-    _fly(traffic, signing)
+@given(bursts(), st.booleans(), st.sampled_from([0, 4, 1000]))
+def test_the_hot_path_leaves_the_roster_as_the_full_path_does(
+    traffic: Any, signing: bool, small_burst: int
+) -> None:
+    """As arrays, as HotMessages, or each burst as its size decides."""
+    _fly(traffic, signing, small_burst)
 
 
 @settings(max_examples=30, deadline=None)
@@ -210,3 +218,4 @@ def test_the_fleets_own_telemetry_takes_the_hot_path() -> None:
     traffic = [([([(s, 1, pos, "signed")], "own") for s in (1, 2, 3)], 0.05)]
     assert _fly(traffic, signing=True) == 3
     assert _fly(traffic, signing=False) == 3
+    assert _fly(traffic, signing=True, small_burst=4) == 0  # one by one: 3 datagrams
