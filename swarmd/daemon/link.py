@@ -13,9 +13,9 @@ but its autopilot's good HEARTBEAT, ATTITUDE, GLOBAL_POSITION_INT and ADSB_VEHIC
 (mavlink_bulk.py) is not parsed by pymavlink: its frames are gathered with those of the next
 such datagrams of the burst the transport read, and handed over as arrays (`on_bulk`) before
 any other datagram is handled, so that everything is still seen in the order it came. A burst
-of fewer than `small_burst` datagrams (a fleet's sends trickling in while swarmd keeps up)
-is not worth numpy's cost per call: its hot frames go to `on_message` one by one, each as a
-light HotMessage instead of a pymavlink object.
+of fewer than `small_burst` datagrams (UdpTransport hands over one at a time; a burst comes
+from MemoryTransport.inject_burst) is not worth numpy's cost per call: its hot frames go to
+`on_message` one by one, each as a light HotMessage instead of a pymavlink object.
 """
 
 from __future__ import annotations

@@ -1,8 +1,6 @@
 """Where swarmd's MAVLink datagrams go: the one seam between the link (codecs, routing, tlog,
 link.py) and the wire. `UdpTransport` is one UDP socket per MAVLink network (network k on the
-base port + k), read in bursts: on readiness, every datagram waiting (up to MAX_BURST) is read
-and handed over at once, rather than one per turn of the event loop; `MemoryTransport` keeps
-every datagram in memory and hands it to a peer (a
+base port + k); `MemoryTransport` keeps every datagram in memory and hands it to a peer (a
 simulated fleet in the tests), so the whole daemon runs without a socket.
 
 A transport moves bytes only: it never parses, encodes or routes."""
@@ -10,9 +8,9 @@ A transport moves bytes only: it never parses, encodes or routes."""
 from __future__ import annotations
 
 import asyncio
+import functools
 import logging
 import socket
-from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Protocol
@@ -23,12 +21,14 @@ log = logging.getLogger(__name__)
 
 Addr = tuple[str, int]
 Receive = Callable[[int, list[tuple[bytes, Addr]]], None]  # (network, [(datagram, sender)])
-"""What a transport calls with the datagrams it receives, a burst at a time, in order."""
+"""What a transport calls with the datagrams it receives, in order, a burst at a time: one
+datagram from UdpTransport, which hands each over as asyncio reads it. Reading a socket in
+bursts instead (recvfrom until EAGAIN on readiness, up to 1024) was measured with
+benchmarks/live.py at N = 254: it halved swarmd's CPU but made half the ticks late (47.7 %
+against 0.0 %), for a reason not found, so it was left out."""
 OnSendError = Callable[[], None]
 
 RECEIVE_BUFFER = 4 << 20  # bytes: a whole fleet's telemetry burst of one physics tick
-MAX_BURST = 1024  # datagrams read at most per readiness: the loop's other work waits no longer
-MAX_DATAGRAM = 65535
 
 
 class Transport(Protocol):
@@ -61,65 +61,18 @@ def _grow_receive_buffer(sock: socket.socket) -> None:
         log.info("UDP receive buffer %d bytes (net.core.rmem_max caps it)", got)
 
 
-class _Socket:
-    """One network's socket: read in bursts, sent to directly, a buffered send queued when the
-    kernel's buffer is full and flushed when it drains."""
-
-    def __init__(self, sock: socket.socket, network: int, receive: Receive, on_error: OnSendError):
-        self.sock = sock
-        self.network = network
+class _Protocol(asyncio.DatagramProtocol):
+    def __init__(self, receive: Receive, on_error: OnSendError, network: int) -> None:
         self.receive = receive
         self.on_error = on_error
-        self.queue: deque[tuple[bytes, Addr]] = deque()
-        self.loop = asyncio.get_running_loop()
-        self.loop.add_reader(sock.fileno(), self._readable)
+        self.network = network
 
-    def _readable(self) -> None:
-        recv, burst = self.sock.recvfrom, []
-        for _ in range(MAX_BURST):
-            try:
-                data, addr = recv(MAX_DATAGRAM)
-            except (BlockingIOError, InterruptedError):
-                break
-            except OSError:  # ICMP unreachable from a vehicle that went away: UDP is fire
-                self.on_error()  # and forget
-                continue
-            burst.append((data, (str(addr[0]), int(addr[1]))))
-        if burst:
-            self.receive(self.network, burst)
+    def datagram_received(self, data: bytes, addr: tuple[str | int, ...]) -> None:
+        self.receive(self.network, [(data, (str(addr[0]), int(addr[1])))])
 
-    def send_buffered(self, data: bytes, addr: Addr) -> None:
-        if not self.queue:
-            try:
-                self.sock.sendto(data, addr)
-            except (BlockingIOError, InterruptedError):
-                self.loop.add_writer(self.sock.fileno(), self._writable)
-            except OSError:
-                self.on_error()
-                return
-            else:
-                return
-        self.queue.append((data, addr))
-
-    def _writable(self) -> None:
-        while self.queue:
-            data, addr = self.queue[0]
-            try:
-                self.sock.sendto(data, addr)
-            except (BlockingIOError, InterruptedError):
-                return
-            except OSError:
-                self.on_error()
-            self.queue.popleft()
-        self.loop.remove_writer(self.sock.fileno())
-
-    def close(self) -> None:
-        self._writable()  # what is still queued gets one last try
-        fd = self.sock.fileno()
-        if fd >= 0:
-            self.loop.remove_reader(fd)
-            self.loop.remove_writer(fd)
-        self.sock.close()
+    def error_received(self, exc: Exception) -> None:
+        del exc  # ICMP unreachable from a vehicle that went away: UDP is fire and forget
+        self.on_error()
 
 
 class UdpTransport:
@@ -127,10 +80,11 @@ class UdpTransport:
 
     def __init__(self, listen: Addr) -> None:
         self.listen = listen
-        self._open: list[_Socket] = []
-        self._socks: list[socket.socket] = []  # every socket made, for direct sends
+        self._transports: list[asyncio.DatagramTransport] = []
+        self._socks: list[socket.socket] = []  # the transports' sockets, for direct sends
 
     async def open(self, networks: int, receive: Receive, on_error: OnSendError) -> None:
+        loop = asyncio.get_running_loop()
         host, port = self.listen
         try:
             for k in range(networks):
@@ -139,29 +93,32 @@ class UdpTransport:
                 sock.setblocking(False)
                 _grow_receive_buffer(sock)
                 sock.bind((host, port + k))
-                self._open.append(_Socket(sock, k, receive, on_error))
+                transport, _ = await loop.create_datagram_endpoint(
+                    functools.partial(_Protocol, receive, on_error, k), sock=sock
+                )
+                self._transports.append(transport)
         except OSError as exc:
             self.close()
-            where = f"udp:{host}:{port + len(self._open)}"
+            where = f"udp:{host}:{port + len(self._transports)}"
             raise LinkError(f"--listen: cannot bind {where}: {exc.strerror}") from None
 
     def close(self) -> None:
-        for s in self._open:
-            s.close()
-        for sock in self._socks[len(self._open) :]:
-            sock.close()  # bound but never read
-        self._open = []
+        for transport in self._transports:
+            transport.close()
+        for sock in self._socks[len(self._transports) :]:
+            sock.close()  # bound but never handed to a transport
+        self._transports = []
         self._socks = []
 
     @property
     def ports(self) -> list[int]:
-        return [int(s.sock.getsockname()[1]) for s in self._open]
+        return [int(t.get_extra_info("sockname")[1]) for t in self._transports]
 
     def sendto(self, network: int, data: bytes, addr: Addr, *, buffered: bool = False) -> bool:
-        if network >= len(self._open):
+        if network >= len(self._transports):
             return False
         if buffered:
-            self._open[network].send_buffered(data, addr)
+            self._transports[network].sendto(data, addr)
             return True
         try:  # straight to the socket: a tick's setpoints are hundreds of datagrams
             self._socks[network].sendto(data, addr)
@@ -170,7 +127,7 @@ class UdpTransport:
         return True
 
     def send_batch(self, network: int, frames: list[bytes], addrs: list[Addr]) -> int:
-        if network >= len(self._open):
+        if network >= len(self._transports):
             return len(frames)
         send = self._socks[network].sendto
         dropped = 0
@@ -239,6 +196,6 @@ class MemoryTransport:
             self._receive(network, [(data, addr)])
 
     def inject_burst(self, network: int, burst: list[tuple[bytes, Addr]]) -> None:
-        """Datagrams arriving together, read in one burst (as UdpTransport reads them)."""
+        """Datagrams arriving together and handed over at once, in order."""
         if self._receive is not None:
             self._receive(network, burst)
