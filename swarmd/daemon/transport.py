@@ -23,9 +23,9 @@ Addr = tuple[str, int]
 Receive = Callable[[int, list[tuple[bytes, Addr]]], None]  # (network, [(datagram, sender)])
 """What a transport calls with the datagrams it receives, in order, a burst at a time: one
 datagram from UdpTransport, which hands each over as asyncio reads it. Reading a socket in
-bursts instead (recvfrom until EAGAIN on readiness, up to 1024) was measured with
-benchmarks/live.py at N = 254: it halved swarmd's CPU but made half the ticks late (47.7 %
-against 0.0 %), for a reason not found, so it was left out."""
+bursts instead (recvfrom until EAGAIN on readiness, up to 1024) was tried: in single runs of
+benchmarks/live.py at N = 254 it cut swarmd's CPU but showed many late ticks (27-48 %, against
+0-18 % without, on a shared machine), for a reason not found, so it was left out."""
 OnSendError = Callable[[], None]
 
 RECEIVE_BUFFER = 4 << 20  # bytes: a whole fleet's telemetry burst of one physics tick
