@@ -8,12 +8,21 @@ in a sender's sequence as loss (one counter for everything showed MAVProxy 9.1 %
 `on_message(network, addr, msg)` (or `on_gcs` when a ground station sent it, forwarding the
 rest to the ground stations as a router does, as far as the router's forwarding lets it: some
 vehicles, thinned) and to the tlog, every frame sent too.
+
+The hot path (`attach_bulk`): a datagram from a fleet vehicle's own address holding nothing
+but its autopilot's good HEARTBEAT, ATTITUDE, GLOBAL_POSITION_INT and ADSB_VEHICLE frames
+(mavlink_bulk.py) is not parsed by pymavlink: its frames are gathered with those of the next
+such datagrams of the burst the transport read, and handed over as arrays (`on_bulk`) before
+any other datagram is handled, so that everything is still seen in the order it came. A burst
+of fewer than `small_burst` datagrams (UdpTransport hands over one at a time; a burst comes
+from MemoryTransport.inject_burst) is not worth numpy's cost per call: its hot frames go to
+`on_message` one by one, each as a light HotMessage instead of a pymavlink object.
 """
 
 from __future__ import annotations
 
 import logging
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from types import TracebackType
 from typing import Any
@@ -23,14 +32,30 @@ import numpy as np
 from swarmd import mavlink as mav
 from swarmd.clock import Clock
 from swarmd.daemon.forwarding import INSTANCE_FIELDS
+from swarmd.daemon.protocol import AUTOPILOT
 from swarmd.daemon.router import Router
 from swarmd.daemon.tlog import Tlog
 from swarmd.daemon.transport import Addr, Transport
+from swarmd.mavlink_bulk import HOT, BulkDecoder, Burst, Frame, HotMessage, Rows, payload_dtype
 
 log = logging.getLogger(__name__)
 
-OnMessage = Callable[[int, Addr, mav.Message], None]
 
+# Where the hot messages of INSTANCE_FIELDS (ADSB_VEHICLE's ICAO_address, a uint32) sit in their
+# payload, for the forwarding's rate cap per aircraft reported.
+def _offset(name: str) -> int:
+    fields = payload_dtype(name).fields
+    assert fields is not None
+    return int(fields[INSTANCE_FIELDS[mav.msg_id(name)]][1])
+
+
+_INSTANCE_AT = {mav.msg_id(n): _offset(n) for n in HOT if mav.msg_id(n) in INSTANCE_FIELDS}
+
+OnMessage = Callable[[int, Addr, mav.Message], None]
+Owner = Callable[[int, Addr], tuple[int, int] | None]  # (network, addr) -> (sysid, fleet index)
+OnBulk = Callable[[Mapping[str, Rows]], None]
+
+SMALL_BURST = 16  # datagrams: a burst with fewer goes one message at a time (measured)
 SYSID = 255  # the ground-station id: vehicles take 1..254 of each network
 COMPID = 191  # MAV_COMP_ID_ONBOARD_COMPUTER: swarmd is a mission computer, not a GCS UI
 
@@ -73,10 +98,19 @@ class MavlinkLink:
         self.counts = LinkCounts()
         self.on_message: OnMessage = _ignore
         self.on_gcs: OnMessage | None = None
+        self.decoders = [BulkDecoder(codec) for codec in self.codecs]
+        self.owner: Owner | None = None
+        self.on_bulk: OnBulk | None = None
+        self.small_burst = SMALL_BURST
 
     def attach(self, on_message: OnMessage, on_gcs: OnMessage | None = None) -> None:
         """Who hears what comes in: the vehicles' frames, and the ground stations'."""
         self.on_message, self.on_gcs = on_message, on_gcs
+
+    def attach_bulk(self, owner: Owner, on_bulk: OnBulk) -> None:
+        """The hot path: `owner(network, addr)` says which fleet vehicle's own address `addr`
+        is ((system id, fleet index), or None), and `on_bulk` takes a burst's hot frames."""
+        self.owner, self.on_bulk = owner, on_bulk
 
     async def __aenter__(self) -> MavlinkLink:
         await self.transport.open(self.networks, self._received, self._send_error)
@@ -97,7 +131,69 @@ class MavlinkLink:
     def _send_error(self) -> None:
         self.counts.send_errors += 1
 
-    def _received(self, network: int, data: bytes, addr: Addr) -> None:
+    def _received(self, network: int, burst: list[tuple[bytes, Addr]]) -> None:
+        """A burst of datagrams read from `network`'s socket, in the order they came."""
+        owner, router = self.owner, self.router
+        if owner is None or self.on_bulk is None:
+            for data, addr in burst:
+                self._parse(network, data, addr)
+            return
+        decoder, hot = self.decoders[network], Burst()
+        arrays = len(burst) >= self.small_burst
+        tlog = self.tlog
+        stamp = self.clock.unix(self.clock.now()) if tlog is not None else 0.0
+        for data, addr in burst:
+            from_gcs = router is not None and router.is_gcs(network, addr)
+            own = None if from_gcs else owner(network, addr)
+            frames = None if own is None else decoder.scan(data, own[0], AUTOPILOT)
+            if own is None or frames is None:
+                if hot.frames:
+                    self._flush(hot)
+                    hot = Burst()
+                self._parse(network, data, addr)
+                continue
+            self.counts.datagrams_in += 1
+            self.counts.frames_in += len(frames)
+            if arrays:
+                hot.add(own[1], frames)
+            else:
+                for frame in frames:
+                    self._handle(
+                        self.on_message, network, addr, HotMessage(frame, own[0], AUTOPILOT)
+                    )
+            if tlog is not None:
+                for frame in frames:
+                    tlog.write(frame[3], stamp)
+            if router is not None and (forward := router.endpoints(network)):
+                if router.forwarding.everything:
+                    out, sent = data, len(frames)
+                else:
+                    out, sent = self._admitted_hot(network, own[0], frames, router)
+                for gcs in forward if out else ():
+                    self._sendto(network, out, gcs)
+                router.frames_to_gcs += sent * len(forward)
+        if hot.frames:
+            self._flush(hot)
+
+    def _handle(self, handle: OnMessage, network: int, addr: Addr, msg: mav.Message) -> None:
+        try:
+            handle(network, addr, msg)
+        except Exception:  # a trust boundary: no frame may stop the daemon
+            self.counts.handler_errors += 1
+            if self.counts.handler_errors == 1:
+                log.exception("handling %s from %s failed (counted)", msg.get_type(), addr)
+
+    def _flush(self, hot: Burst) -> None:
+        assert self.on_bulk is not None
+        try:
+            self.on_bulk(hot.rows())
+        except Exception:  # a trust boundary: no frame may stop the daemon
+            self.counts.handler_errors += 1
+            if self.counts.handler_errors == 1:
+                log.exception("handling a burst of %d hot frames failed (counted)", hot.frames)
+
+    def _parse(self, network: int, data: bytes, addr: Addr) -> None:
+        """One datagram through pymavlink (the full path)."""
         self.counts.datagrams_in += 1
         parsed = self.codecs[network].parse(data)
         self.counts.parse_errors += parsed.errors
@@ -117,12 +213,7 @@ class MavlinkLink:
                 if tlog is not None:
                     tlog.write(frame, stamp)
                 good.append(frame)
-            try:
-                handle(network, addr, msg)
-            except Exception:  # a trust boundary: no frame may stop the daemon
-                self.counts.handler_errors += 1
-                if self.counts.handler_errors == 1:
-                    log.exception("handling %s from %s failed (counted)", msg.get_type(), addr)
+            self._handle(handle, network, addr, msg)
         if forward and parsed.messages and router is not None:
             if router.forwarding.everything:
                 out, sent = data if clean else b"".join(good), len(parsed.messages)
@@ -147,6 +238,23 @@ class MavlinkLink:
             instance = 0 if field is None else int(getattr(m, field, 0))
             if admit(network, m.get_srcSystem(), msgid, addressed, t, instance):
                 out.append(mav.frame_bytes(msg))
+        return b"".join(out), len(out)
+
+    @staticmethod
+    def _admitted_hot(
+        network: int, sysid: int, frames: Sequence[Frame], router: Router
+    ) -> tuple[bytes, int]:
+        """`_admitted` for the hot path's frames (none addressed to a system): an
+        INSTANCE_FIELDS type's instance read from its payload by its wire layout."""
+        admit, t = router.forwarding.admit, router.wall()
+        out = []
+        for msgid, payload, _signed, frame in frames:
+            offset = _INSTANCE_AT.get(msgid)
+            instance = (
+                0 if offset is None else int.from_bytes(payload[offset : offset + 4], "little")
+            )
+            if admit(network, sysid, msgid, False, t, instance):
+                out.append(frame)
         return b"".join(out), len(out)
 
     def _sendto(self, network: int, data: bytes, addr: Addr) -> None:

@@ -20,8 +20,12 @@ from swarmd.errors import LinkError
 log = logging.getLogger(__name__)
 
 Addr = tuple[str, int]
-Receive = Callable[[int, bytes, Addr], None]  # (network, datagram, sender)
-"""What a transport calls with every datagram it receives."""
+Receive = Callable[[int, list[tuple[bytes, Addr]]], None]  # (network, [(datagram, sender)])
+"""What a transport calls with the datagrams it receives, in order, a burst at a time: one
+datagram from UdpTransport, which hands each over as asyncio reads it. Reading a socket in
+bursts instead (recvfrom until EAGAIN on readiness, up to 1024) was tried: in single runs of
+benchmarks/live.py at N = 254 it cut swarmd's CPU but showed many late ticks (27-48 %, against
+0-18 % without, on a shared machine), for a reason not found, so it was left out."""
 OnSendError = Callable[[], None]
 
 RECEIVE_BUFFER = 4 << 20  # bytes: a whole fleet's telemetry burst of one physics tick
@@ -64,7 +68,7 @@ class _Protocol(asyncio.DatagramProtocol):
         self.network = network
 
     def datagram_received(self, data: bytes, addr: tuple[str | int, ...]) -> None:
-        self.receive(self.network, data, (str(addr[0]), int(addr[1])))
+        self.receive(self.network, [(data, (str(addr[0]), int(addr[1])))])
 
     def error_received(self, exc: Exception) -> None:
         del exc  # ICMP unreachable from a vehicle that went away: UDP is fire and forget
@@ -189,4 +193,9 @@ class MemoryTransport:
         """A datagram arriving at swarmd's port of `network` from `addr` (dropped when the
         transport is not open, as a closed socket drops it)."""
         if self._receive is not None:
-            self._receive(network, data, addr)
+            self._receive(network, [(data, addr)])
+
+    def inject_burst(self, network: int, burst: list[tuple[bytes, Addr]]) -> None:
+        """Datagrams arriving together and handed over at once, in order."""
+        if self._receive is not None:
+            self._receive(network, burst)
