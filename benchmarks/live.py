@@ -47,9 +47,23 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def proc_cpu_s(pid: int) -> float:
-    """User + system CPU seconds of process `pid` (Linux /proc)."""
-    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
-    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+    """User + system CPU seconds of process `pid` and its live children (Linux /proc): the
+    simulator's link processes with `--sim-processes`."""
+    total = 0.0
+    for p in [pid, *_children(pid)]:
+        try:
+            fields = Path(f"/proc/{p}/stat").read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        total += (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+    return total
+
+
+def _children(pid: int) -> list[int]:
+    try:
+        return [int(c) for c in Path(f"/proc/{pid}/task/{pid}/children").read_text().split()]
+    except OSError:
+        return []
 
 
 def pinned() -> bool:
@@ -57,7 +71,7 @@ def pinned() -> bool:
     return len(os.sched_getaffinity(0)) >= 2
 
 
-def one(n: int, seconds: float, pin: bool, start_timeout: float) -> dict[str, Any]:
+def one(n: int, seconds: float, pin: bool, start_timeout: float, sims: int) -> dict[str, Any]:
     data = load_mission(ROOT / "missions" / "attack.json").model_dump(mode="json")
     data["fleet"]["count"] = n
     data["fleet"]["altitude"] = 5.0  # a short climb: the loop is what is measured
@@ -74,7 +88,7 @@ def one(n: int, seconds: float, pin: bool, start_timeout: float) -> dict[str, An
         path.write_text(json.dumps(data))
         sim = subprocess.Popen(
             [sys.executable, "-m", "sim_autopilot.cli", "--mission", str(path),
-             "--connect", f"udp:127.0.0.1:{port}"],
+             "--connect", f"udp:127.0.0.1:{port}", *(["--processes", str(sims)] * (sims > 1))],
             stdout=subprocess.DEVNULL,
             stderr=subprocess.DEVNULL,
         )  # fmt: skip
@@ -151,11 +165,18 @@ def main() -> None:
     parser.add_argument(
         "--start-timeout", type=float, default=300.0, help="wall s to wait for the mission"
     )
+    parser.add_argument(
+        "--sim-processes",
+        type=int,
+        default=1,
+        help="sim-autopilot --processes K: the fleet over K processes (all on the simulator's "
+        "core when pinned)",
+    )
     parser.add_argument("--one", type=int, help=argparse.SUPPRESS)
     args = parser.parse_args()
     pin = pinned() and not args.shared
     if args.one:
-        print(json.dumps(one(args.one, args.seconds, pin, args.start_timeout)))
+        print(json.dumps(one(args.one, args.seconds, pin, args.start_timeout, args.sim_processes)))
         return
     cores = "one core each (swarmd CPU 0, simulator CPU 1)" if pin else "cores shared"
     print(f"# swarmd run on loopback, guidance at 10 Hz in real time, {args.seconds:g} s "
@@ -177,6 +198,8 @@ def main() -> None:
                 str(args.seconds),
                 "--start-timeout",
                 str(args.start_timeout),
+                "--sim-processes",
+                str(args.sim_processes),
             ]
             + (["--shared"] if args.shared else []),
             capture_output=True,

@@ -34,6 +34,47 @@ class FlightError(Exception):
     """A procedure step that failed, with the reason as its message."""
 
 
+class Watch:
+    """Every pending wait on the vehicles' telemetry, checked by one loop every POLL wall
+    seconds: a bring-up of 1,000 vehicles, each polling on its own, woke the event loop 50,000
+    times a second and starved the very telemetry it waited for (the mission never started).
+    A wait is answered True once its check holds, False once its mission-time budget is spent;
+    a check that raises hands its exception to its waiter."""
+
+    def __init__(self, clock: Clock) -> None:
+        self.clock = clock
+        self._pending: list[tuple[Callable[[], bool], float, asyncio.Future[bool]]] = []
+        self._task: asyncio.Task[None] | None = None
+
+    async def until(self, check: Callable[[], bool], timeout: float) -> bool:
+        """Wait up to `timeout` mission seconds for `check()`."""
+        if check():
+            return True
+        answer: asyncio.Future[bool] = asyncio.get_running_loop().create_future()
+        self._pending.append((check, self.clock.now() + timeout, answer))
+        if self._task is None or self._task.done():
+            self._task = asyncio.create_task(self._run())
+        return await answer
+
+    async def _run(self) -> None:
+        while self._pending:
+            await asyncio.sleep(POLL)
+            now, kept = self.clock.now(), []
+            for check, end, answer in self._pending:
+                if answer.done():  # its waiter was cancelled
+                    continue
+                try:
+                    held = check()
+                except Exception as exc:  # the waiter's to handle, not the loop's
+                    answer.set_exception(exc)
+                    continue
+                if held or now >= end:
+                    answer.set_result(held)
+                else:
+                    kept.append((check, end, answer))
+            self._pending = kept
+
+
 @dataclass(frozen=True, slots=True)
 class BringUp:
     """What bring-up needs to know: the telemetry rate, the altitude, the setpoint period."""
@@ -57,15 +98,11 @@ class Pilot:
         self.commander = commander
         self.clock = clock
         self.start_stream = start_stream
+        self.watch = Watch(clock)
 
     async def until(self, check: Callable[[], bool], timeout: float) -> bool:
-        """Wait up to `timeout` mission seconds for `check()`."""
-        end = self.clock.now() + timeout
-        while not check():
-            if self.clock.now() >= end:
-                return False
-            await asyncio.sleep(POLL)
-        return True
+        """Wait up to `timeout` mission seconds for `check()` (one Watch for every vehicle)."""
+        return await self.watch.until(check, timeout)
 
     async def command(self, index: int, cmd: Command) -> None:
         """Run `cmd` until ACCEPTED, retrying a TEMPORARILY_REJECTED a few times."""
