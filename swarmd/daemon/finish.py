@@ -33,7 +33,7 @@ from swarmd.clock import Clock
 from swarmd.core.geometry import FloatArray
 from swarmd.daemon import protocol
 from swarmd.daemon.flight import FlightError, Pilot
-from swarmd.daemon.flightlog import Recorder, survivors, telemetry
+from swarmd.daemon.flightlog import Recorder, ground_stations, survivors, telemetry
 from swarmd.daemon.journal import Journal
 from swarmd.daemon.link import MavlinkLink
 from swarmd.daemon.roster import Roster
@@ -221,6 +221,7 @@ class Finish:
                 "bring_up_failures": dict(s.failures),
                 **s.timing.result(),
                 "telemetry": telemetry(self.link.counts, r.counts, s.contacts),
+                "ground_stations": ground_stations(self.link.router),
                 "events": list(s.events),
             }
         )

@@ -13,6 +13,7 @@ from swarmd.core.geometry import BoolArray, FloatArray, IntArray
 from swarmd.daemon.contacts import Contacts
 from swarmd.daemon.link import LinkCounts
 from swarmd.daemon.roster import Counts
+from swarmd.daemon.router import Router
 from swarmd.record.metrics import MetricsAccumulator
 from swarmd.record.trajectory import UNKNOWN_MODE, Trajectory
 
@@ -163,6 +164,23 @@ def survivors(metrics: dict[str, Any], terminated: BoolArray, gone: BoolArray) -
         "inactivated": lost,
         "gone_silent": silent,
         "in_network_at_end": int(metrics.get("survivors", 0)),
+    }
+
+
+def ground_stations(router: Router | None) -> dict[str, object]:
+    """What the ground stations were shown and what the forwarding held back (since swarmd
+    started): frames forwarded (counted once per station), frames of vehicles not shown,
+    frames over the rate cap, and a station's commands to a vehicle it was not shown."""
+    if router is None:
+        return {}
+    f = router.forwarding
+    return {
+        "vehicles_shown": f.vehicles.describe(),
+        "rate_cap_hz": None if f.period == 0.0 else f.rate,
+        "frames_forwarded": router.frames_to_gcs,
+        "frames_hidden": f.hidden,
+        "frames_thinned": f.thinned,
+        "commands_to_hidden": router.unshown,
     }
 
 

@@ -38,7 +38,7 @@ from swarmd.record.trajectory import UNKNOWN_MODE, Trajectory
 
 NOT_JOURNALLED = (
     "wall_time_s", "vehicles_discovered", "terminated", "bring_up_failures", "skipped_periods",
-    "telemetry", "events", "shared_prey_ticks", "prey_steals",
+    "telemetry", "ground_stations", "events", "shared_prey_ticks", "prey_steals",
 )  # fmt: skip
 SETPOINT = "SET_POSITION_TARGET_LOCAL_NED"
 

@@ -262,3 +262,25 @@ def test_bad_forwarding_flags_are_usage_errors(
     err = capsys.readouterr().err
     assert f"argument {flag}: " in err
     assert needle in err
+
+
+def test_metrics_say_what_the_ground_stations_were_not_shown() -> None:
+    """What the forwarding held back is in metrics.json, so that an operator who saw 2 of 4
+    vehicles (or thinned streams) finds out from the run's outputs, not only from its log."""
+    from tests.fakes import GCS_ADDR, Harness  # noqa: PLC0415 (the daemon's harness)
+    from tests.integration.small import small_mission  # noqa: PLC0415
+
+    async def script(h: Harness) -> None:
+        await h.until(lambda: len(h.done) == 1, "the mission ends")
+
+    h = Harness(
+        small_mission("forwarded", 3.0), gcs=(GCS_ADDR,), gcs_vehicles=Vehicles.parse("1-2"),
+        gcs_rate=1.0,
+    ).fly(script)  # fmt: skip
+    ((_, result),) = h.done
+    shown = result.metrics["ground_stations"]
+    assert shown["vehicles_shown"] == "1-2"
+    assert shown["frames_forwarded"] > 0
+    assert shown["frames_hidden"] > 0  # vehicles 3 and 4
+    assert shown["frames_thinned"] > 0  # 1 Hz against 20 Hz positions
+    assert shown["commands_to_hidden"] == 0
