@@ -26,6 +26,12 @@ def mode_name(code: int) -> str:
     return FleetMode(code).name.lower()
 
 
+def mode_counts(mode: np.ndarray) -> dict[str, int]:
+    """How many UAVs are in each mode, by name, the modes none is in left out (the summary's)."""
+    counts = np.bincount(mode, minlength=len(FleetMode))
+    return {mode_name(c): int(counts[c]) for c in FleetMode if counts[c]}
+
+
 def due(n: int, tick: int, slots: int) -> range:
     """The vehicles whose state is published at this tick: every `slots`-th one, starting at
     tick % slots, so that each vehicle is published once every `slots` ticks and no tick
@@ -84,12 +90,13 @@ class Publisher:
         t, pose, mode, info, active = snap.t, snap.pose, out.mode, out.info, out.active
         terminated, cluster, n_clusters = snap.terminated, info.cluster, info.n_clusters
         p = snap.picture
-        self.bridge.frame(
-            SwarmFrame(
-                t, pose, np.minimum(snap.pose_age, 1e9), mode, cluster, active, terminated,
-                np.column_stack((p.pred_pos, p.pred_heading)), p.pred_seen, p.target,
-            )
-        )  # fmt: skip
+        if self.bridge.views:  # built only for a view that draws it (MQTT alone takes none)
+            self.bridge.frame(
+                SwarmFrame(
+                    t, pose, np.minimum(snap.pose_age, 1e9), mode, cluster, active, terminated,
+                    np.column_stack((p.pred_pos, p.pred_heading)), p.pred_seen, p.target,
+                )
+            )  # fmt: skip
         if self.mode_said is not None:
             for i in np.flatnonzero(mode != self.mode_said).tolist():
                 detail = f"{mode_name(int(self.mode_said[i]))} -> {mode_name(int(mode[i]))}"
@@ -104,23 +111,20 @@ class Publisher:
         survivors = ~terminated
         if t - self.summary_at >= SUMMARY_PERIOD - 1e-9:
             self.summary_at = t
-            counts = np.bincount(mode, minlength=len(FleetMode))
             centroid = pose[active, :2].mean(axis=0) if active.any() else None
             self.bridge.publish(
                 Summary(
                     t=t,
                     mission_id=self.mission_id,
                     mission_state="flying",
-                    modes={mode_name(c): int(counts[c]) for c in FleetMode if counts[c]},
+                    modes=mode_counts(mode),
                     clusters=n_clusters,
                     survivors=int(survivors.sum()),
                     fleet=int(mode.size),
                     centroid=None if centroid is None else (float(centroid[0]), float(centroid[1])),
                     in_network=int(active.sum()),
                     min_separation=_finite(acc.min_separation),
-                    spacing_compliance=(
-                        acc.compliant_ticks / acc.foraging_ticks if acc.foraging_ticks else None
-                    ),
+                    spacing_compliance=acc.spacing_compliance(),
                 )
             )
         k, self.ticks = self.ticks, self.ticks + 1

@@ -131,6 +131,10 @@ class MetricsAccumulator:
         elif self.spacing_held_at is None and calm and calm_band / calm >= HOLD_FRACTION:
             self.spacing_held_at = t
 
+    def spacing_compliance(self) -> float | None:
+        """spacing_compliance so far (see the module's docstring); None before any foraging."""
+        return self.compliant_ticks / self.foraging_ticks if self.foraging_ticks else None
+
     def result(self) -> dict[str, Any]:
         """The metrics as JSON-ready values (None where undefined)."""
 
@@ -151,9 +155,9 @@ class MetricsAccumulator:
             "fleet_size": self.fleet_size,
             "survivors": self.survivors,
             "inactivated": self.fleet_size - self.survivors,
-            "spacing_compliance": share(self.compliant_ticks, self.foraging_ticks),
+            "spacing_compliance": self.spacing_compliance(),
             "foraging_uav_ticks": self.foraging_ticks,
-            "spacing_compliance_foraging": share(self.compliant_ticks, self.foraging_ticks),
+            "spacing_compliance_foraging": self.spacing_compliance(),
             "spacing_compliance_gathered": share(
                 self.gathered_compliant_ticks, self.gathered_ticks
             ),

@@ -18,7 +18,7 @@ from collections.abc import Iterable
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
-from swarmd.core.modes import FleetMode
+from swarmd.core.modes import mode_names
 from swarmd.daemon.outlet import FleetView, SwarmFrame
 from swarmd.mission import Mission
 from swarmd.mqtt.payloads import Event, MissionState, MissionStatus, Outbound, Summary
@@ -61,7 +61,7 @@ def fleet_message(fleet: FleetView) -> str:
             "target": list(m.target.position),
             "origin": {"lat": o.lat, "lon": o.lon, "alt": o.alt},
             "keys": [list(k) for k in fleet.keys],
-            "modes": [mode.name.lower() for mode in FleetMode],
+            "modes": mode_names()["fleet"],
             "n_predators": len(m.predators.agents),
         },
     )

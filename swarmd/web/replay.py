@@ -25,6 +25,7 @@ import numpy as np
 
 from swarmd.core.modes import FleetMode
 from swarmd.daemon.outlet import FleetView, SwarmFrame
+from swarmd.daemon.publish import mode_counts
 from swarmd.daemon.rebuild import from_journal, from_tlog
 from swarmd.daemon.ticklog import NAME as TICKS
 from swarmd.daemon.ticklog import read
@@ -105,11 +106,17 @@ def load(folder: Path, mission_path: str | None = None) -> Recording:
     raise ConfigError(f"{folder}: neither {TICKS}, {NPZ} nor {TLOG} in it: nothing to replay")
 
 
-def _events(traj: Trajectory, keys: list[tuple[int, int]]) -> list[list[dict[str, Any]]]:
+def _clusters(traj: Trajectory) -> list[int]:
+    """Per tick, how many clusters the network had."""
+    return [int(np.unique(c[c >= 0]).size) for c in traj.fleet_cluster]
+
+
+def _events(
+    traj: Trajectory, keys: list[tuple[int, int]], clusters: list[int]
+) -> list[list[dict[str, Any]]]:
     """Per tick, the events the recording shows there: splits, merges, inactivations."""
     out: list[list[dict[str, Any]]] = [[] for _ in traj.t]
     down = traj.terminated()
-    clusters = [int(np.unique(c[c >= 0]).size) for c in traj.fleet_cluster]
     for k in range(1, traj.t.size):
         t = float(traj.t[k])
         if clusters[k] != clusters[k - 1]:
@@ -147,7 +154,8 @@ class Replay:
         self.dt = float(np.median(np.diff(traj.t))) if traj.t.size > 1 else rec.mission.dt
         self.mission = rec.mission
         self.fleet_text = fleet_message(FleetView(rec.mission_id, rec.mission, rec.keys))
-        self.events = _events(traj, rec.keys)
+        self.clusters = _clusters(traj)
+        self.events = _events(traj, rec.keys, self.clusters)
         self.down = traj.terminated()
         self.plays: dict[Page, _Play] = {}
 
@@ -163,9 +171,8 @@ class Replay:
 
     def summary_at(self, k: int) -> str:
         traj = self.rec.traj
-        mode, cluster = traj.fleet_mode[k], traj.fleet_cluster[k]
-        counts = np.bincount(mode, minlength=len(FleetMode))
-        modes = {FleetMode(c).name.lower(): int(counts[c]) for c in FleetMode if counts[c]}
+        mode = traj.fleet_mode[k]
+        modes = mode_counts(mode)
         active = mode != FleetMode.INACTIVE
         centroid = traj.fleet_pose[k, active, :2].mean(axis=0) if active.any() else None
         last = k == self.t.size - 1
@@ -176,7 +183,7 @@ class Replay:
                 "mission_id": self.rec.mission_id,
                 "mission_state": "done" if last else "flying",
                 "modes": modes,
-                "clusters": int(np.unique(cluster[cluster >= 0]).size),
+                "clusters": self.clusters[k],
                 "survivors": int((~self.down[k]).sum()),
                 "fleet": int(mode.size),
                 "in_network": int(active.sum()),
