@@ -123,6 +123,13 @@ def build_parser() -> argparse.ArgumentParser:
             "timeouts, time_boot_ms and fault times all run on the simulated clock"
         ),
     )
+    parser.add_argument(
+        "--lockstep",
+        action="store_true",
+        help="step the world once per mission dt, each step once the setpoints of every vehicle "
+        "in OFFBOARD have come (with swarmd run --lockstep: as fast as the machine allows, the "
+        "same every run; sim_autopilot/lockstep.py); --rate does not apply",
+    )
     impair = parser.add_argument_group(
         "link impairment (every vehicle, both ways, from the start; on simulated time)"
     )
@@ -314,6 +321,7 @@ def main(argv: list[str] | None = None) -> int:
         "rate_hz": args.rate,
         "signing_key": key,
         "time_scale": args.time_scale,
+        "lockstep": args.lockstep,
         "link_faults": link_faults(args.loss, args.latency_ms, args.jitter_ms, args.duplicate),
     }
     host: FleetHost
@@ -332,6 +340,7 @@ def main(argv: list[str] | None = None) -> int:
         + (f"..{args.connect[1] + n_networks - 1}" if n_networks > 1 else "")
         + (", signed" if key is not None else "")
         + (f", time scale {args.time_scale:g}x" if args.time_scale != 1.0 else "")
+        + (", in lockstep" if args.lockstep else "")
         + _impairment_words(args),
         file=sys.stderr,
     )
@@ -357,6 +366,9 @@ def _plan(args: argparse.Namespace, count: int) -> Plan:
     """(the fleet indices served here or None for all, where the world is served, the slices
     of the link processes to start here); ValueError naming a bad combination of flags."""
     modes = [f for f in ("world_serve", "world", "processes") if getattr(args, f) is not None]
+    if args.lockstep and (modes or hosted_range(args, count) is not None):
+        flags = " ".join("--" + m.replace("_", "-") for m in modes) or "a fleet slice"
+        raise ValueError(f"--lockstep runs the whole fleet in one process for now, not {flags}")
     if len(modes) > 1:
         flags = " and ".join("--" + m.replace("_", "-") for m in modes)
         raise ValueError(f"{flags} exclude each other")

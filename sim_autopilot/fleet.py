@@ -17,6 +17,10 @@ All time comes from one Clock (swarmd.clock), which may run faster than the wall
 physics, telemetry, timeouts and time_boot_ms are simulated seconds. The mission starts when
 the first vehicle of the fleet enters OFFBOARD (one of another process's: at the next tick):
 the mission's faults (sim_autopilot.faults) are timed from then, and so is the world's clock.
+Under lockstep (sim_autopilot.lockstep) the physics steps once per mission dt, each step once
+the setpoints for it have come, and the mission starts instead with swarmd's first mission
+tick: the world draws nothing before it, and the streams and threat reports start again
+from it, so that a flight is the same every time however its bring-up went.
 Before it the predators and the target are held at their initial poses (advanced with no
 speed and no disturbance, their state kept, and no catch counted), so that from mission time 0
 they fly as the offline simulator flies them; the fleet's vehicles move as their flight modes
@@ -38,13 +42,16 @@ import math
 import socket
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field, replace
+from types import MappingProxyType
 
 import numpy as np
 import numpy.typing as npt
 
-from sim_autopilot import control, faults, perception, state, worldlink
+from sim_autopilot import control, faults, perception, state, telemetry, worldlink
+from sim_autopilot import lockstep as steps
 from sim_autopilot.frames import Origin, Pose, with_geodetic
 from sim_autopilot.injection import FaultInjector
+from sim_autopilot.lockstep import Gate
 from sim_autopilot.px4 import Mode
 from sim_autopilot.runner import SimVehicle
 from sim_autopilot.traffic import Traffic
@@ -52,7 +59,7 @@ from sim_autopilot.transport import Addr, Transport, UdpEndpoint, local_address
 from sim_autopilot.worldlink import WorldServer
 from swarmd import cache
 from swarmd.cli.types import IDS_PER_NETWORK
-from swarmd.clock import Clock
+from swarmd.clock import Clock, StepClock, Timekeeper
 from swarmd.core.params import WorldParams
 from swarmd.core.plant import disc_disturbance
 from swarmd.core.world import World, advance
@@ -68,6 +75,7 @@ Rows = npt.NDArray[np.float64]  # threats as rows (icao, x, y, vx, vy): sim_auto
 # fleet senses them (with 0.5 s between reports, live evasions started late enough to differ
 # from the model's), and the target, known to all anyway, every TARGET_PERIOD.
 TARGET_PERIOD = 0.5  # s
+LAST_STREAMS = frozenset({telemetry.ATTITUDE})  # sent after the threat reports of a tick
 MAX_CATCH_UP = 5  # physics ticks run back to back after a stall before skipping ahead
 
 
@@ -127,9 +135,15 @@ class FleetHost:
         link_faults: tuple[faults.Scheduled, ...] = (),
         hosted: range | None = None,
         world_serve: Addr | socket.socket | None = None,
+        lockstep: bool = False,
     ) -> None:
         self.mission = mission
-        self.clock = Clock(time_scale)  # the only source of time: simulated seconds
+        # The only source of time, simulated seconds: under lockstep, the physics steps taken.
+        self.lockstep = lockstep
+        self.clock: Timekeeper = StepClock(mission.dt) if lockstep else Clock(time_scale)
+        self.time_scale = time_scale  # the pace of the steps nobody waits for, under lockstep
+        self.gate = Gate()
+        self._controller_active = False  # lockstep: swarmd's first mission tick has come
         self.signing_key = signing_key  # MAVLink 2 signing on every vehicle's link if set
         self.params = world_params(mission)
         self._held_params = held(self.params)  # the world before the mission starts
@@ -153,8 +167,14 @@ class FleetHost:
         self.world_serve = world_serve
         self.server: WorldServer | None = None
         self.origin = Origin(mission.origin.lat, mission.origin.lon, mission.origin.alt)
-        # The physics step is at least as fine as the mission's dt.
+        # The physics step is at least as fine as the mission's dt; under lockstep it is the
+        # mission's dt, one step per guidance tick, as the offline simulator flies it.
         self.dt = mission.dt / max(1, math.ceil(mission.dt * rate_hz - 1e-9))
+        if lockstep:
+            self.dt = mission.dt
+            if world_serve is not None or self.hosted != range(len(every)):
+                raise ValueError("--lockstep runs the whole fleet in one process for now: "
+                                 "not with a fleet slice or --world-serve")  # fmt: skip
         self.vehicles: list[SimVehicle] = []
         self.endpoints: list[UdpEndpoint] = []
         self.stats = Stats()
@@ -250,10 +270,28 @@ class FleetHost:
         it entered OFFBOARD."""
         sim = self.vehicles[index]
         sim.receive(data, sender, now)
-        if self.mission_start is None and sim.state.mode is Mode.OFFBOARD:
-            self._start_mission(self._name(self.first + index), now)
+        if self.lockstep:
+            self.gate.heard()
+            self._controller_active |= sim.controller_active
+        elif self.mission_start is None and sim.state.mode is Mode.OFFBOARD:
+            self._start_mission(f"{self._name(self.first + index)} entered OFFBOARD", now)
+
+    async def _lockstep(self) -> None:
+        """Under lockstep: each step once the locked vehicles' setpoints for it have come
+        (sim_autopilot.lockstep), at the wall clock's pace while none is locked."""
+        clock = self.clock
+        assert isinstance(clock, StepClock)
+        while True:
+            now = clock.now()
+            up = [not e.silent for e in self.endpoints]
+            if not await self.gate.wait(self.vehicles, up, now, self.dt):
+                await asyncio.sleep(self.dt / self.time_scale)
+            self.step(clock.advance())
 
     async def _physics(self) -> None:
+        if self.lockstep:
+            await self._lockstep()
+            return
         clock = self.clock
         due = clock.now()
         while True:
@@ -285,7 +323,13 @@ class FleetHost:
 
     def _start_mission(self, who: str, now: float) -> None:
         self.mission_start = now
-        log.info("%s entered OFFBOARD: the mission starts", who)
+        # What the vehicles sense is reported from mission time 0 on, whenever the bring-up
+        # ended: the target's every TARGET_PERIOD on the same ticks in every flight.
+        self._next_perception = self._next_target = now
+        if self.lockstep:  # and every stream from it on: a termination is heard on the same tick
+            for sim in self.vehicles:
+                sim.state = replace(sim.state, next_due=MappingProxyType({}))
+        log.info("%s: the mission starts", who)
         self._apply_faults(now)
 
     def _name(self, index: int) -> str:
@@ -370,14 +414,20 @@ class FleetHost:
                     self.kill_body(span.start + i)
                 else:
                     self.boot_body(span.start + i, home[span.start + i])
-        if self.mission_start is None:  # a vehicle put in OFFBOARD elsewhere than by a datagram
+        if self.mission_start is None and self.lockstep:
+            if self._controller_active:  # this step flies swarmd's first tick, read at now - dt
+                self._start_mission("swarmd flies its first mission tick", now - dt)
+        elif self.mission_start is None:  # a vehicle put in OFFBOARD elsewhere than by a datagram
             offboard += [self._name(self.first + i) for i, v in enumerate(self.vehicles)
                          if v.state.mode is Mode.OFFBOARD]  # fmt: skip
             if offboard:
-                self._start_mission(offboard[0], now)
+                self._start_mission(f"{offboard[0]} entered OFFBOARD", now)
         u1, u2 = np.where(airborne, u1, 0.0), np.where(airborne, u2, 0.0)
         n_adv = self.world.adversaries.pred_pose.shape[0] + 1
-        disturbance = disc_disturbance(self.rng, n + n_adv, self.mission.disturbance.bound)
+        if self.lockstep and self.mission_start is None:  # held, and nothing drawn
+            disturbance = np.zeros((n + n_adv, 2))
+        else:
+            disturbance = disc_disturbance(self.rng, n + n_adv, self.mission.disturbance.bound)
         disturbance[:n][~airborne] = 0.0
         if self.mission_start is None:  # the world's clock has not started: adversaries held
             disturbance[n:] = 0.0
@@ -393,9 +443,9 @@ class FleetHost:
         for hit in np.flatnonzero(catches >= 0).tolist():
             self.stats.caught.append(hit)
         contacts = None
-        if now >= self._next_perception:
+        if now >= self._next_perception - steps.EPS:  # a stepped clock's now is k * dt
             self._next_perception = now + self.mission.dt
-            with_target = now >= self._next_target
+            with_target = now >= self._next_target - steps.EPS
             if with_target:
                 self._next_target = now + TARGET_PERIOD
             contacts = self.threats(dt, with_target)
@@ -428,10 +478,14 @@ class FleetHost:
         for hit in np.flatnonzero(caught >= 0).tolist():
             predator = perception.predator_callsign(int(caught[hit]))
             self.vehicles[hit].terminate(f"caught by {predator}")
-        for sim in self.vehicles:
-            sim.publish(now)
+        # Each vehicle's ATTITUDE goes last, after every threat report: a controller that
+        # reads a step once it has every vehicle's position and attitude of it (swarmd under
+        # lockstep) has by then what they sensed at that step too.
+        held = [sim.publish(now, LAST_STREAMS) for sim in self.vehicles]
         if contacts is not None:
             self._report_threats(contacts)
+        for sim, outs in zip(self.vehicles, held, strict=True):
+            sim.send(outs)
 
     def report(self) -> dict[str, int]:
         """The process's stats: physics ticks, late and skipped ticks, catches, and every
@@ -458,6 +512,10 @@ class FleetHost:
         out["silent_links"] = len(self.silent)
         out.update(self.traffic.report())
         out["fault_duplicated"] = sum(e.fault_duplicated for e in self.endpoints)
+        if self.lockstep:
+            out["lockstep_locked_steps"] = self.gate.locked_steps
+            out["lockstep_timeouts"] = self.gate.timeouts
+            out["lockstep_wait_ms"] = round(self.gate.waited * 1e3)
         out["deaths"], out["boots"] = self.injector.deaths, self.injector.boots
         return out
 

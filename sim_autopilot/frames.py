@@ -40,13 +40,10 @@ def with_geodetic(origin: Origin, poses: list[Pose]) -> list[Pose]:
         return []
     x = np.array([p.x for p in poses])
     y = np.array([p.y for p in poses])
-    alt = np.array([p.alt for p in poses])
-    lat, lon, h = pymap3d.ned2geodetic(y, x, -alt, origin.lat, origin.lon, origin.alt)
+    lat, lon, _ = pymap3d.ned2geodetic(y, x, np.zeros_like(x), origin.lat, origin.lon, origin.alt)
     return [
-        Pose(p.x, p.y, p.heading, p.alt, (float(a), float(o), float(z)))
-        for p, a, o, z in zip(
-            poses, np.atleast_1d(lat), np.atleast_1d(lon), np.atleast_1d(h), strict=True
-        )
+        Pose(p.x, p.y, p.heading, p.alt, (float(a), float(o), origin.alt + p.alt))
+        for p, a, o in zip(poses, np.atleast_1d(lat), np.atleast_1d(lon), strict=True)
     ]
 
 
@@ -82,7 +79,9 @@ def geodetic_of(origin: Origin, pose: Pose) -> tuple[float, float, float]:
 
 @functools.lru_cache(maxsize=4096)  # homes and other fixed points are converted once
 def geodetic(origin: Origin, x: float, y: float, alt: float) -> tuple[float, float, float]:
-    """(lat deg, lon deg, alt m AMSL) of a world point."""
-    n, e, d = ned(x, y, alt)
-    lat, lon, h = pymap3d.ned2geodetic(n, e, d, origin.lat, origin.lon, origin.alt)
-    return float(lat), float(lon), float(h)
+    """(lat deg, lon deg, alt m AMSL) of a world point: its latitude and longitude those of
+    (x, y) on the origin's level, its altitude `alt` above that level. The model is planar:
+    where a vehicle is must not depend on how high it flies (swarmd.daemon.geo reads it the
+    same way)."""
+    lat, lon, _ = pymap3d.ned2geodetic(y, x, 0.0, origin.lat, origin.lon, origin.alt)
+    return float(lat), float(lon), origin.alt + alt

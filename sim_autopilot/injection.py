@@ -22,7 +22,7 @@ from typing import Any, Protocol
 from sim_autopilot import faults
 from sim_autopilot.runner import SimVehicle
 from sim_autopilot.transport import UdpEndpoint
-from swarmd.clock import Clock
+from swarmd.clock import Timekeeper
 from swarmd.core.world import World
 from swarmd.mission import Mission
 
@@ -31,7 +31,7 @@ class Host(Protocol):
     """What the injector acts on: a fleet host (sim_autopilot.fleet.FleetHost)."""
 
     mission: Mission
-    clock: Clock
+    clock: Timekeeper
     world: World
     first: int  # the fleet index of vehicles[0] and endpoints[0]: a process serves a slice
     faults: tuple[faults.Scheduled, ...]

@@ -12,6 +12,7 @@ import numpy as np
 from sim_autopilot import params, telemetry, vehicle
 from sim_autopilot.control import command
 from sim_autopilot.frames import Pose
+from sim_autopilot.lockstep import controller_active
 from sim_autopilot.state import VehicleState
 from sim_autopilot.traffic import Traffic
 from sim_autopilot.transport import Addr, Transport, UdpEndpoint
@@ -37,6 +38,7 @@ class SimVehicle:
         self.transport = transport
         self.codec = Codec(state.sysid, key=signing_key)
         self.traffic = Traffic() if traffic is None else traffic
+        self.controller_active = False  # an onboard controller said its mission flies
 
     def _send(self, outs: list[vehicle.Out], sender: Addr | None) -> None:
         for out in outs:
@@ -56,6 +58,8 @@ class SimVehicle:
         if any(mav.signed(m) or not signed for m in parsed.messages):
             self.transport.heard(sender)  # a frame it accepts from `sender`: a peer
         for msg in parsed.messages:
+            if controller_active(msg) and (mav.signed(msg) or not signed):
+                self.controller_active = True
             unknown = self.state.counters.unknown_messages
             self.state, outs = vehicle.handle(self.state, msg, now, self.pose)
             if self.state.counters.unknown_messages != unknown:
@@ -73,15 +77,24 @@ class SimVehicle:
         self.pose = Pose(float(xyh[0]), float(xyh[1]), float(xyh[2]), alt)
         self.publish(now)
 
-    def publish(self, now: float) -> None:
-        """Time-driven transitions at the current pose, then the telemetry streams due."""
+    def publish(self, now: float, held: frozenset[int] = frozenset()) -> list[vehicle.Out]:
+        """Time-driven transitions at the current pose, then the telemetry streams due; those
+        of the streams in `held` are returned instead, for the caller to `send` later."""
         self.state, outs = vehicle.tick(self.state, now, self.pose)
         self._send(outs, None)
         self.state, ids = telemetry.due(self.state, now)
+        later = []
         for msgid in ids:
-            self._send(
-                [vehicle.Out(telemetry.build(msgid, self.state, self.pose, now), False)], None
-            )
+            out = vehicle.Out(telemetry.build(msgid, self.state, self.pose, now), False)
+            if msgid in held:
+                later.append(out)
+            else:
+                self._send([out], None)
+        return later
+
+    def send(self, outs: list[vehicle.Out]) -> None:
+        """Frames `publish` held back, to the stream's destinations."""
+        self._send(outs, None)
 
     def broadcast(self, msg: mav.Message) -> None:
         """Send one message to every destination of the vehicle's streams."""

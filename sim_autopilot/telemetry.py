@@ -46,6 +46,10 @@ DEFAULT_INTERVALS: Mapping[int, float] = MappingProxyType(
     }
 )
 
+# A stream due within this is due now: a stepped clock's times are k * dt, a schedule's sums of
+# periods, and the two differ in the last bits (lockstep would drop a frame a step).
+DUE_EPS = 1e-6  # s
+
 CELL_VOLTS = 4.0  # a healthy, steady battery: the paper's model has no energy budget
 BATTERY_PERCENT = 90
 
@@ -65,7 +69,7 @@ def due(state: VehicleState, now: float) -> tuple[VehicleState, tuple[int, ...]]
         if period <= 0.0:
             continue
         t = nxt.get(msgid, now)
-        if now >= t:
+        if now >= t - DUE_EPS:
             out.append(msgid)
             nxt[msgid] = t + period if now - t < period else now + period
     if not out:
@@ -88,7 +92,9 @@ def reschedule(state: VehicleState, msgid: int, seconds: float, now: float) -> V
 
 
 def _boot_ms(state: VehicleState, now: float) -> int:
-    return int((now - state.boot_time) * 1000.0) & 0xFFFFFFFF
+    """Milliseconds since boot, to the nearest (a stepped clock's k * dt is 14699.99... ms at
+    step 147 of 0.1 s: truncated, the step would read as a millisecond early)."""
+    return round((now - state.boot_time) * 1000.0) & 0xFFFFFFFF
 
 
 def _cdeg(yaw: float) -> int:

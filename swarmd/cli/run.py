@@ -178,6 +178,9 @@ def live(args: argparse.Namespace, mission: Mission, listen: tuple[str, int]) ->
         raise ConfigError(
             "--serve: needs --mqtt URL or --web [HOST:]PORT, where missions are uploaded"
         )
+    lockstep = bool(getattr(args, "lockstep", False))
+    if lockstep and args.time_scale != 1.0:
+        raise ConfigError("--lockstep: the world's steps set the pace; no --time-scale")
     if getattr(args, "state", None) and not serve:
         raise ConfigError("--state: keeps the served queue; only with --serve")
     logging.basicConfig(
@@ -201,6 +204,7 @@ def live(args: argparse.Namespace, mission: Mission, listen: tuple[str, int]) ->
             listen=listen,
             ids_per_network=args.ids_per_network,
             time_scale=args.time_scale,
+            lockstep=lockstep,
             discovery_timeout=args.discovery_timeout,
             signing_key=_key(args.signing_passphrase),
             tlog=tlog,
@@ -377,6 +381,13 @@ def add_run_command(commands: argparse._SubParsersAction[argparse.ArgumentParser
         help="stay up after the mission and fly the missions uploaded over MQTT or the "
         "console (needs --mqtt or --web), one after another, until SIGINT or SIGTERM; each "
         "mission's outputs go to DIR/<mission id>/",
+    )
+    parser.add_argument(
+        "--lockstep",
+        action="store_true",
+        help="fly on the simulated world's clock, each tick on the whole fleet's report of one "
+        "physics step, as fast as the machine allows (the fleet must run sim-autopilot "
+        "--lockstep; sim_autopilot/lockstep.py); not with --time-scale",
     )
     add_live_options(parser, 1.0)
     add_web_options(parser, None)

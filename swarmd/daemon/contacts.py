@@ -38,6 +38,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from swarmd.clock import whole_ms
 from swarmd.core.geometry import BoolArray, FloatArray
 from swarmd.daemon.geo import Geodesy
 
@@ -96,7 +97,7 @@ class _Reports:
         if now < self.t[at]:
             return  # an older report than the one held
         if np.isfinite(self.t[at]):
-            self.period[at] = now - self.t[at]
+            self.period[at] = whole_ms(now - self.t[at])
         self.lat[at], self.lon[at], self.amsl[at], self.t[at] = lat, lon, amsl, now
         self.vel[at] = vel
 
@@ -116,11 +117,11 @@ class _Reports:
     ) -> tuple[FloatArray, BoolArray]:
         """Every report brought to `now` (moved on for at most `timeout`), and which are at
         most `window` old."""
-        age = now - self.t
+        age = whole_ms(now - self.t)
         known = np.isfinite(self.t)
         pos = np.full((*self.t.shape, 2), np.nan)
         if known.any():
-            pos[known] = geodesy.world(self.lat[known], self.lon[known], self.amsl[known])
+            pos[known] = geodesy.world(self.lat[known], self.lon[known])
             ahead = np.clip(age[known], 0.0, timeout)
             pos[known] += self.vel[known] * ahead[:, None]
         return pos, age <= window

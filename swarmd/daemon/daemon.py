@@ -41,7 +41,7 @@ from collections.abc import Callable, Sequence
 import numpy as np
 
 from swarmd import mavlink as mav
-from swarmd.clock import Clock
+from swarmd.clock import Clock, WorldClock
 from swarmd.daemon import protocol
 from swarmd.daemon.commander import Commander
 from swarmd.daemon.contacts import Contacts
@@ -94,7 +94,9 @@ class Daemon:
         views: Sequence[ViewFactory] = (),
     ) -> None:
         self.s = settings
-        self.clock = clock = Clock(settings.time_scale)
+        # Under lockstep, the world's time as the vehicles report it (swarmd.clock).
+        clock = WorldClock() if settings.lockstep else Clock(settings.time_scale)
+        self.clock = clock
         geodesy = Geodesy.of(settings.mission)  # until the first Sortie: each has its own
         self.roster = roster = Roster(
             geodesy,
@@ -143,6 +145,8 @@ class Daemon:
         roster.on_text = journal.vehicle_text
         roster.on_moved = journal.moved
         roster.on_refused = journal.refused
+        if isinstance(clock, WorldClock):
+            roster.on_time = clock.heard
         self.pilot = pilot = Pilot(roster, self.commander, clock, self._start_stream)
         self.muster = Muster(settings, roster, pilot, link, journal, lambda: self.outlets)
         self.supervisor = Supervisor(
@@ -315,8 +319,8 @@ class Daemon:
 
     async def _heartbeats(self) -> None:
         """swarmd's heartbeat, every HEARTBEAT_PERIOD, to every vehicle and ground station."""
-        beat = protocol.heartbeat()
         while True:
+            beat = protocol.heartbeat(self.sortie.flying_clock())
             for (network, _), addr in self.roster.addresses():
                 self.link.send(network, addr, beat)
             for network in range(self.s.networks):  # swarmd is a component of its own

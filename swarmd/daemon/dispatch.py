@@ -11,7 +11,7 @@ from __future__ import annotations
 from collections.abc import Mapping
 
 from swarmd import mavlink as mav
-from swarmd.clock import Clock
+from swarmd.clock import Timekeeper
 from swarmd.daemon import gcs, protocol
 from swarmd.daemon.journal import Current, Journal, log
 from swarmd.daemon.link import MavlinkLink
@@ -28,7 +28,7 @@ class Dispatch:
 
     def __init__(
         self,
-        clock: Clock,
+        clock: Timekeeper,
         roster: Roster,
         router: Router,
         link: MavlinkLink,

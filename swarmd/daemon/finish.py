@@ -29,7 +29,7 @@ from typing import Any
 
 import numpy as np
 
-from swarmd.clock import Clock
+from swarmd.clock import Timekeeper
 from swarmd.core.geometry import FloatArray
 from swarmd.daemon import protocol
 from swarmd.daemon.flight import FlightError, Pilot
@@ -100,7 +100,7 @@ class Finish:
 
     def __init__(
         self,
-        clock: Clock,
+        clock: Timekeeper,
         roster: Roster,
         pilot: Pilot,
         link: MavlinkLink,

@@ -11,7 +11,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 from swarmd import mavlink as mav
-from swarmd.clock import Clock
+from swarmd.clock import Timekeeper
 from swarmd.daemon import protocol
 from swarmd.daemon.commander import Commander, result_name
 from swarmd.daemon.protocol import Command
@@ -41,7 +41,7 @@ class Watch:
     A wait is answered True once its check holds, False once its mission-time budget is spent;
     a check that raises hands its exception to its waiter."""
 
-    def __init__(self, clock: Clock) -> None:
+    def __init__(self, clock: Timekeeper) -> None:
         self.clock = clock
         self._pending: list[tuple[Callable[[], bool], float, asyncio.Future[bool]]] = []
         self._task: asyncio.Task[None] | None = None
@@ -91,7 +91,7 @@ class Pilot:
         self,
         roster: Roster,
         commander: Commander,
-        clock: Clock,
+        clock: Timekeeper,
         start_stream: Callable[[int], None],
     ) -> None:
         self.roster = roster

@@ -87,6 +87,7 @@ class Timing:
     behind: list[float] = field(default_factory=list)  # mission s after the deadline
     late: int = 0
     skipped: int = 0  # whole periods missed (the loop resynchronises instead of bursting)
+    step_waits: int = 0  # lockstep: ticks that gave up waiting for some vehicle's report
 
     def put(self, latency: float, sending: float, behind: float, period: float) -> None:
         """One tick: wall seconds from the telemetry read to the last setpoint sent, of which
@@ -109,6 +110,7 @@ class Timing:
             "late_ticks": self.late,
             "late_tick_fraction": self.late / ticks if ticks else None,
             "skipped_periods": self.skipped,
+            "lockstep_timeouts": self.step_waits,
             "tick_behind_ms_p99": (
                 round(float(np.percentile(self.behind, 99)) * 1e3, 4) if ticks else None
             ),

@@ -22,9 +22,13 @@ class Geodesy:
         o = mission.origin
         return Geodesy(o.lat, o.lon, o.alt)
 
-    def world(self, lat: FloatArray, lon: FloatArray, amsl: FloatArray) -> FloatArray:
-        """(n, 2) world x, y of geodetic points in degrees and metres AMSL."""
-        n, e, _ = pymap3d.geodetic2ned(lat, lon, amsl, self.lat, self.lon, self.alt)
+    def world(self, lat: FloatArray, lon: FloatArray) -> FloatArray:
+        """(n, 2) world x, y of latitudes and longitudes in degrees, on the origin's level:
+        the model is planar, and a vehicle's horizontal position must not move with its
+        altitude (at 100 m from the origin, 1e-7 m per metre of height: enough for a
+        flock's dynamics to tell two flights apart that only took off differently)."""
+        level = np.full(np.shape(lat), self.alt)
+        n, e, _ = pymap3d.geodetic2ned(lat, lon, level, self.lat, self.lon, self.alt)
         return np.stack((np.atleast_1d(e), np.atleast_1d(n)), axis=1).astype(np.float64)
 
     def geodetic(self, x: FloatArray, y: FloatArray) -> tuple[FloatArray, FloatArray]:

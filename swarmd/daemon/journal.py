@@ -8,7 +8,7 @@ from __future__ import annotations
 import logging
 from collections.abc import Awaitable, Callable
 
-from swarmd.clock import Clock
+from swarmd.clock import Timekeeper
 from swarmd.daemon import gcs
 from swarmd.daemon.flight import FlightError
 from swarmd.daemon.link import MavlinkLink
@@ -27,7 +27,9 @@ Current = Callable[[], Sortie]
 class Journal:
     """Tells the current Sortie's story through the log, the link and its publisher."""
 
-    def __init__(self, clock: Clock, roster: Roster, link: MavlinkLink, current: Current) -> None:
+    def __init__(
+        self, clock: Timekeeper, roster: Roster, link: MavlinkLink, current: Current
+    ) -> None:
         self.clock = clock
         self.roster = roster
         self.link = link

@@ -30,7 +30,7 @@ from typing import Any
 import numpy as np
 
 from swarmd import mavlink as mav
-from swarmd.clock import Clock
+from swarmd.clock import Timekeeper
 from swarmd.daemon.forwarding import INSTANCE_FIELDS
 from swarmd.daemon.protocol import AUTOPILOT
 from swarmd.daemon.router import Router
@@ -82,7 +82,7 @@ class MavlinkLink:
         self,
         transport: Transport,
         networks: int,
-        clock: Clock,
+        clock: Timekeeper,
         *,
         key: bytes | None = None,
         tlog: Tlog | None = None,

@@ -1,7 +1,13 @@
 """The guidance loop: every mission dt, a tick (tick.py) on the newest telemetry while the
 mission flies, zero-velocity setpoints otherwise; the setpoints out to every vehicle in the
 stream first, then the bookkeeping: who left or rejoined, operators' vehicles handed back, the
-flight log and metrics, MQTT and the ground stations, and whether the mission ends."""
+flight log and metrics, MQTT and the ground stations, and whether the mission ends.
+
+Under lockstep (the clock a WorldClock: sim_autopilot/lockstep.py) a tick waits, after its due
+time, until every vehicle in the stream that reported the last step has reported this one
+(position and attitude stamped with the step), at most STEP_WAIT wall seconds; the mission's
+first tick tells the vehicles that swarmd's mission flies (its HEARTBEAT turns ACTIVE) before
+its setpoints, which starts the world's mission clock on that same step."""
 
 from __future__ import annotations
 
@@ -12,7 +18,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from swarmd.clock import Clock
+from swarmd.clock import Timekeeper, WorldClock, settle, whole_ms
 from swarmd.core.modes import FleetMode
 from swarmd.daemon import gcs, protocol
 from swarmd.daemon.flightlog import accumulate
@@ -26,6 +32,7 @@ from swarmd.mqtt.payloads import EventKind
 
 GC_MIDDLE_EVERY = 10  # ticks between collections of the middle generation
 GC_FULL_EVERY = 600  # ticks between full collections
+STEP_WAIT = 1.0  # lockstep: wall seconds a tick waits for the fleet's reports of its step
 
 OnChange = Callable[[int, str, int, EventKind | None], None]  # (index, text, severity, kind)
 
@@ -38,7 +45,7 @@ class GuidanceLoop:
 
     def __init__(
         self,
-        clock: Clock,
+        clock: Timekeeper,
         roster: Roster,
         link: MavlinkLink,
         any_gcs: Callable[[], bool],
@@ -68,6 +75,8 @@ class GuidanceLoop:
             dt = s.mission.dt
             due += dt
             await self.clock.sleep_until(due)
+            if isinstance(self.clock, WorldClock):
+                await self.step_reported(self.clock, s, due)
             s = self.sortie
             behind = math.floor((self.clock.now() - due) / dt)
             if behind > 0:  # a stall: resynchronise rather than fly a burst of ticks
@@ -79,6 +88,28 @@ class GuidanceLoop:
             else:
                 altitude = s.mission.fleet.altitude
                 self.send(s, hold_setpoints(self.roster.rel_alt, altitude))
+
+    async def step_reported(self, clock: WorldClock, s: Sortie, due: float) -> None:
+        """Lockstep: until every vehicle in the stream that reported the step before `due`
+        has reported the step at `due` (or STEP_WAIT wall seconds: one that went quiet is not
+        waited for again)."""
+        r = self.roster
+        if s.streaming.size != r.size:
+            return
+        step_ms = s.mission.dt * 1000.0
+        due_ms = due * 1000.0
+        last = np.minimum(r.position_ms, r.attitude_ms)
+        expected = s.streaming & ~r.terminated & (last >= due_ms - 1.5 * step_ms)
+        if not expected.any():
+            return
+        since = due_ms - 0.5 * step_ms
+
+        def reported() -> bool:
+            last = np.minimum(r.position_ms[expected], r.attitude_ms[expected])
+            return bool((last >= since).all())
+
+        if not await settle(clock.changed, reported, STEP_WAIT):
+            s.timing.step_waits += 1
 
     def snapshot(self, s: Sortie, due: float) -> Snapshot:
         """The newest telemetry and threat picture, for the tick due at `due`; operators'
@@ -102,7 +133,7 @@ class GuidanceLoop:
             flying=s.flying.copy(),
             picture=s.contacts.picture(now, r.size),
             velocity=r.vel.copy(),
-            pose_age=now - r.position_t,
+            pose_age=whole_ms(now - r.position_t),
             resumed=resumed,
         )
 
@@ -113,6 +144,10 @@ class GuidanceLoop:
         assert s.carry is not None  # made by the daemon before the clock starts
         out, s.carry = s.tick(snap, s.carry)
         wall1 = time.perf_counter()
+        if snap.t == 0.0 and not snap.resumed:  # the mission's first tick: it flies
+            beat = protocol.heartbeat(flying=True)
+            for (network, _), addr in self.roster.addresses():
+                self.link.send(network, addr, beat)
         self.send(s, out.setpoints)
         wall2 = time.perf_counter()
         behind = self.clock.now() - due  # mission seconds after the deadline, setpoints out

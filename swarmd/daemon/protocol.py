@@ -125,14 +125,17 @@ def command_long(cmd: Command, sysid: int, confirmation: int) -> mav.Message:
 velocity_setpoint = mav.velocity_setpoint  # the frame the tick batches (Codec)
 
 
-def heartbeat() -> mav.Message:
-    """swarmd's own HEARTBEAT: an onboard-computer-like controller, not an autopilot."""
+def heartbeat(flying: bool = False) -> mav.Message:
+    """swarmd's own HEARTBEAT: an onboard-computer-like controller, not an autopilot;
+    MAV_STATE_ACTIVE while its mission flies (from the first tick), MAV_STATE_STANDBY else.
+    Under lockstep the world's mission clock starts with it (sim_autopilot.lockstep)."""
+    status = mav.const("MAV_STATE_ACTIVE" if flying else "MAV_STATE_STANDBY")
     return mav.build(
         "HEARTBEAT",
         type=mav.const("MAV_TYPE_ONBOARD_CONTROLLER"),
         autopilot=NO_AUTOPILOT,
         base_mode=0,
         custom_mode=0,
-        system_status=mav.const("MAV_STATE_ACTIVE"),
+        system_status=status,
         mavlink_version=3,
     )

@@ -144,8 +144,7 @@ def from_tlog(path: Path, mission: Mission) -> tuple[dict[str, Any], Trajectory]
                 recorder.put(stamp - t0, pose, mode, cluster, no_pred, no_target)
         elif kind == "GLOBAL_POSITION_INT" and src in column:
             k = column[src]
-            xy = geodesy.world(np.array([f.lat / 1e7]), np.array([f.lon / 1e7]),
-                               np.array([f.alt / 1e3]))  # fmt: skip
+            xy = geodesy.world(np.array([f.lat / 1e7]), np.array([f.lon / 1e7]))
             pose[k, :2] = xy[0]
         elif kind == "ATTITUDE" and src in column:
             pose[column[src], 2] = heading_of_yaw(np.array([f.yaw]))[0]

@@ -127,6 +127,7 @@ class Roster:
         self.on_text: TextHook | None = None
         self.on_moved: MoveHook | None = None
         self.on_refused: RefusedHook | None = None  # once per vehicle: see _from_own
+        self.on_time: Callable[[int], None] | None = None  # a used position's or attitude's ms
         self._refused: set[Key] = set()
         self._owners: dict[tuple[int, Addr], tuple[int, int]] = {}  # see owner()
         self._alloc(0)
@@ -390,6 +391,8 @@ class Roster:
             self.counts.out_of_order += 1
             return False
         last[i] = ms
+        if self.on_time is not None:  # lockstep: the world's time, as this vehicle says it
+            self.on_time(ms)
         return True
 
     def _position(self, i: int, msg: mav.Message, now: float) -> None:
@@ -502,7 +505,7 @@ class Roster:
         out = np.zeros((self.size, 3))
         known = self.has_pose()
         if known.any():
-            out[known, :2] = self.geodesy.world(self.lat[known], self.lon[known], self.amsl[known])
+            out[known, :2] = self.geodesy.world(self.lat[known], self.lon[known])
             out[known, 2] = heading_of_yaw(self.yaw[known])
         return out
 

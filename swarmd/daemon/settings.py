@@ -33,6 +33,7 @@ class Settings:
     mqtt: MqttSettings | None = None  # publish state and take commands over MQTT
     ids_per_network: int = IDS_PER_NETWORK
     time_scale: float = 1.0
+    lockstep: bool = False  # time is the world's, each tick on the whole step (loop.py)
     discovery_timeout: float = 30.0  # mission seconds to wait for the whole fleet
     signing_key: bytes | None = None
     link_timeout: float = 1.5  # mission seconds with no frame from a vehicle: out (roster.linked)

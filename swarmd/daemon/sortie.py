@@ -112,6 +112,10 @@ class Sortie:
         self.sysid_of = np.array([k[1] for k in keys], dtype=np.int64)
         self.reporter, self.publisher = reporter, publisher
 
+    def flying_clock(self) -> bool:
+        """Whether the mission's clock runs: a tick has flown and the mission has not ended."""
+        return self.mission_t0 is not None and self.k_last >= 0 and not self.end.is_set()
+
     def start_clock(self, now: float) -> None:
         """The mission flies: its clock starts with the next tick."""
         self.mission_t0 = now

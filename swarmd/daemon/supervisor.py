@@ -24,7 +24,7 @@ from typing import Any
 
 import numpy as np
 
-from swarmd.clock import Clock
+from swarmd.clock import Timekeeper
 from swarmd.core.estimates import memory_ticks
 from swarmd.core.fleet import restart
 from swarmd.core.geometry import BoolArray
@@ -52,7 +52,7 @@ class Supervisor:
 
     def __init__(
         self,
-        clock: Clock,
+        clock: Timekeeper,
         roster: Roster,
         pilot: Pilot,
         journal: Journal,

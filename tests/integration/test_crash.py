@@ -124,8 +124,8 @@ def test_a_killed_swarmd_is_rebuilt_from_disk_and_a_restart_finishes_in_its_own_
         stamp = journal.ticks[k].unix
         for i, (_, sysid) in enumerate(journal.keys):
             before = [p for p in positions[sysid] if p[0] <= stamp + 1e-6]
-            _, lat, lon, amsl = before[-1]
-            xy = geodesy.world(np.array([lat]), np.array([lon]), np.array([amsl]))[0]
+            _, lat, lon, _ = before[-1]
+            xy = geodesy.world(np.array([lat]), np.array([lon]))[0]
             assert np.allclose(pose[k, i, :2], xy, atol=1e-3), (k, sysid)
 
     # The restart took the fleet back and finished, in DIR/run-2; the first flight is intact.

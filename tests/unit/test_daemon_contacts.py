@@ -242,16 +242,30 @@ def test_heading_is_clockwise_from_north(cdeg: int, east: float, north: float) -
     assert abs(err) < 1e-9
 
 
-def test_seen_until_exactly_the_timeout() -> None:
+def test_seen_until_exactly_the_timeout_to_the_millisecond() -> None:
+    """Ages count whole milliseconds (time_boot_ms's resolution, swarmd.clock.whole_ms)."""
     c = contacts()
     report(c, ICAO_PREDATOR, 0.0, 0.0, 100.0)
     report(c, ICAO_TARGET, 0.0, 0.0, 100.0)
-    at = c.picture(100.0 + TIMEOUT)
-    assert at.pred_seen[0]
-    assert at.target_seen
-    after = c.picture(math.nextafter(100.0 + TIMEOUT, math.inf))
+    for at in (c.picture(100.0 + TIMEOUT), c.picture(100.0 + TIMEOUT + 0.00049)):
+        assert at.pred_seen[0]
+        assert at.target_seen
+    after = c.picture(100.0 + TIMEOUT + 0.001)
     assert not after.pred_seen[0]
     assert not after.target_seen
+
+
+def test_an_age_is_the_same_whenever_the_clock_started() -> None:
+    """The same report ages the same at any clock offset: under lockstep two flights whose
+    missions started at different world times must measure their contacts alike to the bit
+    (a difference of two large times keeps their rounding)."""
+    pictures = []
+    for t0 in (0.3, 13.4, 17.3, 1234.5):
+        c = contacts()
+        report(c, ICAO_PREDATOR, 5.0, 7.0, t0 + 0.1, heading_cdeg=4500, speed_cms=180)
+        report(c, ICAO_PREDATOR, 5.1, 7.1, t0 + 0.2, heading_cdeg=4500, speed_cms=180)
+        pictures.append(c.picture(t0 + 0.5).pred_pos[0])
+    assert all(np.array_equal(p, pictures[0]) for p in pictures)
 
 
 @settings(max_examples=80, deadline=None)

@@ -1,0 +1,117 @@
+"""End to end under lockstep: sim-autopilot --lockstep and swarmd run --lockstep as separate
+processes on loopback fly the paper's attack mission twice. Each tick reads the world at one
+step, the world steps on swarmd's setpoints, and its mission clock starts with swarmd's first
+tick: the two flights are the same to the last bit, and the same as the offline simulator's
+to MAVLink's resolution (GLOBAL_POSITION_INT's 1e-7 degree is 1.1 cm) until the attack's own
+sensitivity takes over. How fast it flies is in benchmarks/live.py --lockstep, never asserted
+here."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+from swarmd.daemon.demo import free_ports
+from swarmd.mission import mission_from_data
+from swarmd.sim.runner import simulate
+
+pytestmark = [pytest.mark.integration, pytest.mark.scenario]
+
+ROOT = Path(__file__).resolve().parents[2]
+BRING_UP_SCALE = 10.0  # the pace of the steps nobody waits for (taking off, landing)
+TIMEOUT = 300.0
+WIRE = 0.02  # m: what GLOBAL_POSITION_INT keeps of a position, with margin (1.1 cm a step)
+
+
+@dataclass(frozen=True)
+class Flight:
+    metrics: dict[str, Any]
+    traj: dict[str, np.ndarray]
+    sim_log: str
+
+
+def fly(data: dict[str, Any], where: Path) -> Flight:
+    where.mkdir(parents=True, exist_ok=True)
+    path = where / "mission.json"
+    path.write_text(json.dumps(data))
+    port = free_ports(1, 16640)
+    sim = subprocess.Popen(
+        [sys.executable, "-m", "sim_autopilot.cli", "--mission", str(path),
+         "--connect", f"udp:127.0.0.1:{port}", "--lockstep",
+         "--time-scale", f"{BRING_UP_SCALE:g}"],
+        stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    try:
+        run = subprocess.run(
+            [sys.executable, "-m", "swarmd.cli", "run", "--mission", str(path),
+             "--listen", f"udp:127.0.0.1:{port}", "--out", str(where / "out"), "--lockstep",
+             "--no-gcs", "--quiet"],
+            capture_output=True, text=True, timeout=TIMEOUT, check=False,
+        )  # fmt: skip
+    finally:
+        sim.terminate()
+        _, sim_log = sim.communicate(timeout=30)
+    assert run.returncode == 0, run.stdout + run.stderr
+    out = where / "out"
+    with np.load(out / "trajectory.npz") as npz:
+        traj = {k: npz[k] for k in npz.files}
+    return Flight(json.loads((out / "metrics.json").read_text()), traj, sim_log)
+
+
+@pytest.fixture(scope="module")
+def attack() -> dict[str, Any]:
+    data: dict[str, Any] = json.loads((ROOT / "missions" / "attack.json").read_text())
+    return data
+
+
+@pytest.fixture(scope="module")
+def flights(attack: dict[str, Any], tmp_path_factory: pytest.TempPathFactory) -> list[Flight]:
+    return [fly(attack, tmp_path_factory.mktemp(f"lockstep{i}")) for i in range(2)]
+
+
+def test_every_tick_reads_one_step_and_none_is_late_or_waited_out(flights: list[Flight]) -> None:
+    for f in flights:
+        m = f.metrics
+        assert m["ended"] == "gathered on the target"
+        assert m["late_ticks"] == 0
+        assert m["lockstep_timeouts"] == 0  # every vehicle reported every step
+        t = f.traj["t"]
+        np.testing.assert_allclose(t, np.arange(t.size) * 0.1, atol=1e-9)
+
+
+def test_two_lockstep_flights_are_the_same_to_the_last_bit(flights: list[Flight]) -> None:
+    a, b = (f.traj for f in flights)
+    for key in ("t", "fleet_pose", "fleet_mode", "fleet_cluster", "predator_pose",
+                "target_pose", "fleet_terminated"):  # fmt: skip
+        assert np.array_equal(a[key], b[key], equal_nan=True), key
+    assert flights[0].metrics["survivors"] == flights[1].metrics["survivors"]
+
+
+def test_a_lockstep_flight_is_the_offline_flight_to_the_wires_resolution(
+    attack: dict[str, Any], flights: list[Flight]
+) -> None:
+    """Tick k of the live run is the offline tick k: the fleet within the wire's resolution
+    while it forages (the first 5 s: 9 mm measured), and the predators, which start on the
+    same step (a step off would put them 0.2 m and more apart), within a few centimetres until
+    the attack (10 s: 2.3 cm measured). The attack then makes metres of the wire's
+    centimetre, as it would of any perturbation."""
+    traj = flights[0].traj
+    mission = mission_from_data(attack)
+    offline = simulate(mission.model_copy(update={"duration": 11.0})).trajectory
+    assert offline is not None
+    fleet_dev = np.linalg.norm(traj["fleet_pose"][:51, :, :2] - offline.fleet_pose[:51, :, :2],
+                               axis=2)  # fmt: skip
+    assert fleet_dev.max() <= WIRE
+    seen = ~np.isnan(traj["predator_pose"][:101, :, 0])  # live, once a vehicle reports them
+    assert seen[-1].all()
+    pred_dev = np.linalg.norm(
+        traj["predator_pose"][:101, :, :2] - offline.predator_pose[:101, :, :2], axis=2
+    )
+    assert pred_dev[seen].max() <= 2.5 * WIRE  # they chase a fleet that is a wire's width off
