@@ -1,6 +1,6 @@
-"""The MAVLink hot path in bulk: the frames every vehicle sends every tick (HEARTBEAT, ATTITUDE,
-GLOBAL_POSITION_INT, ADSB_VEHICLE) found in a datagram and decoded into numpy structured arrays,
-without one pymavlink object per frame; everything else stays pymavlink's (mavlink.py).
+"""The MAVLink hot path: the frames every vehicle sends every tick (HEARTBEAT, ATTITUDE,
+GLOBAL_POSITION_INT, ADSB_VEHICLE) found in a datagram and decoded into light `HotMessage`s,
+without pymavlink's parse; everything else stays pymavlink's (mavlink.py).
 
 A datagram is taken here only if it is nothing but well-formed MAVLink 2 frames of those types
 from the one sender expected: the frame marker, the length, the CRC with the message's CRC
@@ -12,8 +12,9 @@ whole datagram `None`: the caller hands it to `Codec.parse` unchanged, which cou
 exactly what pymavlink refuses. The signing state is the codec's own (one per MAVLink network),
 so the two paths share every stream's timestamps.
 
-The payload dtypes are made from the dialect's own unpack formats and field orders, so the wire
-layout is written once, in pymavlink's generated dialect.
+The payload dtypes (field names in wire order, sizes, offsets) are made from the dialect's own
+unpack formats and field orders, so the wire layout is written once, in pymavlink's generated
+dialect.
 """
 
 from __future__ import annotations
@@ -29,7 +30,7 @@ from fastcrc.crc16 import mcrf4xx
 
 from swarmd import mavlink as mav
 
-__all__ = ["HOT", "BulkDecoder", "Burst", "HotMessage", "Rows", "payload_dtype"]
+__all__ = ["HOT", "BulkDecoder", "HotMessage", "payload_dtype"]
 
 HOT = ("HEARTBEAT", "ATTITUDE", "GLOBAL_POSITION_INT", "ADSB_VEHICLE")
 _STX = 0xFD  # MAVLink 2
@@ -157,8 +158,8 @@ class BulkDecoder:
 
 class HotMessage:
     """One hot frame as a message (mavlink.Message and its accessors: the fields as attributes,
-    char[] cut at the first NUL as pymavlink cuts it), for a burst too small to be worth arrays:
-    the roster's own per-message handlers read it, without pymavlink's parse."""
+    char[] cut at the first NUL as pymavlink cuts it): the roster's own per-message handlers
+    read it as they read pymavlink's, without pymavlink's parse."""
 
     def __init__(self, frame: Frame, sysid: int, compid: int) -> None:
         msgid, payload, signed, raw = frame
@@ -187,44 +188,3 @@ class HotMessage:
 
     def get_fieldnames(self) -> tuple[str, ...]:
         return self._names
-
-
-@dataclass(frozen=True, slots=True)
-class Rows:
-    """One hot message type's frames of a burst: their fields, who sent each (a fleet index)
-    and whether its signature verified."""
-
-    fields: np.ndarray  # structured, payload_dtype(name)
-    index: np.ndarray  # int64, the sender's fleet index
-    signed: np.ndarray  # bool
-
-
-class Burst:
-    """The hot frames of consecutive datagrams, gathered per type until `rows()`."""
-
-    def __init__(self) -> None:
-        self._payloads: dict[int, list[bytes]] = {k: [] for k in _KINDS}
-        self._index: dict[int, list[int]] = {k: [] for k in _KINDS}
-        self._signed: dict[int, list[bool]] = {k: [] for k in _KINDS}
-        self.frames = 0
-
-    def add(self, index: int, frames: list[Frame]) -> None:
-        """The frames of one datagram from fleet vehicle `index`."""
-        for msgid, payload, signed, _ in frames:
-            self._payloads[msgid].append(payload)
-            self._index[msgid].append(index)
-            self._signed[msgid].append(signed)
-        self.frames += len(frames)
-
-    def rows(self) -> dict[str, Rows]:
-        """Per type name, its frames in arrival order (types with none are left out)."""
-        out: dict[str, Rows] = {}
-        for msgid, kind in _KINDS.items():
-            payloads = self._payloads[msgid]
-            if payloads:
-                out[kind.name] = Rows(
-                    np.frombuffer(b"".join(payloads), dtype=kind.dtype),
-                    np.array(self._index[msgid], dtype=np.int64),
-                    np.array(self._signed[msgid], dtype=bool),
-                )
-        return out

@@ -1,14 +1,12 @@
 """Where inbound MAVLink goes, as the link hands it over (link.py): a vehicle's messages to the
-roster (roster.py: a dispatch table, unused types counted and logged once here; the hot
-frames of a burst in arrays, `inbound_bulk`), a heartbeat
+roster (roster.py: a dispatch table, unused types counted and logged once here; the link
+decodes the hot frames of a fleet vehicle's own address without pymavlink), a heartbeat
 of a ground station not yet known to the router as a new endpoint, and a ground station's
 frames, as they came, to the vehicle they address (every vehicle of the network for a
 broadcast) if the stations are shown it (forwarding.py), an operator's takeover of a vehicle
 (a command, or a setpoint stream of their own) noted (takeover.py) so that swarmd lets it be."""
 
 from __future__ import annotations
-
-from collections.abc import Mapping
 
 from swarmd import mavlink as mav
 from swarmd.clock import Clock
@@ -18,7 +16,6 @@ from swarmd.daemon.link import MavlinkLink
 from swarmd.daemon.roster import Roster
 from swarmd.daemon.router import Router, is_setpoint, takeover, target_of
 from swarmd.daemon.transport import Addr
-from swarmd.mavlink_bulk import Rows
 
 REQUEST_MESSAGE = mav.const("MAV_CMD_REQUEST_MESSAGE")  # param1: the message wanted
 
@@ -42,12 +39,7 @@ class Dispatch:
         self.journal = journal
         self.current = current
         self.unused_logged: set[str] = set()  # message types already said to be unused
-        link.attach_bulk(roster.owner, self.inbound_bulk)  # the hot path (link.py)
-
-    def inbound_bulk(self, rows: Mapping[str, Rows]) -> None:
-        """A burst's hot frames, each from a fleet vehicle's own address (Roster.owner): all
-        the roster's, as `inbound` would hand them over one by one."""
-        self.roster.handle_bulk(rows, self.clock.now())
+        link.attach_hot(roster.owner)  # the hot path (link.py)
 
     def inbound(self, network: int, addr: Addr, msg: mav.Message) -> None:
         """A message from a vehicle, or a new ground station's first heartbeat."""

@@ -9,20 +9,17 @@ in a sender's sequence as loss (one counter for everything showed MAVProxy 9.1 %
 rest to the ground stations as a router does, as far as the router's forwarding lets it: some
 vehicles, thinned) and to the tlog, every frame sent too.
 
-The hot path (`attach_bulk`): a datagram from a fleet vehicle's own address holding nothing
+The hot path (`attach_hot`): a datagram from a fleet vehicle's own address holding nothing
 but its autopilot's good HEARTBEAT, ATTITUDE, GLOBAL_POSITION_INT and ADSB_VEHICLE frames
-(mavlink_bulk.py) is not parsed by pymavlink: its frames are gathered with those of the next
-such datagrams of the burst the transport read, and handed over as arrays (`on_bulk`) before
-any other datagram is handled, so that everything is still seen in the order it came. A burst
-of fewer than `small_burst` datagrams (UdpTransport hands over one at a time; a burst comes
-from MemoryTransport.inject_burst) is not worth numpy's cost per call: its hot frames go to
-`on_message` one by one, each as a light HotMessage instead of a pymavlink object.
+(mavlink_bulk.py) is not parsed by pymavlink: checked as pymavlink checks it (CRC, signature,
+replay), its frames go to `on_message` one by one, each as a light HotMessage instead of a
+pymavlink object; any other datagram goes to pymavlink whole.
 """
 
 from __future__ import annotations
 
 import logging
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from types import TracebackType
 from typing import Any
@@ -36,7 +33,7 @@ from swarmd.daemon.protocol import AUTOPILOT
 from swarmd.daemon.router import Router
 from swarmd.daemon.tlog import Tlog
 from swarmd.daemon.transport import Addr, Transport
-from swarmd.mavlink_bulk import HOT, BulkDecoder, Burst, Frame, HotMessage, Rows, payload_dtype
+from swarmd.mavlink_bulk import HOT, BulkDecoder, Frame, HotMessage, payload_dtype
 
 log = logging.getLogger(__name__)
 
@@ -53,9 +50,7 @@ _INSTANCE_AT = {mav.msg_id(n): _offset(n) for n in HOT if mav.msg_id(n) in INSTA
 
 OnMessage = Callable[[int, Addr, mav.Message], None]
 Owner = Callable[[int, Addr], tuple[int, int] | None]  # (network, addr) -> (sysid, fleet index)
-OnBulk = Callable[[Mapping[str, Rows]], None]
 
-SMALL_BURST = 16  # datagrams: a burst with fewer goes one message at a time (measured)
 SYSID = 255  # the ground-station id: vehicles take 1..254 of each network
 COMPID = 191  # MAV_COMP_ID_ONBOARD_COMPUTER: swarmd is a mission computer, not a GCS UI
 
@@ -100,17 +95,15 @@ class MavlinkLink:
         self.on_gcs: OnMessage | None = None
         self.decoders = [BulkDecoder(codec) for codec in self.codecs]
         self.owner: Owner | None = None
-        self.on_bulk: OnBulk | None = None
-        self.small_burst = SMALL_BURST
 
     def attach(self, on_message: OnMessage, on_gcs: OnMessage | None = None) -> None:
         """Who hears what comes in: the vehicles' frames, and the ground stations'."""
         self.on_message, self.on_gcs = on_message, on_gcs
 
-    def attach_bulk(self, owner: Owner, on_bulk: OnBulk) -> None:
+    def attach_hot(self, owner: Owner) -> None:
         """The hot path: `owner(network, addr)` says which fleet vehicle's own address `addr`
-        is ((system id, fleet index), or None), and `on_bulk` takes a burst's hot frames."""
-        self.owner, self.on_bulk = owner, on_bulk
+        is ((system id, fleet index), or None); only its hot frames skip pymavlink."""
+        self.owner = owner
 
     async def __aenter__(self) -> MavlinkLink:
         await self.transport.open(self.networks, self._received, self._send_error)
@@ -131,36 +124,27 @@ class MavlinkLink:
     def _send_error(self) -> None:
         self.counts.send_errors += 1
 
-    def _received(self, network: int, burst: list[tuple[bytes, Addr]]) -> None:
-        """A burst of datagrams read from `network`'s socket, in the order they came."""
+    def _received(self, network: int, datagrams: list[tuple[bytes, Addr]]) -> None:
+        """Datagrams read from `network`'s socket (UdpTransport: one), in the order they came."""
         owner, router = self.owner, self.router
-        if owner is None or self.on_bulk is None:
-            for data, addr in burst:
+        if owner is None:
+            for data, addr in datagrams:
                 self._parse(network, data, addr)
             return
-        decoder, hot = self.decoders[network], Burst()
-        arrays = len(burst) >= self.small_burst
+        decoder = self.decoders[network]
         tlog = self.tlog
         stamp = self.clock.unix(self.clock.now()) if tlog is not None else 0.0
-        for data, addr in burst:
+        for data, addr in datagrams:
             from_gcs = router is not None and router.is_gcs(network, addr)
             own = None if from_gcs else owner(network, addr)
             frames = None if own is None else decoder.scan(data, own[0], AUTOPILOT)
             if own is None or frames is None:
-                if hot.frames:
-                    self._flush(hot)
-                    hot = Burst()
                 self._parse(network, data, addr)
                 continue
             self.counts.datagrams_in += 1
             self.counts.frames_in += len(frames)
-            if arrays:
-                hot.add(own[1], frames)
-            else:
-                for frame in frames:
-                    self._handle(
-                        self.on_message, network, addr, HotMessage(frame, own[0], AUTOPILOT)
-                    )
+            for frame in frames:
+                self._handle(self.on_message, network, addr, HotMessage(frame, own[0], AUTOPILOT))
             if tlog is not None:
                 for frame in frames:
                     tlog.write(frame[3], stamp)
@@ -172,8 +156,6 @@ class MavlinkLink:
                 for gcs in forward if out else ():
                     self._sendto(network, out, gcs)
                 router.frames_to_gcs += sent * len(forward)
-        if hot.frames:
-            self._flush(hot)
 
     def _handle(self, handle: OnMessage, network: int, addr: Addr, msg: mav.Message) -> None:
         try:
@@ -182,15 +164,6 @@ class MavlinkLink:
             self.counts.handler_errors += 1
             if self.counts.handler_errors == 1:
                 log.exception("handling %s from %s failed (counted)", msg.get_type(), addr)
-
-    def _flush(self, hot: Burst) -> None:
-        assert self.on_bulk is not None
-        try:
-            self.on_bulk(hot.rows())
-        except Exception:  # a trust boundary: no frame may stop the daemon
-            self.counts.handler_errors += 1
-            if self.counts.handler_errors == 1:
-                log.exception("handling a burst of %d hot frames failed (counted)", hot.frames)
 
     def _parse(self, network: int, data: bytes, addr: Addr) -> None:
         """One datagram through pymavlink (the full path)."""

@@ -1,9 +1,9 @@
 """The fleet as swarmd hears it: discovery by heartbeat, then the newest state of each vehicle,
 kept in arrays indexed by fleet index so a tick reads the whole fleet at once.
 
-Inbound messages go through a dispatch table (`Roster.handle`); the hot frames of a burst
-(HEARTBEAT, ATTITUDE, GLOBAL_POSITION_INT, ADSB_VEHICLE from a fleet vehicle's own address,
-`owner`) come as arrays (`Roster.handle_bulk`, the same rules, tested equal). Only a
+Inbound messages go through a dispatch table (`Roster.handle`), the hot frames too (HEARTBEAT,
+ATTITUDE, GLOBAL_POSITION_INT, ADSB_VEHICLE from a fleet vehicle's own address, `owner`, which
+the link decodes without pymavlink into light messages: link.py). Only a
 vehicle's own link changes what swarmd believes about it: a vehicle's address is learned from
 an authentic frame (one whose signature verifies with signing on; the vehicle's own HEARTBEAT
 without), and everything its autopilot's system id sends from another address is discarded
@@ -44,7 +44,6 @@ from swarmd.core.geometry import BoolArray, FloatArray
 from swarmd.daemon import protocol
 from swarmd.daemon.contacts import Contacts
 from swarmd.daemon.geo import Geodesy, heading_of_yaw
-from swarmd.mavlink_bulk import Rows
 
 Addr = tuple[str, int]
 Key = tuple[int, int]  # (MAVLink network, system id): a system id is unique per network only
@@ -211,7 +210,7 @@ class Roster:
 
     def owner(self, network: int, addr: Addr) -> tuple[int, int] | None:
         """(system id, fleet index) of the fleet vehicle whose known address `addr` is on
-        `network`, or None: what the bulk path (`handle_bulk`) may take from that address."""
+        `network`, or None: what the link's hot path (link.py) may take from that address."""
         return self._owners.get((network, addr))
 
     @property
@@ -246,100 +245,6 @@ class Roster:
             self.counts.unused_types[kind] += 1
             return
         handler(self, i, msg, now)
-
-    def handle_bulk(self, rows: Mapping[str, Rows], now: float) -> None:
-        """Fold in a burst's hot frames (mavlink_bulk.py), every one from its fleet vehicle's
-        own address and autopilot (see `owner`), as `handle` would one by one: the same checks
-        and counts, a vehicle's newest value winning. Each type touches state of its own, so
-        they are folded type by type; within a type, in arrival order."""
-        for kind, r in rows.items():
-            i, f = r.index, r.fields
-            beat = dead = np.zeros(i.size, dtype=bool)  # a vehicle's heartbeat; saying terminated
-            if kind == "HEARTBEAT":
-                beat = (f["type"] != protocol.GCS_TYPE) & (f["autopilot"] != protocol.NO_AUTOPILOT)
-                dead = beat & (f["system_status"] == protocol.FLIGHT_TERMINATION)
-            authentic = r.signed if self.signing else beat
-            keys, candidates = self.keys, self.candidates
-            for k in np.unique(i[authentic]).tolist():
-                candidates[keys[k]].heard = now
-            for k in np.unique(i[authentic & beat]).tolist():
-                candidates[keys[k]].last = now
-            for k in np.unique(i[authentic & dead]).tolist():
-                candidates[keys[k]].terminated = True
-            self.heard_t[i] = now
-            if kind == "HEARTBEAT":
-                self._heartbeats(i, f, beat, now)
-            elif kind == "GLOBAL_POSITION_INT":
-                self._positions(i, f, now)
-            elif kind == "ATTITUDE":
-                self._attitudes(i, f, now)
-            elif kind == "ADSB_VEHICLE":
-                self._adsbs(i, f, r.signed, now)
-
-    def _heartbeats(self, i: np.ndarray, f: np.ndarray, beat: np.ndarray, now: float) -> None:
-        self.counts.other_component += int((~beat).sum())
-        i, f = i[beat], f[beat]
-        self.terminated[i[f["system_status"] == protocol.FLIGHT_TERMINATION]] = True  # for good
-        i, f = _newest(i, f)
-        self.heartbeat_t[i] = now
-        self.custom_mode[i] = f["custom_mode"]
-        self.armed[i] = (f["base_mode"] & protocol.ARMED_FLAG) != 0
-
-    def _newer_bulk(self, last: np.ndarray, i: np.ndarray, ms: np.ndarray) -> np.ndarray:
-        """`_newer` for each row: which are used (the rows of a vehicle heard more than once
-        in the burst in order, one after the other)."""
-        ms = ms.astype(np.int64)
-        _, counts = np.unique(i, return_counts=True)
-        if (counts == 1).all():
-            prev = last[i]
-            old = (prev >= 0) & (ms <= prev) & (prev - ms <= REBOOT_JUMP_MS)
-            self.counts.out_of_order += int(old.sum())
-            last[i[~old]] = ms[~old]
-            used: np.ndarray = ~old
-            return used
-        pairs = zip(i.tolist(), ms.tolist(), strict=True)
-        return np.array([self._newer(last, k, m) for k, m in pairs], dtype=bool)
-
-    def _positions(self, i: np.ndarray, f: np.ndarray, now: float) -> None:
-        lat, lon = f["lat"] * 1e-7, f["lon"] * 1e-7
-        good = (np.abs(lat) <= 90.0) & (np.abs(lon) <= 180.0) & ((lat != 0.0) | (lon != 0.0))
-        self.counts.bad_values += int((~good).sum())
-        i, f, lat, lon = i[good], f[good], lat[good], lon[good]
-        used = self._newer_bulk(self.position_ms, i, f["time_boot_ms"])
-        i, f, lat, lon = i[used], f[used], lat[used], lon[used]
-        i, last = _newest_at(i)
-        f, lat, lon = f[last], lat[last], lon[last]
-        self.lat[i], self.lon[i] = lat, lon
-        self.amsl[i] = f["alt"] * 1e-3
-        self.rel_alt[i] = f["relative_alt"] * 1e-3
-        self.vel[i, 0] = f["vy"] * 0.01  # NED cm/s: east, north
-        self.vel[i, 1] = f["vx"] * 0.01
-        self.position_t[i] = now
-
-    def _attitudes(self, i: np.ndarray, f: np.ndarray, now: float) -> None:
-        yaw = f["yaw"].astype(np.float64)
-        good = np.isfinite(yaw)
-        self.counts.bad_values += int((~good).sum())
-        i, f, yaw = i[good], f[good], yaw[good]
-        used = self._newer_bulk(self.attitude_ms, i, f["time_boot_ms"])
-        i, last = _newest_at(i[used])
-        self.yaw[i] = yaw[used][last]
-        self.attitude_t[i] = now
-
-    def _adsbs(self, i: np.ndarray, f: np.ndarray, signed: np.ndarray, now: float) -> None:
-        """Per report, in order: each is a contact's own (contacts.py folds them one by one)."""
-        for k, row, sig in zip(i.tolist(), f.tolist(), signed.tolist(), strict=True):
-            if self.signing:
-                if sig:
-                    self.signs_traffic[k] = True
-                elif self.signs_traffic[k]:
-                    self.counts.unsigned += 1
-                    continue
-            r = dict(zip(f.dtype.names or (), row, strict=True))
-            self.contacts.report(
-                r["ICAO_address"], r["flags"], r["lat"], r["lon"], r["altitude"], r["heading"],
-                r["hor_velocity"], now - r["tslc"], vehicle=k,
-            )  # fmt: skip
 
     def _from_own(self, key: Key, addr: Addr, msg: mav.Message, now: float) -> bool:
         """Whether an autopilot's message comes from its vehicle's own address, learning the
@@ -526,18 +431,6 @@ _STATE = (
     "attitude_t",
     "attitude_ms",
 )
-
-
-def _newest_at(i: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The vehicles of rows `i` once each, and the row of each one's last (newest) frame."""
-    rev = i[::-1]
-    vehicles, at = np.unique(rev, return_index=True)
-    return vehicles, i.size - 1 - at
-
-
-def _newest(i: np.ndarray, f: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    vehicles, last = _newest_at(i)
-    return vehicles, f[last]
 
 
 def label_of(key: Key) -> str:

@@ -194,8 +194,3 @@ class MemoryTransport:
         transport is not open, as a closed socket drops it)."""
         if self._receive is not None:
             self._receive(network, [(data, addr)])
-
-    def inject_burst(self, network: int, burst: list[tuple[bytes, Addr]]) -> None:
-        """Datagrams arriving together and handed over at once, in order."""
-        if self._receive is not None:
-            self._receive(network, burst)

@@ -1,9 +1,10 @@
-"""The link's hot path (a burst's HEARTBEAT, ATTITUDE, GLOBAL_POSITION_INT and ADSB_VEHICLE
-frames as arrays, Roster.handle_bulk) against the full path (pymavlink, Roster.handle one
-message at a time): on random bursts of traffic from the fleet's vehicles, strangers and
-spoofers (other addresses, other components, wrong keys, unsigned, replays, out-of-order and
-implausible values, terminated and GCS heartbeats, other message types), the two rosters end
-equal in every array, count, candidate and contact report, and the two links in every count."""
+"""The link's hot path (a fleet vehicle's HEARTBEAT, ATTITUDE, GLOBAL_POSITION_INT and
+ADSB_VEHICLE frames decoded without pymavlink into HotMessages, link.attach_hot) against the
+full path (pymavlink): fed one datagram at a time as UdpTransport feeds them, random traffic
+from the fleet's vehicles, strangers and spoofers (other addresses, other components, wrong
+keys, unsigned, replays, out-of-order and implausible values, terminated and GCS heartbeats,
+other message types) leaves the two rosters equal in every array, count, candidate and
+contact report, and the two links in every count."""
 
 from __future__ import annotations
 
@@ -24,6 +25,7 @@ from swarmd.daemon.geo import Geodesy
 from swarmd.daemon.link import MavlinkLink
 from swarmd.daemon.roster import _STATE, Roster
 from swarmd.daemon.transport import Addr, MemoryTransport
+from swarmd.mavlink_bulk import HotMessage
 
 GEO = Geodesy(47.397742, 8.545594, 488.0)
 KEY = mav.signing_key("fleet")
@@ -88,7 +90,8 @@ datagram = st.tuples(
 
 
 def bursts(least: int = 1) -> st.SearchStrategy[Any]:
-    """Bursts of datagrams, each burst `dt` after the last (a rebind needs 1.5 s of silence)."""
+    """Bursts of datagrams arriving at one instant, each burst `dt` after the last (a rebind
+    needs 1.5 s of silence)."""
     burst = st.lists(datagram, min_size=least, max_size=2 * least + 8)
     return st.lists(
         st.tuples(burst, st.sampled_from([0.05, 0.4, 2.0])), min_size=least, max_size=least + 8
@@ -115,18 +118,24 @@ class _Senders:
 
 
 def _side(
-    signing: bool, bulk: bool, clock: Clock, small_burst: int = 0
+    signing: bool, hot: bool, clock: Clock, taken: list[int]
 ) -> tuple[Roster, MavlinkLink, MemoryTransport]:
+    """A roster behind a link, with the hot path (`hot`) or without; `taken[0]` counts the
+    messages that came as HotMessages."""
     transport = MemoryTransport()
     contacts = Contacts(2, np.zeros(2), GEO, speed=40.0)
     roster = Roster(GEO, contacts, signing=signing)
     link = MavlinkLink(transport, 1, clock, key=KEY if signing else None)
     link.codecs = [mav.Codec(255, 191, key=KEY if signing else None, now=NOW)]
     link.decoders[0].codec = link.codecs[0]
-    link.attach(lambda net, addr, msg: roster.handle(net, addr, msg, clock.now()))
-    link.small_burst = small_burst
-    if bulk:
-        link.attach_bulk(roster.owner, lambda rows: roster.handle_bulk(rows, clock.now()))
+
+    def handle(net: int, addr: Addr, msg: mav.Message) -> None:
+        taken[0] += isinstance(msg, HotMessage)
+        roster.handle(net, addr, msg, clock.now())
+
+    link.attach(handle)
+    if hot:
+        link.attach_hot(roster.owner)
     asyncio.run(link.__aenter__())
     return roster, link, transport
 
@@ -155,28 +164,25 @@ def _equal(a: Any, b: Any) -> bool:
     return bool(a == b)
 
 
-def _fly(traffic: Any, signing: bool, small_burst: int = 0) -> int:
-    """Both paths through `traffic`; how many frames went as arrays (every burst does with
-    `small_burst` 0; bursts of fewer datagrams go as HotMessages, one by one)."""
+def _deliver(tx: MemoryTransport, datagrams: list[tuple[bytes, Addr]]) -> None:
+    for data, addr in datagrams:  # one at a time, as UdpTransport hands them over
+        tx.inject(0, addr, data)
+
+
+def _fly(traffic: Any, signing: bool) -> int:
+    """Both paths through `traffic`; how many messages the hot path took without pymavlink
+    (the full path: never one)."""
     t = [0.0]
     clock = Clock(wall=lambda: t[0])
-    full, full_link, full_tx = _side(signing, False, clock)
-    bulk, bulk_link, bulk_tx = _side(signing, True, clock, small_burst)
-    taken = [0]
-    inner = bulk_link.on_bulk
-    assert inner is not None
-
-    def counted(rows: Any) -> None:
-        taken[0] += sum(r.index.size for r in rows.values())
-        inner(rows)
-
-    bulk_link.on_bulk = counted
+    full_taken, taken = [0], [0]
+    full, full_link, full_tx = _side(signing, False, clock, full_taken)
+    hot, hot_link, hot_tx = _side(signing, True, clock, taken)
     senders = _Senders()
     beat = _hb(2, 12, 4, 0, 0)
     discovery = [(senders.frame(s, 1, beat, "signed"), OWN[s]) for s in VEHICLES]
-    for tx in (full_tx, bulk_tx):
-        tx.inject_burst(0, discovery)
-    for roster in (full, bulk):
+    for tx in (full_tx, hot_tx):
+        _deliver(tx, discovery)
+    for roster in (full, hot):
         roster.assign(3)
     for burst, dt in traffic:
         t[0] += dt
@@ -186,20 +192,18 @@ def _fly(traffic: Any, signing: bool, small_burst: int = 0) -> int:
             data = b"".join(senders.frame(s, c, m, how) for s, c, m, how in frames)
             addr = {"own": OWN[sysid], "stranger": STRANGER}.get(where, OWN[sysid % 4 + 1])
             datagrams.append((data, addr))
-        for tx in (full_tx, bulk_tx):
-            tx.inject_burst(0, datagrams)
-        a, b = _state(full, full_link), _state(bulk, bulk_link)
+        for tx in (full_tx, hot_tx):
+            _deliver(tx, datagrams)
+        a, b = _state(full, full_link), _state(hot, hot_link)
         assert _equal(a, b), {k: (a[k], b[k]) for k in a if not _equal(a[k], b[k])}
+    assert full_taken[0] == 0
     return taken[0]
 
 
 @settings(max_examples=150, deadline=None)
-@given(bursts(), st.booleans(), st.sampled_from([0, 4, 1000]))
-def test_the_hot_path_leaves_the_roster_as_the_full_path_does(
-    traffic: Any, signing: bool, small_burst: int
-) -> None:
-    """As arrays, as HotMessages, or each burst as its size decides."""
-    _fly(traffic, signing, small_burst)
+@given(bursts(), st.booleans())
+def test_the_hot_path_leaves_the_roster_as_the_full_path_does(traffic: Any, signing: bool) -> None:
+    _fly(traffic, signing)
 
 
 @settings(max_examples=30, deadline=None)
@@ -207,15 +211,19 @@ def test_the_hot_path_leaves_the_roster_as_the_full_path_does(
 def test_the_hot_path_leaves_the_roster_as_the_full_path_does_long(
     traffic: Any, signing: bool
 ) -> None:
-    """Long bursts: a vehicle heard several times in one, its newest value winning."""
+    """Long traffic: a vehicle heard several times at one instant, its newest value winning."""
     _fly(traffic, signing)
 
 
 def test_the_fleets_own_telemetry_takes_the_hot_path() -> None:
-    """Not a vacuous equality: a burst of the vehicles' own good frames is taken in bulk."""
+    """Not a vacuous equality: the vehicles' own good frames skip pymavlink, a stranger's and
+    a spoofer's do not."""
     pos = mav.build("GLOBAL_POSITION_INT", time_boot_ms=100, lat=473977420, lon=85455940,
                     alt=500_000, relative_alt=12_000, vx=0, vy=0, vz=0, hdg=0)  # fmt: skip
     traffic = [([([(s, 1, pos, "signed")], "own") for s in (1, 2, 3)], 0.05)]
     assert _fly(traffic, signing=True) == 3
     assert _fly(traffic, signing=False) == 3
-    assert _fly(traffic, signing=True, small_burst=4) == 0  # one by one: 3 datagrams
+    elsewhere = [
+        ([([(1, 1, pos, "signed")], where)], 0.05) for where in ("stranger", "other_vehicle")
+    ]
+    assert _fly(elsewhere, signing=True) == 0

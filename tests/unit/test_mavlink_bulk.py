@@ -1,8 +1,9 @@
-"""The bulk hot path (mavlink_bulk.py) against pymavlink: on any datagram, either it declines
-(and pymavlink's path takes it unchanged) or it takes exactly the frames pymavlink accepts, with
-the same field values, signature verdicts and signing-stream state afterwards; and it never
-declines a datagram of good hot frames from the expected sender. The fleet-at-once setpoint
-encoder is pymavlink's packing byte for byte, signed and unsigned."""
+"""The hot path (mavlink_bulk.py) against pymavlink: on any datagram, either it declines (and
+pymavlink's path takes it unchanged) or it takes exactly the frames pymavlink accepts, as
+HotMessages with the same type, sender, field values, signature verdicts and frame bytes, and
+the same signing-stream state afterwards; and it never declines a datagram of good hot frames
+from the expected sender. The fleet-at-once setpoint encoder is pymavlink's packing byte for
+byte, signed (here) and unsigned (test_daemon_protocol.py)."""
 
 from __future__ import annotations
 
@@ -17,7 +18,7 @@ from pymavlink.dialects.v20 import all as dialect  # type: ignore[import-untyped
 
 from swarmd import mavlink as mav
 from swarmd.daemon import protocol
-from swarmd.mavlink_bulk import HOT, BulkDecoder, Burst, payload_dtype
+from swarmd.mavlink_bulk import HOT, BulkDecoder, HotMessage, payload_dtype
 
 SYSID = 7
 KEY = mav.signing_key("bulk")
@@ -148,13 +149,18 @@ def _encode(plan: Any, signed: bool) -> bytes:
     return b"".join(out)
 
 
-def _same(row: np.void, msg: mav.Message) -> None:
-    for name in row.dtype.names or ():
+def _same(hot: HotMessage, msg: mav.Message) -> None:
+    """Every field of pymavlink's `msg` read from `hot` as the roster reads them."""
+    # in wire order where pymavlink's are in declaration order: the facade asks only whether
+    # one is there (mav.has)
+    assert set(hot.get_fieldnames()) == set(cast(Any, msg).get_fieldnames())
+    for name in hot.get_fieldnames():
         want = getattr(msg, name)
-        got = row[name]
+        got = getattr(hot, name)
         if isinstance(want, str | bytes):  # char[]: up to the first NUL
             text = want.encode("ascii") if isinstance(want, str) else want
-            assert bytes(got).split(b"\0", 1)[0] == text.split(b"\0", 1)[0], name
+            assert got == text.split(b"\0", 1)[0], name
+            assert mav.text(hot, name) == mav.text(msg, name), name
         elif isinstance(want, float) and math.isnan(want):
             assert math.isnan(float(got)), name
         else:
@@ -174,20 +180,14 @@ def _check(data: bytes, key: bytes | None) -> bool:
         assert [m.get_type() for m in want.messages] == [
             dialect.mavlink_map[f[0]].msgname for f in frames
         ]
-        burst = Burst()
-        burst.add(3, frames)
-        rows = burst.rows()
-        seen: dict[str, int] = {}
         for f, msg in zip(frames, want.messages, strict=True):
-            kind = msg.get_type()
-            r = rows[kind]
-            k = seen.get(kind, 0)
-            seen[kind] = k + 1
-            _same(r.fields[k], msg)
-            assert r.index[k] == 3
-            assert bool(r.signed[k]) == mav.signed(msg)
-            assert f[3] == mav.frame_bytes(msg)
-            assert msg.get_srcSystem() == SYSID
+            hot = HotMessage(f, SYSID, protocol.AUTOPILOT)
+            assert hot.get_type() == msg.get_type()
+            assert hot.get_srcSystem() == msg.get_srcSystem() == SYSID
+            assert hot.get_srcComponent() == msg.get_srcComponent()
+            _same(hot, msg)
+            assert mav.signed(hot) == mav.signed(msg)
+            assert mav.frame_bytes(hot) == mav.frame_bytes(msg)
     assert bulk_codec.stream_timestamps == ref.stream_timestamps
     assert bulk_codec.signing_timestamp == ref.signing_timestamp
     return frames is not None
