@@ -48,7 +48,6 @@ import numpy as np
 import numpy.typing as npt
 
 from sim_autopilot import control, faults, perception, state, telemetry, worldlink
-from sim_autopilot import lockstep as steps
 from sim_autopilot.frames import Origin, Pose, with_geodetic
 from sim_autopilot.injection import FaultInjector
 from sim_autopilot.lockstep import Gate
@@ -59,7 +58,7 @@ from sim_autopilot.transport import Addr, Transport, UdpEndpoint, local_address
 from sim_autopilot.worldlink import WorldServer
 from swarmd import cache
 from swarmd.cli.types import IDS_PER_NETWORK
-from swarmd.clock import Clock, StepClock, Timekeeper
+from swarmd.clock import SAME_INSTANT, Clock, StepClock, Timekeeper
 from swarmd.core.params import WorldParams
 from swarmd.core.plant import disc_disturbance
 from swarmd.core.world import World, advance
@@ -161,6 +160,7 @@ class FleetHost:
         if not 0 <= self.hosted.start <= self.hosted.stop <= len(every):
             raise ValueError(f"fleet slice {self.hosted.start}:{self.hosted.stop} is not "
                              f"within the fleet's 0:{len(every)}")  # fmt: skip
+        self.every = every  # each fleet index's network and system id
         self.first = self.hosted.start  # fleet index of vehicles[0]
         self.slots = every[self.hosted.start : self.hosted.stop]
         # The world's end of the links to processes that serve the rest of the fleet.
@@ -334,7 +334,7 @@ class FleetHost:
 
     def _name(self, index: int) -> str:
         """'vehicle 3 (sysid 4)' for fleet index 3, with its network when not the first."""
-        slot = slots(index + 1, self.ids_per_network)[index]
+        slot = self.every[index]
         net = f", network {slot.network}" if slot.network else ""
         return f"vehicle {index} (sysid {slot.sysid}{net})"
 
@@ -443,9 +443,9 @@ class FleetHost:
         for hit in np.flatnonzero(catches >= 0).tolist():
             self.stats.caught.append(hit)
         contacts = None
-        if now >= self._next_perception - steps.EPS:  # a stepped clock's now is k * dt
+        if now >= self._next_perception - SAME_INSTANT:  # a stepped clock's now is k * dt
             self._next_perception = now + self.mission.dt
-            with_target = now >= self._next_target - steps.EPS
+            with_target = now >= self._next_target - SAME_INSTANT
             if with_target:
                 self._next_target = now + TARGET_PERIOD
             contacts = self.threats(dt, with_target)

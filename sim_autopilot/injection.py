@@ -100,8 +100,9 @@ class FaultInjector:
 
     def _kill(self, index: int) -> None:
         host = self.host
-        sim = host.vehicles[index - host.first]
-        host.endpoints[index - host.first].close()
+        here = index - host.first
+        sim = host.vehicles[here]
+        host.endpoints[here].close()
         if sim.state.terminated is not None:
             self.lost.add(index)
         sim.state = replace(sim.state, terminated=DIED, setpoint=None)
@@ -114,11 +115,10 @@ class FaultInjector:
         if index in self.lost:
             return
         host.boot_body(index, self.home[index])
-        endpoint = host.endpoints[index - host.first]
-        fresh = host._vehicle(host.slots[index - host.first], endpoint, now)
-        sim = host.vehicles[
-            index - host.first
-        ]  # the same shell (its receive task holds it), booted afresh
+        here = index - host.first  # its place in this process's vehicles and sockets
+        endpoint = host.endpoints[here]
+        fresh = host._vehicle(host.slots[here], endpoint, now)
+        sim = host.vehicles[here]  # the same shell (its receive task holds it), booted afresh
         sim.state, sim.pose, sim.codec = fresh.state, fresh.pose, fresh.codec
         task = asyncio.get_running_loop().create_task(endpoint.reopen())
         self._opening.add(task)

@@ -38,10 +38,9 @@ from typing import Protocol
 
 from sim_autopilot.state import VehicleState
 from swarmd import mavlink as mav
-from swarmd.clock import settle
+from swarmd.clock import SAME_INSTANT, settle
 
 WAIT = 1.0  # wall seconds the world waits for a locked vehicle's setpoint
-EPS = 1e-6  # s: world times within this are the same step
 
 ONBOARD_CONTROLLER = mav.const("MAV_TYPE_ONBOARD_CONTROLLER")
 ACTIVE = mav.const("MAV_STATE_ACTIVE")
@@ -56,12 +55,12 @@ def locked(state: VehicleState, now: float, dt: float) -> bool:
     and in a stream (a setpoint at the last step), in OFFBOARD or on its way there."""
     if not state.armed or state.terminated is not None:
         return False
-    return last_setpoint(state) >= now - dt - EPS
+    return last_setpoint(state) >= now - dt - SAME_INSTANT
 
 
 def ready(state: VehicleState, now: float) -> bool:
     """Whether this vehicle has heard a setpoint at `now`."""
-    return last_setpoint(state) >= now - EPS
+    return last_setpoint(state) >= now - SAME_INSTANT
 
 
 def controller_active(msg: mav.Message) -> bool:

@@ -18,6 +18,7 @@ from sim_autopilot.control import Command, command
 from sim_autopilot.frames import Pose, geodetic, geodetic_of, ned, yaw_of
 from sim_autopilot.state import VehicleState, param, with_mapping
 from swarmd import mavlink as mav
+from swarmd.clock import SAME_INSTANT
 
 HEARTBEAT = 0
 SYS_STATUS = 1
@@ -46,10 +47,6 @@ DEFAULT_INTERVALS: Mapping[int, float] = MappingProxyType(
     }
 )
 
-# A stream due within this is due now: a stepped clock's times are k * dt, a schedule's sums of
-# periods, and the two differ in the last bits (lockstep would drop a frame a step).
-DUE_EPS = 1e-6  # s
-
 CELL_VOLTS = 4.0  # a healthy, steady battery: the paper's model has no energy budget
 BATTERY_PERCENT = 90
 
@@ -69,7 +66,7 @@ def due(state: VehicleState, now: float) -> tuple[VehicleState, tuple[int, ...]]
         if period <= 0.0:
             continue
         t = nxt.get(msgid, now)
-        if now >= t - DUE_EPS:
+        if now >= t - SAME_INSTANT:  # a stepped clock's k * dt against a sum of periods
             out.append(msgid)
             nxt[msgid] = t + period if now - t < period else now + period
     if not out:

@@ -25,6 +25,9 @@ import numpy as np
 import numpy.typing as npt
 
 MAX_SCALE = 50.0  # beyond this, a fleet's physics ticks come faster than one loop can serve
+# Times within this are one instant: a StepClock's k * dt and a schedule's sum of periods
+# differ in the last bits, and a stream or report due "now" must not slip a step for it.
+SAME_INSTANT = 1e-6  # s
 
 
 class Timekeeper(Protocol):

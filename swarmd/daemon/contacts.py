@@ -77,7 +77,6 @@ class _Reports:
     def __init__(self, shape: tuple[int, ...]) -> None:
         self.lat = np.zeros(shape)
         self.lon = np.zeros(shape)
-        self.amsl = np.zeros(shape)
         self.vel = np.zeros((*shape, 2))  # east, north m/s
         self.t = np.full(shape, -math.inf)
         self.period = np.zeros(shape)  # s between the newest report and the one before
@@ -86,19 +85,18 @@ class _Reports:
         """The same reports with room for `vehicles` rows (the first axis)."""
         out = _Reports((vehicles, *self.t.shape[1:]))
         k = self.t.shape[0]
-        for name in ("lat", "lon", "amsl", "vel", "t", "period"):
+        for name in ("lat", "lon", "vel", "t", "period"):
             getattr(out, name)[:k] = getattr(self, name)
         return out
 
     def put(
-        self, at: tuple[int, ...], lat: float, lon: float, amsl: float,
-        vel: tuple[float, float], now: float,
-    ) -> None:  # fmt: skip
+        self, at: tuple[int, ...], lat: float, lon: float, vel: tuple[float, float], now: float
+    ) -> None:
         if now < self.t[at]:
             return  # an older report than the one held
         if np.isfinite(self.t[at]):
             self.period[at] = whole_ms(now - self.t[at])
-        self.lat[at], self.lon[at], self.amsl[at], self.t[at] = lat, lon, amsl, now
+        self.lat[at], self.lon[at], self.t[at] = lat, lon, now
         self.vel[at] = vel
 
     def positions(
@@ -167,7 +165,6 @@ class Contacts:
         flags: int,
         lat_e7: int,
         lon_e7: int,
-        alt_mm: int,
         heading_cdeg: int,
         speed_cms: int,
         now: float,
@@ -175,7 +172,7 @@ class Contacts:
     ) -> bool:
         """Fold in one ADSB_VEHICLE, received from fleet vehicle `vehicle` (its measurement;
         -1 for traffic from elsewhere, which counts only in the fleet's picture); False if it
-        was left out (unknown or invalid)."""
+        was left out (unknown or invalid). Its altitude is not read: the model is planar."""
         row = self.row(icao)
         if row is None:
             self.unknown += 1
@@ -200,11 +197,10 @@ class Contacts:
             self.implausible += 1
             return False
         self.reports += 1
-        amsl = alt_mm * 1e-3
         if self._plausible(self.newest, (row,), lat, lon, now):
-            self.newest.put((row,), lat, lon, amsl, vel, now)
+            self.newest.put((row,), lat, lon, vel, now)
         if vehicle >= 0:
-            self.own.put(own, lat, lon, amsl, vel, now)
+            self.own.put(own, lat, lon, vel, now)
         return True
 
     def _plausible(

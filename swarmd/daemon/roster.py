@@ -355,7 +355,6 @@ class Roster:
             mav.integer(msg, "flags"),
             mav.integer(msg, "lat"),
             mav.integer(msg, "lon"),
-            mav.integer(msg, "altitude"),
             mav.integer(msg, "heading"),
             mav.integer(msg, "hor_velocity"),
             now - mav.integer(msg, "tslc"),

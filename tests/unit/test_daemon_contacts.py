@@ -52,13 +52,12 @@ def report(
     vehicle: int = -1,
 ) -> bool:
     """An ADSB_VEHICLE at world (x, y), its lat/lon from sim_autopilot's frames."""
-    lat, lon, amsl = geodetic(ORIGIN, x, y, alt)
+    lat, lon, _ = geodetic(ORIGIN, x, y, alt)
     return c.report(
         icao,
         flags,
         round(lat * 1e7),
         round(lon * 1e7),
-        round(amsl * 1000),
         heading_cdeg,
         speed_cms,
         now,
