@@ -2,6 +2,7 @@
 
 sim-autopilot --mission MISSION [--connect udp:127.0.0.1:14540] [--gcs udp:HOST:PORT]
               [--time-scale S] [--loss P] [--latency-ms MS [--jitter-ms MS]] [--duplicate P]
+              [--ports vehicle|network]
 
 The impairment flags act on every vehicle's link, both ways, from the start of the process (the
 mission's own `faults` start with the mission), on top of the mission's faults.
@@ -34,6 +35,7 @@ from typing import Any
 
 from sim_autopilot import faults
 from sim_autopilot.fleet import FleetHost
+from sim_autopilot.netport import NetworkPorts, Ports, VehiclePorts
 from sim_autopilot.slicehost import SliceHost
 from swarmd import cache
 from swarmd.cli.types import IDS_PER_NETWORK, ids_per_network, number_in, resolve, udp_address
@@ -48,6 +50,7 @@ EXIT_USAGE = 2
 EXIT_LINK = 3  # the world link failed: the other process went away or misbehaved
 MAX_PROCESSES = 64
 SIGNING_ENV = "SIM_AUTOPILOT_SIGNING_PASSPHRASE"
+PORTS: dict[str, Callable[[], Ports]] = {"vehicle": VehiclePorts, "network": NetworkPorts}
 
 
 def closed_range(low: float, high: float, unit: str = "") -> Callable[[str], float]:
@@ -129,6 +132,14 @@ def build_parser() -> argparse.ArgumentParser:
         help="step the world once per mission dt, each step once the setpoints of every vehicle "
         "in OFFBOARD have come (with swarmd run --lockstep: as fast as the machine allows, the "
         "same every run; sim_autopilot/lockstep.py); --rate does not apply",
+    )
+    parser.add_argument(
+        "--ports",
+        choices=PORTS,
+        default="vehicle",
+        help="a UDP socket per vehicle, as PX4 SITL (vehicle, the default), or one per MAVLink "
+        "network, its vehicles' frames packed into shared datagrams, as behind a radio's bridge "
+        "or a MAVLink router (network; sim_autopilot/netport.py)",
     )
     impair = parser.add_argument_group(
         "link impairment (every vehicle, both ways, from the start; on simulated time)"
@@ -322,6 +333,7 @@ def main(argv: list[str] | None = None) -> int:
         "signing_key": key,
         "time_scale": args.time_scale,
         "lockstep": args.lockstep,
+        "ports": PORTS[args.ports](),
         "link_faults": link_faults(args.loss, args.latency_ms, args.jitter_ms, args.duplicate),
     }
     host: FleetHost

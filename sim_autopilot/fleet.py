@@ -1,7 +1,8 @@
-"""The simulated world of a mission: every fleet UAV a MAVLink vehicle with its own UDP socket and
-system id, the predators and the target flown by the model core, in one asyncio process; or
-the world and the first slice of the fleet here, the rest served by link processes
-(sim_autopilot.slicehost) that exchange each physics tick with this one (sim_autopilot.worldlink).
+"""The simulated world of a mission: every fleet UAV a MAVLink vehicle with its own UDP socket (or
+its lane of its network's shared port, sim_autopilot.netport) and system id, the predators and
+the target flown by the model core, in one asyncio process; or the world and the first slice of
+the fleet here, the rest served by link processes (sim_autopilot.slicehost) that exchange each
+physics tick with this one (sim_autopilot.worldlink).
 
 Physics is the core's `world.advance`, the single definition of the world: the fleet's (u1, u2)
 come from each vehicle's flight mode (its offboard setpoints in OFFBOARD), the predators and the
@@ -51,6 +52,7 @@ from sim_autopilot import control, faults, perception, state, telemetry, worldli
 from sim_autopilot.frames import Origin, Pose, with_geodetic
 from sim_autopilot.injection import FaultInjector
 from sim_autopilot.lockstep import Gate
+from sim_autopilot.netport import Ports, VehiclePorts
 from sim_autopilot.px4 import Mode
 from sim_autopilot.runner import SimVehicle
 from sim_autopilot.traffic import Traffic
@@ -135,8 +137,11 @@ class FleetHost:
         hosted: range | None = None,
         world_serve: Addr | socket.socket | None = None,
         lockstep: bool = False,
+        ports: Ports | None = None,
     ) -> None:
         self.mission = mission
+        # The vehicles' sockets: one each (as PX4 SITL), or one per network (netport).
+        self.ports: Ports = VehiclePorts() if ports is None else ports
         # The only source of time, simulated seconds: under lockstep, the physics steps taken.
         self.lockstep = lockstep
         self.clock: Timekeeper = StepClock(mission.dt) if lockstep else Clock(time_scale)
@@ -239,15 +244,7 @@ class FleetHost:
                 host, port = server.address
                 log.info("the world served at tcp:%s:%d for fleet slice %d:%d", host, port,
                          self.remote().start, self.remote().stop)  # fmt: skip
-            endpoints = []
-            bind = local_address(self.connect)  # not the remote's own: swarmd may be elsewhere
-            for slot in self.slots:
-                endpoint = UdpEndpoint(
-                    (bind, 0),
-                    network_address(self.connect, slot.network),
-                    also=() if self.gcs is None else (self.gcs,),
-                )
-                endpoints.append(await stack.enter_async_context(endpoint))
+            endpoints = await self.open_endpoints(stack)
             self.endpoints = endpoints
             self.populate(endpoints)
             if self.server is not None:
@@ -259,6 +256,18 @@ class FleetHost:
                 for index, endpoint in enumerate(endpoints):
                     group.create_task(self._receive(index, endpoint))
                 group.create_task(self._physics())
+
+    async def open_endpoints(self, stack: contextlib.AsyncExitStack) -> list[UdpEndpoint]:
+        """This process's vehicles' endpoints (by `ports`: a socket each or a port per
+        network), each network's sending to its swarmd port and the ground station."""
+        bind = local_address(self.connect)  # not the remote's own: swarmd may be elsewhere
+        return await self.ports.open(
+            stack,
+            bind,
+            self.slots,
+            functools.partial(network_address, self.connect),
+            () if self.gcs is None else (self.gcs,),
+        )
 
     async def _receive(self, index: int, endpoint: UdpEndpoint) -> None:
         while True:
@@ -491,8 +500,8 @@ class FleetHost:
         """The process's stats: physics ticks, late and skipped ticks, catches, and every
         vehicle's counters of dropped, rejected or ignored input, summed; datagrams a link fault
         dropped (fault_dropped, of which _in to the vehicles and _out from them) and the links
-        silent now; and per message type, what the vehicles heard and do not handle
-        (`unhandled[TYPE]`)."""
+        silent now; per message type, what the vehicles heard and do not handle
+        (`unhandled[TYPE]`); and with a port per network, the ports' counters (`port_*`)."""
         out = {
             "vehicles": len(self.vehicles),
             "ticks": self.stats.ticks,
@@ -517,6 +526,7 @@ class FleetHost:
             out["lockstep_timeouts"] = self.gate.timeouts
             out["lockstep_wait_ms"] = round(self.gate.waited * 1e3)
         out["deaths"], out["boots"] = self.injector.deaths, self.injector.boots
+        out.update(self.ports.report())
         return out
 
     def contacts(self, dt: float) -> list[perception.Contact]:

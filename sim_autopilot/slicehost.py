@@ -20,9 +20,9 @@ import numpy as np
 import numpy.typing as npt
 
 from sim_autopilot import control, worldlink
-from sim_autopilot.fleet import FleetHost, contacts_of, network_address
+from sim_autopilot.fleet import FleetHost, contacts_of
 from sim_autopilot.px4 import Mode
-from sim_autopilot.transport import Addr, UdpEndpoint, local_address
+from sim_autopilot.transport import Addr
 from swarmd.errors import LinkError
 from swarmd.mission import Mission
 
@@ -105,14 +105,7 @@ class SliceHost(FleetHost):
             await writer.drain()
             worldlink.decode_welcome(await worldlink.read_frame(reader, worldlink.HELLO_MAX))
             async with contextlib.AsyncExitStack() as stack:
-                bind = local_address(self.connect)
-                for slot in self.slots:
-                    endpoint = UdpEndpoint(
-                        (bind, 0),
-                        network_address(self.connect, slot.network),
-                        also=() if self.gcs is None else (self.gcs,),
-                    )
-                    self.endpoints.append(await stack.enter_async_context(endpoint))
+                self.endpoints = await self.open_endpoints(stack)
                 self.populate(self.endpoints)
                 log.info("fleet slice %d:%d served: %d vehicles, their world at tcp:%s:%d",
                          lo, hi, len(self.vehicles), *self.world_addr)  # fmt: skip

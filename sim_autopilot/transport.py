@@ -66,8 +66,16 @@ class MemoryTransport:
         self.sent.append((data, None))
 
 
+class Receiver(Protocol):
+    """What a socket's protocol hands its datagrams and errors to."""
+
+    send_errors: int
+
+    def _received(self, data: bytes, addr: Addr) -> None: ...
+
+
 class _Protocol(asyncio.DatagramProtocol):
-    def __init__(self, endpoint: UdpEndpoint) -> None:
+    def __init__(self, endpoint: Receiver) -> None:
         self._endpoint = endpoint
 
     def datagram_received(self, data: bytes, addr: tuple[str | int, ...]) -> None:
@@ -106,12 +114,22 @@ class UdpEndpoint:
         self._bound: Addr | None = None  # the port taken at first open, kept across reopening
 
     async def __aenter__(self) -> UdpEndpoint:
+        await self._open()
+        return self
+
+    async def _open(self) -> None:
+        """The socket operations (a lane of a shared port, sim_autopilot.netport, has its own):
+        bind, the first time `_bind`, then the same port again."""
         loop = asyncio.get_running_loop()
         self._transport, _ = await loop.create_datagram_endpoint(
             lambda: _Protocol(self), local_addr=self._bound or self._bind
         )
         self._bound = self.address
-        return self
+
+    def _shut(self) -> None:
+        if self._transport is not None:
+            self._transport.close()
+            self._transport = None
 
     async def __aexit__(
         self,
@@ -124,9 +142,7 @@ class UdpEndpoint:
     def close(self) -> None:
         """Close the socket (a dead process): nothing is received or sent, the datagrams
         waiting and the peers heard are forgotten."""
-        if self._transport is not None:
-            self._transport.close()
-            self._transport = None
+        self._shut()
         self._peers.clear()
         while not self._queue.empty():
             self._queue.get_nowait()
@@ -138,8 +154,8 @@ class UdpEndpoint:
 
     async def reopen(self) -> None:
         """Bind the port of the first opening again (a restarted process)."""
-        if self._transport is None:
-            await self.__aenter__()
+        if self.closed:
+            await self._open()
 
     @property
     def address(self) -> Addr:
@@ -178,7 +194,7 @@ class UdpEndpoint:
         self._enqueue(data, addr)
 
     def _enqueue(self, data: bytes, addr: Addr) -> None:
-        if self._transport is None:  # arrived after the process died
+        if self.closed:  # arrived after the process died
             return
         try:
             self._queue.put_nowait((data, addr))
@@ -197,7 +213,7 @@ class UdpEndpoint:
         return await self._queue.get()
 
     def send(self, data: bytes, addr: Addr) -> None:
-        if self._transport is None:  # a dead process sends nothing
+        if self.closed:  # a dead process sends nothing
             return
         if self.silent:
             self.fault_dropped_out += 1
