@@ -143,10 +143,7 @@ class NetPort:
         self.frames_to_no_vehicle = 0  # naming a system id not up behind this port
 
     async def __aenter__(self) -> NetPort:
-        loop = asyncio.get_running_loop()
-        self._transport, _ = await loop.create_datagram_endpoint(
-            lambda: _Protocol(self), local_addr=self._bind
-        )
+        await self._open()
         return self
 
     async def __aexit__(
@@ -155,10 +152,30 @@ class NetPort:
         exc: BaseException | None,
         tb: TracebackType | None,
     ) -> None:
-        if self._transport is not None:
+        if not self.closed:
             self._flush()
+        self._shut()
+
+    # The socket operations, the only ones (tests replace them by memory).
+    async def _open(self) -> None:
+        loop = asyncio.get_running_loop()
+        self._transport, _ = await loop.create_datagram_endpoint(
+            lambda: _Protocol(self), local_addr=self._bind
+        )
+
+    def _shut(self) -> None:
+        if self._transport is not None:
             self._transport.close()
             self._transport = None
+
+    @property
+    def closed(self) -> bool:
+        """Whether the socket is closed."""
+        return self._transport is None
+
+    def _sendto(self, data: bytes, addr: Addr) -> None:
+        if self._transport is not None:
+            self._transport.sendto(data, addr)
 
     @property
     def address(self) -> Addr:
@@ -201,7 +218,7 @@ class NetPort:
 
     def queue(self, data: bytes, addr: Addr) -> None:
         """A lane's datagram to `addr`, sent packed with the others at the end of this turn."""
-        if self._transport is None:
+        if self.closed:
             return
         waiting = self._out.get(addr)
         if waiting is None:
@@ -215,12 +232,12 @@ class NetPort:
     def _flush(self) -> None:
         self._flush_due = False
         out, self._out = self._out, {}
-        if self._transport is None:
+        if self.closed:
             return
         for addr, parts in out.items():
             self.frames_out += len(parts)
             for datagram in pack(parts):
-                self._transport.sendto(datagram, addr)
+                self._sendto(datagram, addr)
                 self.datagrams_out += 1
 
     def report(self) -> dict[str, int]:
