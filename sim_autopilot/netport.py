@@ -141,6 +141,7 @@ class NetPort:
         self.garbage_bytes = 0  # in no whole frame: dropped
         self.garbage_runs = 0  # stretches of them (junk between frames, a truncated frame)
         self.frames_to_no_vehicle = 0  # naming a system id not up behind this port
+        self.frames_to_all = 0  # for every vehicle (no target, or 0): one parse per vehicle each
 
     async def __aenter__(self) -> NetPort:
         await self._open()
@@ -207,6 +208,7 @@ class NetPort:
         for start, stop, target in frames:
             frame = data[start:stop]
             if target <= 0:
+                self.frames_to_all += 1
                 for sysid in lanes:
                     to.setdefault(sysid, []).append(frame)
             elif target in lanes:
@@ -250,6 +252,7 @@ class NetPort:
             "port_garbage_bytes": self.garbage_bytes,
             "port_garbage_runs": self.garbage_runs,
             "port_frames_to_no_vehicle": self.frames_to_no_vehicle,
+            "port_frames_to_all": self.frames_to_all,
             "port_send_errors": self.send_errors,
         }
 

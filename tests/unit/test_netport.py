@@ -16,10 +16,22 @@ from hypothesis import strategies as st
 from pymavlink.dialects.v20 import all as dialect  # type: ignore[import-untyped]
 from pymavlink.generator.mavcrc import x25crc  # type: ignore[import-untyped]
 
+from sim_autopilot.cli import PORTS, build_parser
 from sim_autopilot.faults import Channel, Delay
-from sim_autopilot.netport import KINDS, MAX_DATAGRAM, Lane, NetPort, pack, split
+from sim_autopilot.fleet import FleetHost
+from sim_autopilot.netport import (
+    KINDS,
+    MAX_DATAGRAM,
+    Lane,
+    NetPort,
+    NetworkPorts,
+    VehiclePorts,
+    pack,
+    split,
+)
 from sim_autopilot.transport import Addr
 from swarmd import mavlink as mav
+from tests.integration.small import small_mission
 
 SWARMD: Addr = ("127.0.0.1", 14540)
 GCS: Addr = ("127.0.0.1", 14550)
@@ -189,6 +201,7 @@ def test_every_frame_reaches_the_lanes_it_is_for_and_only_those() -> None:
             "port_garbage_bytes": 2 * len(junk) + 20,
             "port_garbage_runs": 3,
             "port_frames_to_no_vehicle": 1,
+            "port_frames_to_all": 2,
             "port_send_errors": 0,
         }
 
@@ -306,3 +319,16 @@ def test_two_lanes_of_one_system_id_on_a_port_are_refused() -> None:
             await Lane(port, 1, SWARMD).__aenter__()
 
     run(body, range(1, 2))
+
+
+def test_the_command_line_chooses_the_ports_a_socket_each_by_default() -> None:
+    parser = build_parser()
+    assert parser.parse_args(["--mission", "m.json"]).ports == "vehicle"
+    assert parser.parse_args(["--mission", "m.json", "--ports", "network"]).ports == "network"
+    with pytest.raises(SystemExit):
+        parser.parse_args(["--mission", "m.json", "--ports", "radio"])
+    assert isinstance(PORTS["vehicle"](), VehiclePorts)
+    assert isinstance(PORTS["network"](), NetworkPorts)
+    host = FleetHost(small_mission("ports", 10.0), SWARMD)
+    assert isinstance(host.ports, VehiclePorts)
+    assert not [k for k in host.report() if k.startswith("port_")]  # today's stats line

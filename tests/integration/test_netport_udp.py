@@ -1,0 +1,181 @@
+"""sim-autopilot --ports network over real UDP on 127.0.0.1: each MAVLink network's vehicles
+behind one port, their frames packed into shared datagrams, a command reaching the vehicle it
+names only; and swarmd run flying a mission against it as it flies one against a socket per
+vehicle (swarmd takes a shared address through its full path)."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+import time
+from collections import Counter
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+from swarmd.daemon.demo import free_ports
+from tests.integration.live import wait_for_line
+from tests.integration.small import small_mission_data
+from tests.integration.test_fleet_processes import _fly, _mission_file
+from tests.integration.test_fleet_udp import ARM, Station, consecutive_ports, dialect
+
+pytestmark = pytest.mark.integration
+
+ROOT = Path(__file__).resolve().parents[2]
+TIMEOUT = 120.0
+PORTS = ("vehicle", "network")
+ARMED = dialect.MAV_MODE_FLAG_SAFETY_ARMED
+
+
+class Raw(Station):
+    """A Station that also counts the frames of each datagram, by sender."""
+
+    def __init__(self, sock: Any) -> None:
+        super().__init__(sock)
+        self.frames_per_datagram: Counter[tuple[tuple[str, int], int]] = Counter()
+
+    def pump(self, budget: float = 0.1) -> None:
+        end = time.monotonic() + budget
+        while time.monotonic() < end:
+            try:
+                data, addr = self.sock.recvfrom(65535)
+            except (TimeoutError, BlockingIOError):
+                return
+            msgs = self.mav.parse_buffer(data) or []
+            self.frames_per_datagram[addr, len(msgs)] += 1
+            self.heard += [(m, addr) for m in msgs]
+
+
+def _sim(tmp_path: Path, port: int, *flags: str) -> tuple[subprocess.Popen[str], str]:
+    """sim-autopilot --ports network, served; and what it said until then."""
+    path = tmp_path / "ports.json"
+    path.write_text(json.dumps(small_mission_data("ports", 60.0, count=6)))
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "sim_autopilot.cli", "--mission", str(path),
+         "--connect", f"udp:127.0.0.1:{port}", "--ports", "network", *flags],
+        stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    return proc, wait_for_line(proc, "the simulated fleet is served", timeout=TIMEOUT)
+
+
+def _stop(proc: subprocess.Popen[str]) -> str:
+    proc.terminate()
+    _, err = proc.communicate(timeout=30)
+    assert proc.returncode == 0, err[-3000:]
+    return err
+
+
+def _arm_one(gcs: Raw, sysid: int) -> None:
+    """ARM sent to the network's one address for `sysid`: acked by it alone, it alone armed."""
+    (addr,) = {a for _, a in gcs.heard}
+    cmd = gcs.mav.command_long_encode(sysid, 1, ARM, 0, 1, 0, 0, 0, 0, 0, 0)
+    gcs.heard.clear()
+    gcs.sock.sendto(cmd.pack(gcs.mav), addr)
+
+    def armed() -> set[int]:
+        return {m.get_srcSystem() for m, _ in gcs.of("HEARTBEAT") if m.base_mode & ARMED}
+
+    gcs.wait(lambda: bool(armed()), timeout=5.0)
+    gcs.wait(lambda: gcs.sysids() == set(range(1, 7)) or gcs.sysids() == {1, 2, 3})
+    acks = gcs.of("COMMAND_ACK")
+    assert [(m.get_srcSystem(), m.command, m.result, m.target_system) for m, _ in acks] == [
+        (sysid, ARM, 0, 255)
+    ]
+    assert armed() == {sysid}
+
+
+def test_a_network_behind_one_port_packs_its_vehicles_frames(tmp_path: Path) -> None:
+    sock, spare = consecutive_ports()
+    spare.close()
+    gcs = Raw(sock)
+    proc, said = _sim(tmp_path, gcs.port)
+    try:
+        gcs.wait(lambda: gcs.sysids() == set(range(1, 7)), timeout=20.0)
+        (addr,) = {a for _, a in gcs.heard}  # one address for the whole network
+        assert max(n for _, n in gcs.frames_per_datagram) > 1  # frames packed in datagrams
+        _arm_one(gcs, 3)
+    finally:
+        err = _stop(proc)
+        sock.close()
+    assert f"MAVLink network 0: 6 vehicles behind udp:127.0.0.1:{addr[1]}" in said
+    stats = err.strip().splitlines()[-1]
+    assert "port_frames_to_no_vehicle=0" in stats
+    assert "port_garbage_bytes=0" in stats
+
+
+def test_each_process_has_its_own_port_per_network(tmp_path: Path) -> None:
+    socks = consecutive_ports()
+    stations = [Raw(s) for s in socks]
+    proc, _ = _sim(tmp_path, stations[0].port, "--ids-per-network", "3", "--processes", "2")
+    try:
+        for gcs in stations:
+            gcs.wait(lambda gcs=gcs: gcs.sysids() == {1, 2, 3}, timeout=20.0)  # type: ignore[misc]
+        addrs = [{a for _, a in gcs.heard} for gcs in stations]
+        assert [len(a) for a in addrs] == [1, 1]
+        assert addrs[0] != addrs[1]
+        _arm_one(stations[1], 2)  # fleet index 4, served by the link process
+    finally:
+        _stop(proc)
+        for s in socks:
+            s.close()
+
+
+@pytest.mark.parametrize("fleet_flags", [[], ["--processes", "2"]], ids=["one", "two"])
+def test_swarmd_flies_a_network_behind_one_port_as_it_flies_a_socket_each(
+    tmp_path: Path, fleet_flags: list[str]
+) -> None:
+    """Two networks of three vehicles: the outcome with --ports network is --ports vehicle's."""
+    mission = _mission_file(tmp_path)
+    port = free_ports(2, 19540)
+    outcomes = [
+        _fly(mission, tmp_path / ports, port, ["--ports", ports, *fleet_flags])
+        for ports in ("vehicle", "network")
+    ]
+    for metrics in outcomes:
+        assert metrics["ended"] == "gathered on the target", metrics["events"]
+        assert metrics["survivors"] == metrics["vehicles_flown"] == 6
+
+
+def _lockstep(data: dict[str, Any], where: Path, ports: str) -> tuple[dict[str, Any], Any]:
+    """A lockstep flight of `data` (as tests/integration/test_lockstep_flight.py flies it) with
+    the fleet's sockets `ports`: swarmd's metrics and trajectory."""
+    where.mkdir(parents=True, exist_ok=True)
+    path = where / "mission.json"
+    path.write_text(json.dumps(data))
+    port = free_ports(1, 16740)
+    sim = subprocess.Popen(
+        [sys.executable, "-m", "sim_autopilot.cli", "--mission", str(path),
+         "--connect", f"udp:127.0.0.1:{port}", "--lockstep", "--time-scale", "10",
+         "--ports", ports],
+        stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    try:
+        run = subprocess.run(
+            [sys.executable, "-m", "swarmd.cli", "run", "--mission", str(path),
+             "--listen", f"udp:127.0.0.1:{port}", "--out", str(where / "out"), "--lockstep",
+             "--no-gcs", "--quiet"],
+            capture_output=True, text=True, timeout=300, check=False,
+        )  # fmt: skip
+    finally:
+        sim.terminate()
+        _, sim_log = sim.communicate(timeout=30)
+    assert run.returncode == 0, run.stdout + run.stderr + sim_log[-2000:]
+    with np.load(where / "out" / "trajectory.npz") as npz:
+        traj = {k: npz[k] for k in npz.files}
+    return json.loads((where / "out" / "metrics.json").read_text()), traj
+
+
+@pytest.mark.scenario
+def test_a_lockstep_flight_behind_one_port_is_the_same_to_the_last_bit(tmp_path: Path) -> None:
+    """The paper's attack mission (25 vehicles) under lockstep: the same flight, bit for bit,
+    with a port per network as with a socket per vehicle."""
+    data = json.loads((ROOT / "missions" / "attack.json").read_text())
+    (m_vehicle, a), (m_network, b) = (_lockstep(data, tmp_path / p, p) for p in PORTS)
+    assert m_network["ended"] == m_vehicle["ended"] == "gathered on the target"
+    assert m_network["lockstep_timeouts"] == 0
+    for key in ("t", "fleet_pose", "fleet_mode", "predator_pose", "target_pose",
+                "fleet_terminated"):  # fmt: skip
+        assert np.array_equal(a[key], b[key], equal_nan=True), key
