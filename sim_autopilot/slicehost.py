@@ -2,7 +2,8 @@
 process owns the world (sim-autopilot --world tcp:HOST:PORT --slice LO:HI).
 
 It holds the slice's vehicles, as the fleet host does (their state machines, codecs and UDP
-sockets, each network sending to --connect's port + network), and their faults: a silent or
+endpoints, a socket each or its own port per network, each network sending to --connect's port
++ network), and their faults: a silent or
 impaired link is its own socket's business; a death or a boot is also the world's, so it goes
 to the world's process as an edit with the tick's commands. It steps no physics: each tick
 (sim_autopilot.worldlink) it answers the world's request with what its vehicles fly, then

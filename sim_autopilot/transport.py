@@ -8,7 +8,9 @@ endpoint (a link fault) drops and counts every datagram either way, as a radio o
 would. An impaired endpoint passes each datagram, either way, through its direction's chain of
 channels (sim_autopilot.faults.fates: lost, delayed on the simulated clock, duplicated), so the
 far end sees a real lossy link; a closed one (a dead process) has no socket until reopened on
-the same port, as a restarted PX4 SITL binds its port again."""
+the same port, as a restarted PX4 SITL binds its port again. Its socket operations are its
+`_open`, `_shut`, `closed`, `address` and `_sendto`: a vehicle's lane of a port shared by its
+network (sim_autopilot.netport) replaces those only."""
 
 from __future__ import annotations
 
