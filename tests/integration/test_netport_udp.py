@@ -5,22 +5,37 @@ vehicle (swarmd takes a shared address through its full path)."""
 
 from __future__ import annotations
 
+import asyncio
+import contextlib
 import json
+import socket
 import subprocess
 import sys
+import threading
 import time
 from collections import Counter
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pytest
 
+from sim_autopilot.fleet import FleetHost
+from sim_autopilot.netport import NetworkPorts
 from swarmd.daemon.demo import free_ports
 from tests.integration.live import wait_for_line
 from tests.integration.small import small_mission_data
 from tests.integration.test_fleet_processes import _fly, _mission_file
-from tests.integration.test_fleet_udp import ARM, Station, consecutive_ports, dialect
+from tests.integration.test_fleet_udp import (
+    ARM,
+    SET_MODE,
+    Station,
+    Streamer,
+    consecutive_ports,
+    dialect,
+    mission,
+)
 
 pytestmark = pytest.mark.integration
 
@@ -179,3 +194,64 @@ def test_a_lockstep_flight_behind_one_port_is_the_same_to_the_last_bit(tmp_path:
     for key in ("t", "fleet_pose", "fleet_mode", "predator_pose", "target_pose",
                 "fleet_terminated"):  # fmt: skip
         assert np.array_equal(a[key], b[key], equal_nan=True), key
+
+
+@contextlib.contextmanager
+def network_hosted(m: Any, port: int) -> Iterator[FleetHost]:
+    """A fleet host with a port per network on its own event loop in a thread (as
+    tests/integration/test_fleet_udp.py's `hosted`)."""
+    host = FleetHost(m, ("127.0.0.1", port), ports=NetworkPorts())
+    ready = threading.Event()
+    box: dict[str, Any] = {}
+
+    async def main() -> None:
+        box["loop"], box["task"] = asyncio.get_running_loop(), asyncio.current_task()
+        event = asyncio.Event()
+        asyncio.create_task(event.wait()).add_done_callback(lambda _: ready.set())
+        with contextlib.suppress(asyncio.CancelledError):
+            await host.run(event)
+
+    thread = threading.Thread(target=asyncio.run, args=(main(),), daemon=True)
+    thread.start()
+    assert ready.wait(10.0), "the fleet host did not start"
+    try:
+        yield host
+    finally:
+        box["loop"].call_soon_threadsafe(box["task"].cancel)
+        thread.join(5.0)
+        assert not thread.is_alive()
+
+
+def test_a_dead_vehicle_behind_a_shared_port_goes_quiet_alone_and_boots_on_it() -> None:
+    """Vehicle 1 (sysid 2) of three behind one port dies 0.5 s into the mission and restarts
+    at 2.5 s: the others talk on through the port meanwhile, what is sent to it is counted for
+    no vehicle, and it comes back from the same address."""
+    faults = [{"kind": "process_death", "vehicle": 1, "start_s": 0.5, "end_s": 2.5}]
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sock.bind(("127.0.0.1", 0))
+    gcs = Station(sock)
+    with sock, network_hosted(mission(3, faults=faults), gcs.port) as host:
+        gcs.wait(lambda: gcs.sysids() == {1, 2, 3})
+        (addr,) = {a for _, a in gcs.heard}
+        daemon = Streamer(gcs, dict.fromkeys((1, 2, 3), addr))
+        daemon.during(0.3)  # setpoints streaming before OFFBOARD, as PX4 wants
+        offboard = dialect.MAVLink_command_long_message(0, 0, SET_MODE, 0, 1, 6, 0, 0, 0, 0, 0)
+        sock.sendto(offboard.pack(gcs.mav), addr)  # target 0: every vehicle behind the port
+        daemon.until(lambda: host.mission_start is not None)
+        daemon.until(lambda: host.injector.dead == {1})
+        assert host.endpoints[1].closed
+        assert not host.endpoints[0].closed
+        daemon.during(0.1)  # what left before the death, still on its way
+        gcs.heard.clear()
+        lost = host.report()["port_frames_to_no_vehicle"]
+        daemon.during(1.0)
+        assert host.injector.dead == {1}
+        assert gcs.sysids() == {1, 3}
+        assert {a for _, a in gcs.heard} == {addr}
+        assert host.report()["port_frames_to_no_vehicle"] > lost  # its setpoints
+        daemon.until(lambda: host.injector.dead == frozenset(), timeout=3.0)
+        gcs.heard.clear()
+        daemon.until(lambda: gcs.sysids() == {1, 2, 3})
+        assert {a for _, a in gcs.heard} == {addr}
+        assert host.endpoints[1].address == addr
+        assert (host.report()["deaths"], host.report()["boots"]) == (1, 1)
