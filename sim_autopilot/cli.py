@@ -353,6 +353,7 @@ def main(argv: list[str] | None = None) -> int:
         + (", signed" if key is not None else "")
         + (f", time scale {args.time_scale:g}x" if args.time_scale != 1.0 else "")
         + (", in lockstep" if args.lockstep else "")
+        + (", a UDP port per network" if args.ports == "network" else "")
         + _impairment_words(args),
         file=sys.stderr,
     )

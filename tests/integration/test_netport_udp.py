@@ -115,6 +115,8 @@ def test_a_network_behind_one_port_packs_its_vehicles_frames(tmp_path: Path) -> 
     finally:
         err = _stop(proc)
         sock.close()
+    assert "6 vehicles on 1 MAVLink network(s), sending to 127.0.0.1:" in said
+    assert ", a UDP port per network" in said
     assert f"MAVLink network 0: 6 vehicles behind udp:127.0.0.1:{addr[1]}" in said
     stats = err.strip().splitlines()[-1]
     assert "port_frames_to_no_vehicle=0" in stats
