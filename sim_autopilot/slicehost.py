@@ -2,7 +2,8 @@
 process owns the world (sim-autopilot --world tcp:HOST:PORT --slice LO:HI).
 
 It holds the slice's vehicles, as the fleet host does (their state machines, codecs and UDP
-sockets, each network sending to --connect's port + network), and their faults: a silent or
+endpoints, a socket each or its own port per network, each network sending to --connect's port
++ network), and their faults: a silent or
 impaired link is its own socket's business; a death or a boot is also the world's, so it goes
 to the world's process as an edit with the tick's commands. It steps no physics: each tick
 (sim_autopilot.worldlink) it answers the world's request with what its vehicles fly, then
@@ -20,9 +21,9 @@ import numpy as np
 import numpy.typing as npt
 
 from sim_autopilot import control, worldlink
-from sim_autopilot.fleet import FleetHost, contacts_of, network_address
+from sim_autopilot.fleet import FleetHost, contacts_of
 from sim_autopilot.px4 import Mode
-from sim_autopilot.transport import Addr, UdpEndpoint, local_address
+from sim_autopilot.transport import Addr
 from swarmd.errors import LinkError
 from swarmd.mission import Mission
 
@@ -105,14 +106,7 @@ class SliceHost(FleetHost):
             await writer.drain()
             worldlink.decode_welcome(await worldlink.read_frame(reader, worldlink.HELLO_MAX))
             async with contextlib.AsyncExitStack() as stack:
-                bind = local_address(self.connect)
-                for slot in self.slots:
-                    endpoint = UdpEndpoint(
-                        (bind, 0),
-                        network_address(self.connect, slot.network),
-                        also=() if self.gcs is None else (self.gcs,),
-                    )
-                    self.endpoints.append(await stack.enter_async_context(endpoint))
+                self.endpoints = await self.open_endpoints(stack)
                 self.populate(self.endpoints)
                 log.info("fleet slice %d:%d served: %d vehicles, their world at tcp:%s:%d",
                          lo, hi, len(self.vehicles), *self.world_addr)  # fmt: skip
