@@ -3,7 +3,11 @@ link.py) and the wire. `UdpTransport` is one UDP socket per MAVLink network (net
 base port + k); `MemoryTransport` keeps every datagram in memory and hands it to a peer (a
 simulated fleet in the tests), so the whole daemon runs without a socket.
 
-A transport moves bytes only: it never parses, encodes or routes."""
+A transport moves bytes only: it never parses, encodes or routes. A tick's setpoints to one
+address (a MAVLink router's or a mesh radio's bridge, reaching many vehicles) go packed, several
+whole frames a datagram (`pack`), as ArduPilot packs its own: MAVLink receivers (pymavlink,
+MAVSDK, QGroundControl, mavlink-router) parse a datagram as a byte stream. A vehicle at its own
+address (PX4 SITL's layout) gets one frame a datagram, as before."""
 
 from __future__ import annotations
 
@@ -29,6 +33,9 @@ benchmarks/live.py at N = 254 it cut swarmd's CPU but showed many late ticks (27
 OnSendError = Callable[[], None]
 
 RECEIVE_BUFFER = 4 << 20  # bytes: a whole fleet's telemetry burst of one physics tick
+# The most bytes swarmd packs into one datagram: under an Ethernet MTU (1500) after the IP and
+# UDP headers, with room for IP options or a tunnel's header, so that no datagram is fragmented.
+MAX_DATAGRAM = 1400
 
 
 class Transport(Protocol):
@@ -48,7 +55,29 @@ class Transport(Protocol):
         does, unless `buffered`: then it waits in the loop's buffer)."""
 
     def send_batch(self, network: int, frames: list[bytes], addrs: list[Addr]) -> int:
-        """frames[k] to addrs[k], unbuffered (a tick's setpoints); how many were dropped."""
+        """frames[k] to addrs[k], unbuffered (a tick's setpoints), packed per address (`pack`);
+        how many frames were dropped (a datagram dropped drops all its frames)."""
+
+
+def pack(frames: list[bytes], addrs: list[Addr]) -> list[tuple[bytes, Addr, int]]:
+    """frames[k] to addrs[k] as datagrams: (bytes, address, frames in it). The frames to one
+    address go in the order given, as many whole frames a datagram as fit in MAX_DATAGRAM (a
+    frame is never split; one longer than that goes alone); the datagrams in the order of
+    their first frames. An address given one frame gets that frame as its datagram."""
+    if len(set(addrs)) == len(addrs):  # every vehicle at its own address: one frame each
+        return [(frame, addr, 1) for frame, addr in zip(frames, addrs, strict=True)]
+    open_: dict[Addr, int] = {}  # an address -> its datagram being filled, in `out`
+    out: list[tuple[list[bytes], Addr, int]] = []  # (frames, address, bytes)
+    for frame, addr in zip(frames, addrs, strict=True):
+        k = open_.get(addr)
+        if k is not None and out[k][2] + len(frame) <= MAX_DATAGRAM:
+            parts, _, size = out[k]
+            parts.append(frame)
+            out[k] = (parts, addr, size + len(frame))
+        else:
+            open_[addr] = len(out)
+            out.append(([frame], addr, len(frame)))
+    return [(b"".join(parts), addr, len(parts)) for parts, addr, _ in out]
 
 
 def _grow_receive_buffer(sock: socket.socket) -> None:
@@ -131,11 +160,11 @@ class UdpTransport:
             return len(frames)
         send = self._socks[network].sendto
         dropped = 0
-        for frame, addr in zip(frames, addrs, strict=True):
+        for data, addr, count in pack(frames, addrs):
             try:
-                send(frame, addr)
+                send(data, addr)
             except (BlockingIOError, InterruptedError, ConnectionRefusedError):
-                dropped += 1
+                dropped += count
         return dropped
 
 
@@ -185,9 +214,8 @@ class MemoryTransport:
         return True
 
     def send_batch(self, network: int, frames: list[bytes], addrs: list[Addr]) -> int:
-        return sum(
-            not self.sendto(network, frame, addr) for frame, addr in zip(frames, addrs, strict=True)
-        )
+        datagrams = pack(frames, addrs)
+        return sum(count for data, addr, count in datagrams if not self.sendto(network, data, addr))
 
     def inject(self, network: int, addr: Addr, data: bytes) -> None:
         """A datagram arriving at swarmd's port of `network` from `addr` (dropped when the
