@@ -3,14 +3,16 @@ GLOBAL_POSITION_INT, ADSB_VEHICLE) found in a datagram and decoded into light `H
 without pymavlink's parse; everything else stays pymavlink's (mavlink.py).
 
 A datagram is taken here only if it is nothing but well-formed MAVLink 2 frames of those types
-from the one sender expected: the frame marker, the length, the CRC with the message's CRC
-extra, and with signing on the signature and its timestamp, checked as pymavlink's
-`MAVLink.decode` and `check_signature` do (mavlink.py's `_verified_first`: a stream's
-timestamp moves on verified frames only). Anything else (another type, MAVLink 1, a bad CRC, a
-wrong or missing signature, a replay, garbage, a truncated tail, another sender) makes the
-whole datagram `None`: the caller hands it to `Codec.parse` unchanged, which counts and refuses
-exactly what pymavlink refuses. The signing state is the codec's own (one per MAVLink network),
-so the two paths share every stream's timestamps.
+from the senders expected (the systems at the datagram's address: one vehicle's own, or several
+behind a router or a radio's bridge, each frame of its own sender): the frame marker, the
+length, the CRC with the message's CRC extra, and with signing on the signature and its
+timestamp, checked as pymavlink's `MAVLink.decode` and `check_signature` do (mavlink.py's
+`_verified_first`: a stream, (link id, system id, component id), moves its timestamp on
+verified frames only). Anything else (another type, MAVLink 1, a bad CRC, a wrong or missing
+signature, a replay, garbage, a truncated tail, a sender not expected) makes the whole datagram
+`None`: the caller hands it to `Codec.parse` unchanged, which counts and refuses exactly what
+pymavlink refuses. The signing state is the codec's own (one per MAVLink network), so the two
+paths share every stream's timestamps.
 
 The payload dtypes (field names in wire order, sizes, offsets) are made from the dialect's own
 unpack formats and field orders, so the wire layout is written once, in pymavlink's generated
@@ -22,6 +24,7 @@ from __future__ import annotations
 import hashlib
 import re
 import struct
+from collections.abc import Container
 from dataclasses import dataclass
 from typing import Any
 
@@ -30,7 +33,7 @@ from fastcrc.crc16 import mcrf4xx
 
 from swarmd import mavlink as mav
 
-__all__ = ["HOT", "BulkDecoder", "HotMessage", "payload_dtype"]
+__all__ = ["HOT", "BulkDecoder", "HotMessage", "payload_dtype", "sender"]
 
 HOT = ("HEARTBEAT", "ATTITUDE", "GLOBAL_POSITION_INT", "ADSB_VEHICLE")
 _STX = 0xFD  # MAVLink 2
@@ -86,6 +89,12 @@ _KINDS = {
 }
 
 Frame = tuple[int, bytes, bool, bytes]  # (msgid, payload zero-padded to full size, signed, frame)
+# A frame's sender is its own: `sender(frame)` (the system id in its header).
+
+
+def sender(frame: Frame) -> int:
+    """The system id that sent a hot frame (MAVLink 2 header byte 5)."""
+    return frame[3][5]
 
 
 class BulkDecoder:
@@ -95,10 +104,13 @@ class BulkDecoder:
     def __init__(self, codec: mav.Codec) -> None:
         self.codec = codec
 
-    def scan(self, data: bytes, sysid: int, compid: int) -> list[Frame] | None:  # noqa: PLR0911
-        """Every frame of `data`, if it holds one or more good hot frames from (sysid, compid)
-        and nothing else; None otherwise (then nothing of it was taken: the signing streams
-        are unchanged). One return per reason a frame is not the hot path's."""
+    def scan(  # noqa: PLR0911
+        self, data: bytes, sysids: Container[int], compid: int
+    ) -> list[Frame] | None:
+        """Every frame of `data`, if it holds one or more good hot frames, each from component
+        `compid` of one of `sysids` (any mix of them), and nothing else; None otherwise (then
+        nothing of it was taken: the signing streams are unchanged). One return per reason a
+        frame is not the hot path's."""
         key = self.codec.key
         stamps: dict[tuple[int, int, int], int] = {}  # this datagram's, committed at the end
         clock = self.codec.signing_timestamp if key is not None else 0
@@ -109,7 +121,8 @@ class BulkDecoder:
             if end - pos < _HEADER + 2 or data[pos] != _STX:
                 return None
             plen, incompat = data[pos + 1], data[pos + 2]
-            if incompat & ~_SIGNED or data[pos + 5] != sysid or data[pos + 6] != compid:
+            sysid = data[pos + 5]
+            if incompat & ~_SIGNED or sysid not in sysids or data[pos + 6] != compid:
                 return None
             msgid = data[pos + 7] | data[pos + 8] << 8 | data[pos + 9] << 16
             kind = kinds.get(msgid)

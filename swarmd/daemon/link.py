@@ -9,17 +9,18 @@ in a sender's sequence as loss (one counter for everything showed MAVProxy 9.1 %
 rest to the ground stations as a router does, as far as the router's forwarding lets it: some
 vehicles, thinned) and to the tlog, every frame sent too.
 
-The hot path (`attach_hot`): a datagram from a fleet vehicle's own address holding nothing
-but its autopilot's good HEARTBEAT, ATTITUDE, GLOBAL_POSITION_INT and ADSB_VEHICLE frames
-(mavlink_bulk.py) is not parsed by pymavlink: checked as pymavlink checks it (CRC, signature,
-replay), its frames go to `on_message` one by one, each as a light HotMessage instead of a
+The hot path (`attach_hot`): a datagram from a fleet address (a vehicle's own, or a router's
+that several vehicles share) holding nothing but good HEARTBEAT, ATTITUDE, GLOBAL_POSITION_INT
+and ADSB_VEHICLE frames of the autopilots of fleet vehicles at that address (mavlink_bulk.py)
+is not parsed by pymavlink: checked as pymavlink checks it (CRC, signature, replay), its frames
+go to `on_message` one by one, each as a light HotMessage of its own sender instead of a
 pymavlink object; any other datagram goes to pymavlink whole.
 """
 
 from __future__ import annotations
 
 import logging
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from types import TracebackType
 from typing import Any
@@ -33,7 +34,7 @@ from swarmd.daemon.protocol import AUTOPILOT
 from swarmd.daemon.router import Router
 from swarmd.daemon.tlog import Tlog
 from swarmd.daemon.transport import Addr, Transport
-from swarmd.mavlink_bulk import HOT, BulkDecoder, Frame, HotMessage, payload_dtype
+from swarmd.mavlink_bulk import HOT, BulkDecoder, Frame, HotMessage, payload_dtype, sender
 
 log = logging.getLogger(__name__)
 
@@ -49,7 +50,8 @@ def _offset(name: str) -> int:
 _INSTANCE_AT = {mav.msg_id(n): _offset(n) for n in HOT if mav.msg_id(n) in INSTANCE_FIELDS}
 
 OnMessage = Callable[[int, Addr, mav.Message], None]
-Owner = Callable[[int, Addr], tuple[int, int] | None]  # (network, addr) -> (sysid, fleet index)
+# (network, addr) -> the fleet vehicles there, {system id: fleet index}, or None
+Owner = Callable[[int, Addr], Mapping[int, int] | None]
 
 SYSID = 255  # the ground-station id: vehicles take 1..254 of each network
 COMPID = 191  # MAV_COMP_ID_ONBOARD_COMPUTER: swarmd is a mission computer, not a GCS UI
@@ -101,8 +103,8 @@ class MavlinkLink:
         self.on_message, self.on_gcs = on_message, on_gcs
 
     def attach_hot(self, owner: Owner) -> None:
-        """The hot path: `owner(network, addr)` says which fleet vehicle's own address `addr`
-        is ((system id, fleet index), or None); only its hot frames skip pymavlink."""
+        """The hot path: `owner(network, addr)` says which fleet vehicles `addr` is the known
+        address of ({system id: fleet index}, or None); only their hot frames skip pymavlink."""
         self.owner = owner
 
     async def __aenter__(self) -> MavlinkLink:
@@ -137,14 +139,15 @@ class MavlinkLink:
         for data, addr in datagrams:
             from_gcs = router is not None and router.is_gcs(network, addr)
             own = None if from_gcs else owner(network, addr)
-            frames = None if own is None else decoder.scan(data, own[0], AUTOPILOT)
+            frames = None if own is None else decoder.scan(data, own, AUTOPILOT)
             if own is None or frames is None:
                 self._parse(network, data, addr)
                 continue
             self.counts.datagrams_in += 1
             self.counts.frames_in += len(frames)
             for frame in frames:
-                self._handle(self.on_message, network, addr, HotMessage(frame, own[0], AUTOPILOT))
+                hot = HotMessage(frame, sender(frame), AUTOPILOT)
+                self._handle(self.on_message, network, addr, hot)
             if tlog is not None:
                 for frame in frames:
                     tlog.write(frame[3], stamp)
@@ -152,7 +155,7 @@ class MavlinkLink:
                 if router.forwarding.everything:
                     out, sent = data, len(frames)
                 else:
-                    out, sent = self._admitted_hot(network, own[0], frames, router)
+                    out, sent = self._admitted_hot(network, frames, router)
                 for gcs in forward if out else ():
                     self._sendto(network, out, gcs)
                 router.frames_to_gcs += sent * len(forward)
@@ -214,11 +217,9 @@ class MavlinkLink:
         return b"".join(out), len(out)
 
     @staticmethod
-    def _admitted_hot(
-        network: int, sysid: int, frames: Sequence[Frame], router: Router
-    ) -> tuple[bytes, int]:
-        """`_admitted` for the hot path's frames (none addressed to a system): an
-        INSTANCE_FIELDS type's instance read from its payload by its wire layout."""
+    def _admitted_hot(network: int, frames: Sequence[Frame], router: Router) -> tuple[bytes, int]:
+        """`_admitted` for the hot path's frames (none addressed to a system), each of its own
+        sender: an INSTANCE_FIELDS type's instance read from its payload by its wire layout."""
         admit, t = router.forwarding.admit, router.wall()
         out = []
         for msgid, payload, _signed, frame in frames:
@@ -226,7 +227,7 @@ class MavlinkLink:
             instance = (
                 0 if offset is None else int.from_bytes(payload[offset : offset + 4], "little")
             )
-            if admit(network, sysid, msgid, False, t, instance):
+            if admit(network, frame[5], msgid, False, t, instance):  # its sender (sender())
                 out.append(frame)
         return b"".join(out), len(out)
 

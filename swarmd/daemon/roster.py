@@ -2,8 +2,8 @@
 kept in arrays indexed by fleet index so a tick reads the whole fleet at once.
 
 Inbound messages go through a dispatch table (`Roster.handle`), the hot frames too (HEARTBEAT,
-ATTITUDE, GLOBAL_POSITION_INT, ADSB_VEHICLE from a fleet vehicle's own address, `owner`, which
-the link decodes without pymavlink into light messages: link.py). Only a
+ATTITUDE, GLOBAL_POSITION_INT, ADSB_VEHICLE from the fleet vehicles at an address, `owner`,
+which the link decodes without pymavlink into light messages: link.py). Only a
 vehicle's own link changes what swarmd believes about it: a vehicle's address is learned from
 an authentic frame (one whose signature verifies with signing on; the vehicle's own HEARTBEAT
 without), and everything its autopilot's system id sends from another address is discarded
@@ -128,7 +128,7 @@ class Roster:
         self.on_refused: RefusedHook | None = None  # once per vehicle: see _from_own
         self.on_time: Callable[[int], None] | None = None  # a used position's or attitude's ms
         self._refused: set[Key] = set()
-        self._owners: dict[tuple[int, Addr], tuple[int, int]] = {}  # see owner()
+        self._owners: dict[tuple[int, Addr], dict[int, int]] = {}  # see owner()
         self._alloc(0)
 
     def _alloc(self, n: int) -> None:
@@ -196,23 +196,24 @@ class Roster:
         return ordered[count:]
 
     def _reown(self) -> None:
-        """Rebuild the address -> fleet vehicle table of `owner` (a shared address, as behind
-        a router forwarding several vehicles, owns none: their frames take the full path)."""
-        owners: dict[tuple[int, Addr], tuple[int, int]] = {}
-        shared: set[tuple[int, Addr]] = set()
+        """Rebuild the address -> fleet vehicles table of `owner` (several vehicles at one
+        address, as behind a router or a radio's bridge: all of them)."""
+        owners: dict[tuple[int, Addr], dict[int, int]] = {}
         for i, ((network, sysid), addr) in enumerate(zip(self.keys, self.addr, strict=True)):
-            where = (network, addr)
-            if where in owners:
-                shared.add(where)
-            owners[where] = (sysid, i)
-        for where in shared:
-            del owners[where]
+            owners.setdefault((network, addr), {})[sysid] = i
         self._owners = owners
 
-    def owner(self, network: int, addr: Addr) -> tuple[int, int] | None:
-        """(system id, fleet index) of the fleet vehicle whose known address `addr` is on
-        `network`, or None: what the link's hot path (link.py) may take from that address."""
+    def owner(self, network: int, addr: Addr) -> Mapping[int, int] | None:
+        """{system id: fleet index} of the fleet vehicles whose known address `addr` is on
+        `network` (one, at a vehicle's own address), or None: what the link's hot path
+        (link.py) may take from that address. Not to be changed by the caller."""
         return self._owners.get((network, addr))
+
+    def places(self) -> list[tuple[int, Addr]]:
+        """Every distinct (network, address) vehicles are heard from (see `addresses`), in
+        order: where a message to no one in particular (a HEARTBEAT) goes, once each, so that
+        the vehicles behind a router's address hear it once, not once per vehicle there."""
+        return list(dict.fromkeys((network, addr) for (network, _), addr in self.addresses()))
 
     @property
     def size(self) -> int:

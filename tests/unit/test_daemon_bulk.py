@@ -4,7 +4,9 @@ full path (pymavlink): fed one datagram at a time as UdpTransport feeds them, ra
 from the fleet's vehicles, strangers and spoofers (other addresses, other components, wrong
 keys, unsigned, replays, out-of-order and implausible values, terminated and GCS heartbeats,
 other message types) leaves the two rosters equal in every array, count, candidate and
-contact report, and the two links in every count."""
+contact report, and the two links in every count: with every vehicle at its own address (PX4
+SITL's layout), and with several behind one router's address (ROUTED), its datagrams holding
+frames of several systems (one not in the fleet, one known at another address)."""
 
 from __future__ import annotations
 
@@ -33,6 +35,8 @@ NOW = 1.8e9
 TERMINATED = protocol.FLIGHT_TERMINATION
 VEHICLES = (1, 2, 3, 4)  # 1..3 the fleet, 4 heard but left out
 OWN: dict[int, Addr] = {s: ("127.0.0.1", 14580 + s) for s in VEHICLES}
+ROUTER: Addr = ("127.0.0.1", 14550)
+ROUTED: dict[int, Addr] = {1: ROUTER, 2: ROUTER, 3: OWN[3], 4: ROUTER}  # 4 left out of the fleet
 STRANGER: Addr = ("127.0.0.9", 5000)
 ADDRS = [*OWN.values(), STRANGER]
 
@@ -74,25 +78,29 @@ messages = st.one_of(
                       target_component=191)),
 )  # fmt: skip
 
-datagram = st.tuples(
-    st.lists(
-        st.tuples(
-            st.sampled_from(VEHICLES),
-            st.sampled_from([1] * 15 + [190]),  # the autopilot, mostly; a camera now and then
-            messages,
-            st.sampled_from(["signed"] * 12 + ["unsigned", "wrong_key", "replay"]),
+
+def datagrams(most: int) -> st.SearchStrategy[Any]:
+    """A datagram of 1..`most` frames of any of VEHICLES, sent from the first one's address
+    (mostly), a stranger's or another vehicle's."""
+    return st.tuples(
+        st.lists(
+            st.tuples(
+                st.sampled_from(VEHICLES),
+                st.sampled_from([1] * 15 + [190]),  # the autopilot, mostly; a camera now and then
+                messages,
+                st.sampled_from(["signed"] * 12 + ["unsigned", "wrong_key", "replay"]),
+            ),
+            min_size=1,
+            max_size=most,
         ),
-        min_size=1,
-        max_size=2,
-    ),
-    st.sampled_from(["own"] * 14 + ["stranger", "other_vehicle"]),
-)
+        st.sampled_from(["own"] * 14 + ["stranger", "other_vehicle"]),
+    )
 
 
-def bursts(least: int = 1) -> st.SearchStrategy[Any]:
+def bursts(least: int = 1, most: int = 2) -> st.SearchStrategy[Any]:
     """Bursts of datagrams arriving at one instant, each burst `dt` after the last (a rebind
     needs 1.5 s of silence)."""
-    burst = st.lists(datagram, min_size=least, max_size=2 * least + 8)
+    burst = st.lists(datagrams(most), min_size=least, max_size=2 * least + 8)
     return st.lists(
         st.tuples(burst, st.sampled_from([0.05, 0.4, 2.0])), min_size=least, max_size=least + 8
     )
@@ -169,9 +177,9 @@ def _deliver(tx: MemoryTransport, datagrams: list[tuple[bytes, Addr]]) -> None:
         tx.inject(0, addr, data)
 
 
-def _fly(traffic: Any, signing: bool) -> int:
-    """Both paths through `traffic`; how many messages the hot path took without pymavlink
-    (the full path: never one)."""
+def _fly(traffic: Any, signing: bool, own: dict[int, Addr] = OWN) -> int:
+    """Both paths through `traffic`, the vehicles at addresses `own`; how many messages the
+    hot path took without pymavlink (the full path: never one)."""
     t = [0.0]
     clock = Clock(wall=lambda: t[0])
     full_taken, taken = [0], [0]
@@ -179,7 +187,7 @@ def _fly(traffic: Any, signing: bool) -> int:
     hot, hot_link, hot_tx = _side(signing, True, clock, taken)
     senders = _Senders()
     beat = _hb(2, 12, 4, 0, 0)
-    discovery = [(senders.frame(s, 1, beat, "signed"), OWN[s]) for s in VEHICLES]
+    discovery = [(senders.frame(s, 1, beat, "signed"), own[s]) for s in VEHICLES]
     for tx in (full_tx, hot_tx):
         _deliver(tx, discovery)
     for roster in (full, hot):
@@ -190,7 +198,7 @@ def _fly(traffic: Any, signing: bool) -> int:
         for frames, where in burst:
             sysid = frames[0][0]
             data = b"".join(senders.frame(s, c, m, how) for s, c, m, how in frames)
-            addr = {"own": OWN[sysid], "stranger": STRANGER}.get(where, OWN[sysid % 4 + 1])
+            addr = {"own": own[sysid], "stranger": STRANGER}.get(where, own[sysid % 4 + 1])
             datagrams.append((data, addr))
         for tx in (full_tx, hot_tx):
             _deliver(tx, datagrams)
@@ -213,6 +221,36 @@ def test_the_hot_path_leaves_the_roster_as_the_full_path_does_long(
 ) -> None:
     """Long traffic: a vehicle heard several times at one instant, its newest value winning."""
     _fly(traffic, signing)
+
+
+@settings(max_examples=150, deadline=None)
+@given(bursts(most=5), st.booleans())
+def test_the_hot_path_leaves_the_roster_as_the_full_path_does_at_a_shared_address(
+    traffic: Any, signing: bool
+) -> None:
+    _fly(traffic, signing, ROUTED)
+
+
+@settings(max_examples=30, deadline=None)
+@given(bursts(6, most=5), st.booleans())
+def test_the_hot_path_leaves_the_roster_as_the_full_path_does_at_a_shared_address_long(
+    traffic: Any, signing: bool
+) -> None:
+    _fly(traffic, signing, ROUTED)
+
+
+def test_the_routers_datagrams_of_fleet_telemetry_take_the_hot_path() -> None:
+    """Not vacuous either: the router's datagram of vehicles 1 and 2 skips pymavlink, one
+    with a frame of 4 (not in the fleet) or of 3 (at its own address) does not."""
+    pos = mav.build("GLOBAL_POSITION_INT", time_boot_ms=100, lat=473977420, lon=85455940,
+                    alt=500_000, relative_alt=12_000, vx=0, vy=0, vz=0, hdg=0)  # fmt: skip
+    fleet = [(1, 1, pos, "signed"), (2, 1, pos, "signed")]
+    for signing in (True, False):
+        assert _fly([([(fleet, "own")], 0.05)], signing, ROUTED) == 2
+        for odd in (4, 3):
+            assert (
+                _fly([([([*fleet, (odd, 1, pos, "signed")], "own")], 0.05)], signing, ROUTED) == 0
+            )
 
 
 def test_the_fleets_own_telemetry_takes_the_hot_path() -> None:

@@ -2,7 +2,8 @@
 pymavlink's path takes it unchanged) or it takes exactly the frames pymavlink accepts, as
 HotMessages with the same type, sender, field values, signature verdicts and frame bytes, and
 the same signing-stream state afterwards; and it never declines a datagram of good hot frames
-from the expected sender. The fleet-at-once setpoint encoder is pymavlink's packing byte for
+from the expected senders: one vehicle's, or several systems' at a shared address (a router's)
+in any mix. The fleet-at-once setpoint encoder is pymavlink's packing byte for
 byte, signed (here) and unsigned (test_daemon_protocol.py)."""
 
 from __future__ import annotations
@@ -18,9 +19,10 @@ from pymavlink.dialects.v20 import all as dialect  # type: ignore[import-untyped
 
 from swarmd import mavlink as mav
 from swarmd.daemon import protocol
-from swarmd.mavlink_bulk import HOT, BulkDecoder, HotMessage, payload_dtype
+from swarmd.mavlink_bulk import HOT, BulkDecoder, HotMessage, payload_dtype, sender
 
 SYSID = 7
+SHARED = {7: 0, 8: 1, 30: 2}  # the systems at a router's address; 9 is not there
 KEY = mav.signing_key("bulk")
 NOW = 1.8e9  # unix seconds: both ends' signing clocks start from it
 
@@ -98,11 +100,13 @@ def _wrong_extra(frame: bytes) -> bytes:
 
 
 @st.composite
-def datagrams(draw: st.DrawFn) -> list[tuple[mav.Message, str, int, int]]:
-    """The plan of a datagram of 1..4 frames: each message, how it is sent or damaged (see
-    `_encode`), and where and with what byte."""
+def datagrams(
+    draw: st.DrawFn, senders: tuple[int, ...] = (SYSID,), most: int = 4
+) -> list[tuple[mav.Message, str, int, int, int]]:
+    """The plan of a datagram of 1..`most` frames: each message, how it is sent or damaged (see
+    `_encode`), where and with what byte, and its sender (one of `senders`)."""
     plan = []
-    for _ in range(draw(st.integers(1, 4))):
+    for _ in range(draw(st.integers(1, most))):
         msg = draw(st.one_of(hot, hot, hot, other))
         how = draw(
             st.sampled_from(
@@ -111,16 +115,18 @@ def datagrams(draw: st.DrawFn) -> list[tuple[mav.Message, str, int, int]]:
                 + ["flip", "truncate", "extra", "garbage"]
             )
         )
-        plan.append((msg, how, draw(st.integers(0, 200)), draw(u8)))
+        plan.append((msg, how, draw(st.integers(0, 200)), draw(u8), draw(st.sampled_from(senders))))
     return plan
 
 
 def _encode(plan: Any, signed: bool) -> bytes:
-    vehicle = mav.Codec(SYSID, key=KEY if signed else None, now=NOW)
-    stranger = mav.Codec(SYSID, key=mav.signing_key("other"), now=NOW + 1)
-    plain = mav.Codec(SYSID)
+    """Each system's own codecs, its signing clock running on from frame to frame."""
+    vehicles: dict[int, mav.Codec] = {}
     out, last = [], b""
-    for msg, how, at, byte in plan:
+    for msg, how, at, byte, sysid in plan:
+        vehicle = vehicles.setdefault(sysid, mav.Codec(sysid, key=KEY if signed else None, now=NOW))
+        stranger = mav.Codec(sysid, key=mav.signing_key("other"), now=NOW + 1)
+        plain = mav.Codec(sysid)
         if how == "unsigned":
             frame = plain.encode(msg)
         elif how == "wrong_key":
@@ -128,11 +134,11 @@ def _encode(plan: Any, signed: bool) -> bytes:
         elif how == "replay":
             frame = last or vehicle.encode(msg)
         elif how == "v1":
-            frame = _v1(msg, SYSID)
-        elif how == "other_sender":
-            frame = mav.Codec(SYSID + 1, key=KEY if signed else None, now=NOW).encode(msg)
+            frame = _v1(msg, sysid)
+        elif how == "other_sender":  # a system not at the address (9 is at none)
+            frame = mav.Codec(9, key=KEY if signed else None, now=NOW).encode(msg)
         elif how == "other_comp":
-            frame = mav.Codec(SYSID, 191, key=KEY if signed else None, now=NOW).encode(msg)
+            frame = mav.Codec(sysid, 191, key=KEY if signed else None, now=NOW).encode(msg)
         else:
             frame = vehicle.encode(msg)
             if how == "flip":
@@ -167,11 +173,13 @@ def _same(hot: HotMessage, msg: mav.Message) -> None:
             assert got == want, name
 
 
-def _check(data: bytes, key: bytes | None) -> bool:
-    """Bulk (falling back to pymavlink, as the link does) vs pymavlink alone, on twin codecs;
-    whether the bulk path took the datagram."""
+def _check(data: bytes, key: bytes | None, at: dict[int, int] | None = None) -> bool:
+    """Bulk (falling back to pymavlink, as the link does) vs pymavlink alone, on twin codecs,
+    for a datagram from the address of the systems `at` (SYSID's own by default); whether the
+    bulk path took the datagram."""
+    at = {SYSID: 0} if at is None else at
     bulk_codec, ref = mav.Codec(255, 191, key=key, now=NOW), mav.Codec(255, 191, key=key, now=NOW)
-    frames = BulkDecoder(bulk_codec).scan(data, SYSID, protocol.AUTOPILOT)
+    frames = BulkDecoder(bulk_codec).scan(data, at, protocol.AUTOPILOT)
     want = ref.parse(data)
     if frames is None:
         bulk_codec.parse(data)
@@ -181,9 +189,10 @@ def _check(data: bytes, key: bytes | None) -> bool:
             dialect.mavlink_map[f[0]].msgname for f in frames
         ]
         for f, msg in zip(frames, want.messages, strict=True):
-            hot = HotMessage(f, SYSID, protocol.AUTOPILOT)
+            hot = HotMessage(f, sender(f), protocol.AUTOPILOT)
             assert hot.get_type() == msg.get_type()
-            assert hot.get_srcSystem() == msg.get_srcSystem() == SYSID
+            assert hot.get_srcSystem() == msg.get_srcSystem()
+            assert hot.get_srcSystem() in at
             assert hot.get_srcComponent() == msg.get_srcComponent()
             _same(hot, msg)
             assert mav.signed(hot) == mav.signed(msg)
@@ -200,6 +209,16 @@ def test_bulk_takes_exactly_what_pymavlink_takes(plan: Any, signed: bool, checks
     _check(_encode(plan, signed), KEY if checks else None)
 
 
+@settings(max_examples=400, deadline=None)
+@given(datagrams((7, 8, 30, 7), most=8), st.booleans(), st.booleans())
+def test_bulk_takes_exactly_what_pymavlink_takes_at_a_shared_address(
+    plan: Any, signed: bool, checks: bool
+) -> None:
+    """Frames of several systems in one datagram from a router's address (SHARED), damaged or
+    not, some from a system not there."""
+    _check(_encode(plan, signed), KEY if checks else None, SHARED)
+
+
 @settings(max_examples=200, deadline=None)
 @given(st.lists(hot, min_size=1, max_size=5), st.booleans())
 def test_good_hot_frames_take_the_bulk_path(msgs: list[mav.Message], signed: bool) -> None:
@@ -208,14 +227,37 @@ def test_good_hot_frames_take_the_bulk_path(msgs: list[mav.Message], signed: boo
     assert _check(data, KEY if signed else None)
 
 
+@settings(max_examples=200, deadline=None)
+@given(st.lists(st.tuples(st.sampled_from(sorted(SHARED)), hot), min_size=1, max_size=12),
+       st.booleans())  # fmt: skip
+def test_good_hot_frames_of_several_systems_take_the_bulk_path(
+    rows: list[tuple[int, mav.Message]], signed: bool
+) -> None:
+    """A router's datagram of its vehicles' telemetry, interleaved, each frame its own sender."""
+    codecs = {s: mav.Codec(s, key=KEY if signed else None, now=NOW) for s in SHARED}
+    data = b"".join(codecs[s].encode(m) for s, m in rows)
+    assert _check(data, KEY if signed else None, SHARED)
+
+
+def test_one_frame_of_a_system_not_at_the_address_sends_the_whole_datagram_to_pymavlink() -> None:
+    pos = mav.build("GLOBAL_POSITION_INT", time_boot_ms=1, lat=1, lon=1, alt=1, relative_alt=1,
+                    vx=0, vy=0, vz=0, hdg=0)  # fmt: skip
+    data = b"".join(mav.Codec(s, key=KEY, now=NOW).encode(pos) for s in (7, 8, 9))
+    daemon = mav.Codec(255, 191, key=KEY, now=NOW)
+    assert BulkDecoder(daemon).scan(data, SHARED, protocol.AUTOPILOT) is None
+    assert daemon.stream_timestamps == {}  # nothing of it taken
+    assert BulkDecoder(daemon).scan(data, {**SHARED, 9: 3}, protocol.AUTOPILOT) is not None
+    assert set(daemon.stream_timestamps) == {(0, 7, 1), (0, 8, 1), (0, 9, 1)}
+
+
 def test_a_replayed_datagram_is_left_to_pymavlink_which_refuses_it() -> None:
     vehicle = mav.Codec(SYSID, key=KEY, now=NOW)
     daemon = mav.Codec(255, 191, key=KEY, now=NOW)
     decoder = BulkDecoder(daemon)
     data = vehicle.encode(mav.build("ATTITUDE", time_boot_ms=1, roll=0, pitch=0, yaw=1,
                                     rollspeed=0, pitchspeed=0, yawspeed=0))  # fmt: skip
-    assert decoder.scan(data, SYSID, protocol.AUTOPILOT) is not None
-    assert decoder.scan(data, SYSID, protocol.AUTOPILOT) is None
+    assert decoder.scan(data, {SYSID}, protocol.AUTOPILOT) is not None
+    assert decoder.scan(data, {SYSID}, protocol.AUTOPILOT) is None
     assert daemon.parse(data).bad_signatures == 1
 
 
