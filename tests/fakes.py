@@ -7,7 +7,10 @@
   GLOBAL_POSITION_INT, ATTITUDE and EXTENDED_SYS_STATE. Every message swarmd sends to a vehicle
   is kept in `log`, parsed, in order. Faults, per vehicle: `ignore` (a command id ignored, no
   ack, its next n times), `silent` (sends nothing, does nothing: a dead link or process),
-  `terminated` (its heartbeat says flight termination).
+  `terminated` (its heartbeat says flight termination). With `router`, every vehicle is
+  behind that one address, as behind mavlink-router or a radio's bridge: what swarmd sends
+  there goes to the vehicle of its target_system (every vehicle: no target, or 0), and a burst
+  of telemetry goes packed, each message type's frames of the whole fleet together.
 - `RecordingBridge`: the real MQTT bridge (swarmd.mqtt.bridge: upload and command parsing,
   verdicts) without a broker: what it would publish is kept in `published`.
 
@@ -34,7 +37,7 @@ from swarmd.daemon import protocol
 from swarmd.daemon.daemon import Daemon
 from swarmd.daemon.settings import LiveResult, Settings
 from swarmd.daemon.tick import prepare
-from swarmd.daemon.transport import Addr, Datagram, MemoryTransport
+from swarmd.daemon.transport import Addr, Datagram, MemoryTransport, pack
 from swarmd.mission import Mission
 from swarmd.mission.convert import fleet_poses
 from swarmd.mqtt.bridge import MqttBridge, OnCommand, OnUpload
@@ -91,16 +94,21 @@ class Received:
 class ScriptedFleet:
     """The mission's fleet, at its initial poses on the ground, behind `transport`."""
 
-    def __init__(self, mission: Mission, transport: MemoryTransport, scale: float) -> None:
+    def __init__(
+        self, mission: Mission, transport: MemoryTransport, scale: float, router: Addr | None = None
+    ) -> None:
         self.transport = transport
         self.scale = scale
         self.origin = mission.origin
+        self.router = router
         pose = fleet_poses(mission)
         self.vehicles = [
-            Vehicle(i + 1, ("10.0.0.1", 14600 + i), float(p[0]), float(p[1]), float(p[2]))
+            Vehicle(i + 1, router or ("10.0.0.1", 14600 + i), float(p[0]), float(p[1]), float(p[2]))
             for i, p in enumerate(pose)
         ]
-        self._by_addr = {v.addr: v for v in self.vehicles}
+        self._by_addr: dict[Addr, list[Vehicle]] = {}
+        for v in self.vehicles:
+            self._by_addr.setdefault(v.addr, []).append(v)
         self._parser = mav.Codec(0, 0)
         self.log: list[Received] = []
         self.to_gcs: list[Datagram] = []
@@ -112,28 +120,37 @@ class ScriptedFleet:
     def move(self, sysid: int, addr: Addr) -> None:
         """Vehicle `sysid` sends from, and is answered at, `addr` from now on."""
         v = self.vehicle(sysid)
-        del self._by_addr[v.addr]
+        self._by_addr[v.addr].remove(v)
         v.addr = addr
-        self._by_addr[addr] = v
+        self._by_addr.setdefault(addr, []).append(v)
 
     # What swarmd sends --------------------------------------------------------------------
 
     def receive(self, d: Datagram) -> None:
-        v = self._by_addr.get(d.addr)
-        if v is None:
+        there = self._by_addr.get(d.addr)
+        if not there:
             self.to_gcs.append(d)
             return
         for msg in self._parser.parse(d.data).messages:
-            self.log.append(Received(v.sysid, msg))
-            if v.silent:
-                continue
-            kind = msg.get_type()
-            if kind == "SET_POSITION_TARGET_LOCAL_NED":
-                v.forward, v.yaw_rate_cw = mav.flt(msg, "vx"), mav.flt(msg, "yaw_rate")
-            elif kind == "SET_MODE":
-                v.mode = mav.integer(msg, "custom_mode")
-            elif kind == "COMMAND_LONG":
-                self._command(v, msg)
+            if len(there) == 1:
+                to = there  # its own address: every frame is its
+            else:  # a router's: by target_system, every vehicle for none
+                target = int(getattr(msg, "target_system", 0))
+                to = [v for v in there if target in (0, v.sysid)]
+            for v in to:
+                self._obey(v, msg)
+
+    def _obey(self, v: Vehicle, msg: mav.Message) -> None:
+        self.log.append(Received(v.sysid, msg))
+        if v.silent:
+            return
+        kind = msg.get_type()
+        if kind == "SET_POSITION_TARGET_LOCAL_NED":
+            v.forward, v.yaw_rate_cw = mav.flt(msg, "vx"), mav.flt(msg, "yaw_rate")
+        elif kind == "SET_MODE":
+            v.mode = mav.integer(msg, "custom_mode")
+        elif kind == "COMMAND_LONG":
+            self._command(v, msg)
 
     def _command(self, v: Vehicle, msg: mav.Message) -> None:
         command = mav.integer(msg, "command")
@@ -169,9 +186,22 @@ class ScriptedFleet:
 
     def report(self) -> None:
         """One burst of every vehicle's heartbeat and telemetry, now."""
-        for v in self.vehicles:
-            for msg in self._telemetry(v):
-                self._send(v, msg)
+        self._burst(self.vehicles)
+
+    def _burst(self, vehicles: list[Vehicle]) -> None:
+        """Each vehicle's heartbeat and telemetry: one datagram a frame from its own address;
+        behind a router, packed, the fleet's frames of each message type together."""
+        if self.router is None:
+            for v in vehicles:
+                for msg in self._telemetry(v):
+                    self._send(v, msg)
+            return
+        by_vehicle = [
+            [v.codec.encode(m) for m in self._telemetry(v)] for v in vehicles if not v.silent
+        ]
+        for frames in zip(*by_vehicle, strict=True):  # one message type, every vehicle
+            for data, addr, _ in pack(list(frames), [self.router] * len(frames)):
+                self.transport.inject(0, addr, data)
 
     async def run(self) -> None:
         """Fly and report, every PERIOD wall seconds, until cancelled."""
@@ -183,8 +213,7 @@ class ScriptedFleet:
                     v.x += v.forward * math.cos(v.heading) * dt
                     v.y += v.forward * math.sin(v.heading) * dt
                 v.boot_ms += int(PERIOD * self.scale * 1000)
-                for msg in self._telemetry(v):
-                    self._send(v, msg)
+            self._burst(self.vehicles)
             await asyncio.sleep(PERIOD)
 
     def _telemetry(self, v: Vehicle) -> list[mav.Message]:
@@ -296,12 +325,14 @@ class Harness:
     """A Daemon flying a ScriptedFleet through the in-memory transport, its MQTT a
     RecordingBridge."""
 
-    def __init__(self, mission: Mission, scale: float = 10.0, **settings: Any) -> None:
+    def __init__(
+        self, mission: Mission, scale: float = 10.0, router: Addr | None = None, **settings: Any
+    ) -> None:
         # The compiled laws loaded (compiled, on a cold cache) before any clock runs: at 10x,
         # a minute of compiling inside the run would be ten minutes of mission time.
         prepare()
         self.transport = MemoryTransport()
-        self.fleet = ScriptedFleet(mission, self.transport, scale)
+        self.fleet = ScriptedFleet(mission, self.transport, scale, router)
         self.done: list[tuple[str, LiveResult]] = []
         self.bridge: RecordingBridge | None = None
 

@@ -318,10 +318,11 @@ class Daemon:
         self.shutdown(f"internal error: {task.exception()!r}")
 
     async def _heartbeats(self) -> None:
-        """swarmd's heartbeat, every HEARTBEAT_PERIOD, to every vehicle and ground station."""
+        """swarmd's heartbeat, every HEARTBEAT_PERIOD, to every vehicle and ground station:
+        once to each address (behind a router's, every vehicle hears the one copy)."""
         while True:
             beat = protocol.heartbeat(self.sortie.flying_clock())
-            for (network, _), addr in self.roster.addresses():
+            for network, addr in self.roster.places():
                 self.link.send(network, addr, beat)
             for network in range(self.s.networks):  # swarmd is a component of its own
                 self.link.send_gcs_message(network, beat)

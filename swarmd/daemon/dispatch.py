@@ -76,10 +76,12 @@ class Dispatch:
         frame = mav.frame_bytes(msg)
         target = target_of(msg)
         shown = self.router.forwarding.shown
-        if target == 0:
-            vehicles = [
-                a for (net, i), a in self.roster.addresses() if net == network and shown(net, i)
-            ]
+        if target == 0:  # once an address: behind a router's, each vehicle hears one copy
+            vehicles = list(
+                dict.fromkeys(
+                    a for (net, i), a in self.roster.addresses() if net == network and shown(net, i)
+                )
+            )
         elif not shown(network, target):  # a station commands only what it was shown
             self.router.unshown += 1
             return

@@ -146,7 +146,7 @@ class GuidanceLoop:
         wall1 = time.perf_counter()
         if snap.t == 0.0 and not snap.resumed:  # the mission's first tick: it flies
             beat = protocol.heartbeat(flying=True)
-            for (network, _), addr in self.roster.addresses():
+            for network, addr in self.roster.places():  # once an address: a router's too
                 self.link.send(network, addr, beat)
         self.send(s, out.setpoints)
         wall2 = time.perf_counter()

@@ -1,8 +1,9 @@
 """The daemon's inbound router alone (swarmd/daemon/dispatch.py), over the in-memory transport
 with the scripted fleet behind it (tests/fakes.py), no Daemon running: vehicles' messages reach
 the roster and an unused type is logged once; a ground station's heartbeat makes it an
-endpoint; its frames reach the vehicle they address, every vehicle for a broadcast, none for a
-system id the fleet does not have; a takeover is noted only once the mission flies."""
+endpoint; its frames reach the vehicle they address, every vehicle for a broadcast (once, when
+they are behind one router's address), none for a system id the fleet does not have; a
+takeover is noted only once the mission flies."""
 
 from __future__ import annotations
 
@@ -48,12 +49,14 @@ def with_dispatch(
     learn: bool = False,
     forwarding: Forwarding | None = None,
     wall: Callable[[], float] = time.monotonic,
+    router: Addr | None = None,
 ) -> None:
     """`test` on a Dispatch whose fleet has been heard and assigned, the link open; the
-    router learns ground stations if `learn`, forwards as `forwarding` says at `wall`."""
+    router learns ground stations if `learn`, forwards as `forwarding` says at `wall`; the
+    fleet behind one `router` address, if given."""
     mission = small_mission("dispatch", 60.0)
     transport = MemoryTransport()
-    fleet = ScriptedFleet(mission, transport, 1.0)
+    fleet = ScriptedFleet(mission, transport, 1.0, router)
     sortie = Sortie.of(mission, "dispatch")
     clock = Clock()
     roster = Roster(sortie.geodesy, sortie.contacts, SYSID, COMPID)
@@ -148,7 +151,13 @@ def test_without_learning_a_ground_station_heartbeat_makes_it_nothing(
     with_dispatch(test)
 
 
-def test_frames_go_to_the_vehicle_addressed_to_all_for_a_broadcast_to_none_unknown() -> None:
+ROUTER: Addr = ("10.0.0.1", 14550)
+
+
+@pytest.mark.parametrize("router", [None, ROUTER])
+def test_frames_go_to_the_vehicle_addressed_to_all_for_a_broadcast_to_none_unknown(
+    router: Addr | None,
+) -> None:
     def test(p: Parts) -> None:
         mark = len(p.fleet.log)
         p.fleet.from_gcs(set_mode(2, protocol.POSCTL))
@@ -160,9 +169,10 @@ def test_frames_go_to_the_vehicle_addressed_to_all_for_a_broadcast_to_none_unkno
         mark = len(p.fleet.log)
         p.fleet.from_gcs(set_mode(9, protocol.HOLD))  # no such vehicle
         assert routed(p.fleet, mark) == []
-        assert (p.router.frames_to_vehicles, p.router.unroutable) == (1 + FLEET, 1)
+        broadcast = FLEET if router is None else 1  # once an address
+        assert (p.router.frames_to_vehicles, p.router.unroutable) == (1 + broadcast, 1)
 
-    with_dispatch(test, gcs=(GCS_ADDR,))
+    with_dispatch(test, gcs=(GCS_ADDR,), router=router)
 
 
 class Wall:
@@ -185,7 +195,11 @@ def heard(p: Parts, since: int) -> list[tuple[int, str]]:
     ]
 
 
-def test_a_station_gets_the_vehicles_it_is_shown_thinned_and_what_it_asked_for() -> None:
+@pytest.mark.parametrize("router", [None, ROUTER])
+def test_a_station_gets_the_vehicles_it_is_shown_thinned_and_what_it_asked_for(
+    router: Addr | None,
+) -> None:
+    """Behind a router, the fleet's packed hot frames are forwarded each as its sender's."""
     wall = Wall()
 
     def test(p: Parts) -> None:
@@ -208,7 +222,7 @@ def test_a_station_gets_the_vehicles_it_is_shown_thinned_and_what_it_asked_for()
         assert sorted(heard(p, mark)) == [(1, "ATTITUDE"), (1, "HEARTBEAT"), (2, "HEARTBEAT")]
 
     shown = Forwarding(Vehicles.parse("0:1-2"), 1.0)
-    with_dispatch(test, gcs=(GCS_ADDR,), forwarding=shown, wall=wall)
+    with_dispatch(test, gcs=(GCS_ADDR,), forwarding=shown, wall=wall, router=router)
 
 
 def test_a_station_commands_only_the_vehicles_it_is_shown() -> None:
