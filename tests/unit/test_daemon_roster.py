@@ -689,3 +689,19 @@ def test_one_lost_heartbeat_does_not_take_a_vehicle_out_while_its_telemetry_flow
     # Nothing at all for the link timeout: out, whatever the heartbeat's age.
     _feed(r, 1, hb=20.0, pos=20.0, att=20.0, ms=10_000)
     assert not r.linked(21.6, 1.5)[0]
+
+
+def test_an_address_is_owned_by_every_fleet_vehicle_there_and_each_heard_there_once() -> None:
+    """Behind a router's address (several vehicles, `fleet` puts them at ADDR) the owner is
+    their table, at a vehicle's own address it alone; one that moves takes its entry along.
+    `places` is each address once, for what goes to no one in particular."""
+    r = fleet(1, 2, 3, now=1.0)
+    assert r.owner(0, ADDR) == {1: 0, 2: 1, 3: 2}
+    assert r.places() == [(0, ADDR)]
+    own = ("127.0.0.1", 14583)
+    r.handle(0, own, wire(heartbeat(), 3), 1.0 + 2 * r.rebind_after)  # 3 rebooted onto a port
+    assert r.addr[2] == own
+    assert r.owner(0, ADDR) == {1: 0, 2: 1}
+    assert r.owner(0, own) == {3: 2}
+    assert r.owner(1, own) is None  # the same address on another network: no one's
+    assert r.places() == [(0, ADDR), (0, own)]

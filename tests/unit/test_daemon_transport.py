@@ -1,8 +1,9 @@
 """A tick's setpoints packed per address (transport.pack, send_batch): the datagrams to each
 address split back into exactly the frames given to it, in order, none over MAX_DATAGRAM; a
 vehicle at its own address gets one frame a datagram, byte for byte; a dropped datagram counts
-all its frames; and pymavlink, reading a real socket as mavutil does, parses every setpoint of
-a packed datagram."""
+all its frames; the link's setpoints (send_setpoints) go packed where vehicles share an
+address, every frame in the tlog, numbered in sequence per address; and pymavlink, reading a
+real socket as mavutil does, parses every setpoint of a packed datagram."""
 
 from __future__ import annotations
 
@@ -10,6 +11,7 @@ import asyncio
 import itertools
 import socket
 import time
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -18,6 +20,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from swarmd import mavlink as mav
+from swarmd.clock import Clock
+from swarmd.daemon.link import MavlinkLink
+from swarmd.daemon.tlog import Tlog
 from swarmd.daemon.transport import (
     MAX_DATAGRAM,
     Addr,
@@ -115,6 +120,25 @@ def test_vehicles_at_one_address_get_their_setpoints_packed() -> None:
     per = MAX_DATAGRAM // len(frames[0])
     assert [len(_split(d.data)) for d in tx.sent] == [per] * (100 // per) + [100 % per]
     assert b"".join(d.data for d in tx.sent) == b"".join(frames)
+
+
+def test_the_links_setpoints_to_a_shared_address_go_packed_all_in_the_tlog(
+    tmp_path: Path,
+) -> None:
+    router: Addr = ("10.0.0.1", 14550)
+    addrs = [router, ("10.0.0.9", 14600), router, router]  # vehicle 2 at its own address
+    tx = MemoryTransport()
+    with Tlog(tmp_path / "flight.tlog") as tlog:
+        link = MavlinkLink(tx, 1, Clock(), tlog=tlog)
+        asyncio.run(link.__aenter__())
+        ones = np.ones(4)
+        for _ in range(2):
+            link.send_setpoints(0, addrs, [1, 2, 3, 4], 100, ones, ones * 0, ones * 0)
+        assert tlog.frames == link.counts.frames_out == 8
+    assert [d.addr for d in tx.sent] == [router, addrs[1]] * 2
+    parser = mav.Codec(0, 0)
+    got = [[(m.target_system, m.get_seq()) for m in parser.parse(d.data).messages] for d in tx.sent]
+    assert got == [[(1, 0), (3, 1), (4, 2)], [(2, 0)], [(1, 3), (3, 4), (4, 5)], [(2, 1)]]
 
 
 class _FullBuffer:
