@@ -1,10 +1,11 @@
 """Where inbound MAVLink goes, as the link hands it over (link.py): a vehicle's messages to the
 roster (roster.py: a dispatch table, unused types counted and logged once here; the link
-decodes the hot frames of a fleet vehicle's own address without pymavlink), a heartbeat
+decodes the hot frames of the fleet vehicles at their addresses without pymavlink), a heartbeat
 of a ground station not yet known to the router as a new endpoint, and a ground station's
 frames, as they came, to the vehicle they address (every vehicle of the network for a
-broadcast) if the stations are shown it (forwarding.py), an operator's takeover of a vehicle
-(a command, or a setpoint stream of their own) noted (takeover.py) so that swarmd lets it be."""
+broadcast, once to each address) if the stations are shown it (forwarding.py), an
+operator's takeover of a vehicle (a command, or a setpoint stream of their own) noted
+(takeover.py) so that swarmd lets it be."""
 
 from __future__ import annotations
 

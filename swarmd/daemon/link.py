@@ -287,7 +287,9 @@ class MavlinkLink:
         down: np.ndarray,
     ) -> None:
         """A tick's velocity setpoints on `network`, vehicle k (system sysids[k]) at addrs[k],
-        encoded for the whole network at once (a full send buffer drops one, as UDP does)."""
+        encoded for the whole network at once, sent packed per address (transport.pack: the
+        vehicles behind one router's address share datagrams); a full send buffer drops a
+        datagram, as UDP does, each of its frames counted."""
         if network >= self.networks:
             return
         seqs, seq = self.seqs[network], []  # inline: about 0.2 us a frame
