@@ -21,10 +21,6 @@ ACTIVE = mav.const("MAV_STATE_ACTIVE")
 _PARSER = mav.Codec(0, 0)
 
 
-def _types(d: Datagram) -> list[str]:
-    return [m.get_type() for m in _PARSER.parse(d.data).messages]
-
-
 def _fly(router: Addr | None, duration: float = 3.0) -> tuple[Harness, dict[str, Any]]:
     """The small mission flown whole, a ground station listening, the link's hot datagrams
     counted."""
@@ -93,20 +89,37 @@ def test_a_fleet_behind_a_router_flies_as_it_does_at_its_own_addresses() -> None
         assert t[0] == 0.0
         assert float(np.max(np.diff(t))) <= 3 * 0.1 + 1e-9  # every tick flown, near enough
         assert float(t[-1]) >= 3.0 - 3 * 0.1
-        counts = {s: len(h.fleet.setpoints(sysid=s)) for s in SYSIDS}
+        flown = _setpoints(_flying(h))
+        counts = {s: sum(t == s for t in flown) for s in SYSIDS}
         assert len(set(counts.values())) == 1, counts  # each tick reached every vehicle
+        assert counts[1] >= 3.0 / 0.1 - 3
         assert speeds_moved(h)
-    setpoints = [
-        d for d in routed.transport.sent if "SET_POSITION_TARGET_LOCAL_NED" in _types(d)
-    ]  # every tick's setpoints to the router: one datagram, every vehicle's, in fleet order
-    assert all(d.addr == ROUTER for d in setpoints)
-    assert all(
-        [mav.integer(m, "target_system") for m in _PARSER.parse(d.data).messages] == SYSIDS
-        for d in setpoints
-    )
-    assert len(setpoints) == len(routed.fleet.setpoints(sysid=1))
+    flying = _flying(routed)  # each tick's setpoints to the router: one datagram, in fleet order
+    assert all(_setpoints([d]) == SYSIDS for d in flying if _setpoints([d]))
+    assert all(d.addr == ROUTER for d in flying if _setpoints([d]))
     assert own_seen["hot"] > 0
     assert routed_seen["hot"] > 0  # the router's packed telemetry skipped pymavlink
+
+
+def _flying(h: Harness) -> list[Datagram]:
+    """What swarmd sent from its mission's first tick on (its first ACTIVE heartbeat: the
+    bring-up starts each vehicle's setpoint stream on its own tick)."""
+    sent = h.transport.sent
+    first = next(
+        k for k, d in enumerate(sent)
+        if _beat(d) and mav.integer(_PARSER.parse(d.data).messages[0], "system_status") == ACTIVE
+    )  # fmt: skip
+    return sent[first:]
+
+
+def _setpoints(datagrams: list[Datagram]) -> list[int]:
+    """The target system of each setpoint in `datagrams`, in order."""
+    return [
+        mav.integer(m, "target_system")
+        for d in datagrams
+        for m in _PARSER.parse(d.data).messages
+        if m.get_type() == "SET_POSITION_TARGET_LOCAL_NED"
+    ]
 
 
 def speeds_moved(h: Harness) -> bool:
