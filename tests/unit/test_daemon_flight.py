@@ -14,9 +14,23 @@ from swarmd.daemon import flight
 from swarmd.daemon.flight import Watch
 
 
-def test_many_waits_are_answered_each_by_its_check_or_its_timeout() -> None:
+def test_many_waits_are_answered_each_by_its_check_or_its_timeout(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """On a clock that moves by the polls alone: on the wall clock, a loaded machine took more
+    than the 0.1 s allowed to start the thousand waits, and a wait that should have timed out
+    saw its check hold first."""
+    t = [0.0]
+    real = asyncio.sleep
+
+    async def poll(delay: float, *args: object) -> None:
+        t[0] += delay
+        await real(0)
+
+    monkeypatch.setattr(flight.asyncio, "sleep", poll)
+
     async def go() -> list[bool]:
-        clock = Clock(1.0)
+        clock = Clock(wall=lambda: t[0])
         watch = Watch(clock)
         start = clock.now()
         ready = [0.05 * (i % 5) for i in range(1000)]  # when each check starts to hold
