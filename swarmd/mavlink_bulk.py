@@ -11,8 +11,14 @@ timestamp, checked as pymavlink's `MAVLink.decode` and `check_signature` do (mav
 verified frames only). Anything else (another type, MAVLink 1, a bad CRC, a wrong or missing
 signature, a replay, garbage, a truncated tail, a sender not expected) makes the whole datagram
 `None`: the caller hands it to `Codec.parse` unchanged, which counts and refuses exactly what
-pymavlink refuses. The signing state is the codec's own (one per MAVLink network), so the two
-paths share every stream's timestamps.
+pymavlink refuses. A router's datagram mixes types (a vehicle's SYS_STATUS beside its
+neighbours' positions): `runs` cuts one that is nothing but whole frames at its frames' bounds
+into runs that may be hot and runs that are not, and each run is taken or handed to pymavlink
+in turn, in order. That is pymavlink's own reading: its parser consumes a frame's whole length
+whatever is wrong inside it (CRC, signature, type), and `Codec.parse` starts each datagram with
+an empty buffer, so the frames of a datagram parse alike together or run by run, the signing
+streams moving in the same order. The signing state is the codec's own (one per MAVLink
+network), so the two paths share every stream's timestamps.
 
 The payload dtypes (field names in wire order, sizes, offsets) are made from the dialect's own
 unpack formats and field orders, so the wire layout is written once, in pymavlink's generated
@@ -33,12 +39,13 @@ from fastcrc.crc16 import mcrf4xx
 
 from swarmd import mavlink as mav
 
-__all__ = ["HOT", "BulkDecoder", "HotMessage", "payload_dtype", "sender"]
+__all__ = ["HOT", "BulkDecoder", "HotMessage", "payload_dtype", "runs", "sender"]
 
 HOT = ("HEARTBEAT", "ATTITUDE", "GLOBAL_POSITION_INT", "ADSB_VEHICLE")
 _STX = 0xFD  # MAVLink 2
 _SIGNED = 0x01  # MAVLINK_IFLAG_SIGNED
 _HEADER = 10
+_STX_V1, _HEADER_V1 = 0xFE, 6  # MAVLink 1: never hot, but its length cuts a router's datagram
 _SIGNATURE = 13  # link id, 6-byte timestamp, 6-byte signature
 _NEW_STREAM_SLACK = 6000 * 1000  # pymavlink: a new stream may be a minute behind, 10 us units
 
@@ -90,6 +97,43 @@ _KINDS = {
 
 Frame = tuple[int, bytes, bool, bytes]  # (msgid, payload zero-padded to full size, signed, frame)
 # A frame's sender is its own: `sender(frame)` (the system id in its header).
+
+
+def runs(data: bytes, sysids: Container[int], compid: int) -> list[tuple[bytes, bool]] | None:
+    """`data` cut into runs of consecutive whole frames, each with whether it may be hot (all
+    MAVLink 2 frames of a HOT type from component `compid` of one of `sysids`: `scan` checks
+    the rest), if the datagram is nothing but whole frames by their lengths (MAVLink 1 or 2);
+    None otherwise (garbage, a truncated tail), when it goes to pymavlink whole."""
+    out: list[tuple[bytes, bool]] = []
+    kinds = _KINDS
+    pos, start, end = 0, 0, len(data)
+    hot = False
+    while pos < end:
+        marker = data[pos]
+        if marker == _STX and end - pos >= _HEADER + 2:
+            incompat = data[pos + 2]
+            stop = pos + _HEADER + data[pos + 1] + 2 + (_SIGNATURE if incompat & _SIGNED else 0)
+            msgid = data[pos + 7] | data[pos + 8] << 8 | data[pos + 9] << 16
+            may = (
+                not incompat & ~_SIGNED
+                and msgid in kinds
+                and data[pos + 5] in sysids
+                and data[pos + 6] == compid
+            )
+        elif marker == _STX_V1 and end - pos >= _HEADER_V1 + 2:
+            stop, may = pos + _HEADER_V1 + data[pos + 1] + 2, False
+        else:
+            return None
+        if stop > end:
+            return None
+        if pos > start and may != hot:
+            out.append((data[start:pos], hot))
+            start = pos
+        hot = may
+        pos = stop
+    if end > start:
+        out.append((data[start:end], hot))
+    return out
 
 
 def sender(frame: Frame) -> int:

@@ -14,7 +14,9 @@ that several vehicles share) holding nothing but good HEARTBEAT, ATTITUDE, GLOBA
 and ADSB_VEHICLE frames of the autopilots of fleet vehicles at that address (mavlink_bulk.py)
 is not parsed by pymavlink: checked as pymavlink checks it (CRC, signature, replay), its frames
 go to `on_message` one by one, each as a light HotMessage of its own sender instead of a
-pymavlink object; any other datagram goes to pymavlink whole.
+pymavlink object; any other datagram goes to pymavlink whole, except a router's that mixes
+hot frames with others (its vehicles' SYS_STATUS, acks): that one is cut at its frames' bounds
+(mavlink_bulk.runs) and each run taken hot or parsed by pymavlink, in order.
 """
 
 from __future__ import annotations
@@ -34,7 +36,7 @@ from swarmd.daemon.protocol import AUTOPILOT
 from swarmd.daemon.router import Router
 from swarmd.daemon.tlog import Tlog
 from swarmd.daemon.transport import Addr, Transport
-from swarmd.mavlink_bulk import HOT, BulkDecoder, Frame, HotMessage, payload_dtype, sender
+from swarmd.mavlink_bulk import HOT, BulkDecoder, Frame, HotMessage, payload_dtype, runs, sender
 
 log = logging.getLogger(__name__)
 
@@ -134,31 +136,51 @@ class MavlinkLink:
                 self._parse(network, data, addr)
             return
         decoder = self.decoders[network]
-        tlog = self.tlog
-        stamp = self.clock.unix(self.clock.now()) if tlog is not None else 0.0
         for data, addr in datagrams:
             from_gcs = router is not None and router.is_gcs(network, addr)
             own = None if from_gcs else owner(network, addr)
-            frames = None if own is None else decoder.scan(data, own, AUTOPILOT)
-            if own is None or frames is None:
+            if own is None:
                 self._parse(network, data, addr)
                 continue
-            self.counts.datagrams_in += 1
-            self.counts.frames_in += len(frames)
-            for frame in frames:
-                hot = HotMessage(frame, sender(frame), AUTOPILOT)
-                self._handle(self.on_message, network, addr, hot)
-            if tlog is not None:
-                for frame in frames:
-                    tlog.write(frame[3], stamp)
-            if router is not None and (forward := router.endpoints(network)):
-                if router.forwarding.everything:
-                    out, sent = data, len(frames)
+            frames = decoder.scan(data, own, AUTOPILOT)
+            if frames is not None:
+                self._hot(network, addr, data, frames)
+                continue
+            parts = runs(data, own, AUTOPILOT) if len(own) > 1 else None
+            if parts is None or len(parts) == 1:  # one vehicle's, or nothing to take
+                self._parse(network, data, addr)
+                continue
+            self.counts.datagrams_in += 1  # a router's mixed datagram, run by run in order
+            for run, may in parts:
+                frames = decoder.scan(run, own, AUTOPILOT) if may else None
+                if frames is None:
+                    self._parse(network, run, addr, whole=False)
                 else:
-                    out, sent = self._admitted_hot(network, frames, router)
-                for gcs in forward if out else ():
-                    self._sendto(network, out, gcs)
-                router.frames_to_gcs += sent * len(forward)
+                    self._hot(network, addr, run, frames, whole=False)
+
+    def _hot(
+        self, network: int, addr: Addr, data: bytes, frames: list[Frame], whole: bool = True
+    ) -> None:
+        """`data`'s hot `frames` to the handler, the tlog and the ground stations (`whole`:
+        `data` is a datagram, not a run of one)."""
+        router, tlog = self.router, self.tlog
+        self.counts.datagrams_in += int(whole)
+        self.counts.frames_in += len(frames)
+        for frame in frames:
+            hot = HotMessage(frame, sender(frame), AUTOPILOT)
+            self._handle(self.on_message, network, addr, hot)
+        if tlog is not None:
+            stamp = self.clock.unix(self.clock.now())
+            for frame in frames:
+                tlog.write(frame[3], stamp)
+        if router is not None and (forward := router.endpoints(network)):
+            if router.forwarding.everything:
+                out, sent = data, len(frames)
+            else:
+                out, sent = self._admitted_hot(network, frames, router)
+            for gcs in forward if out else ():
+                self._sendto(network, out, gcs)
+            router.frames_to_gcs += sent * len(forward)
 
     def _handle(self, handle: OnMessage, network: int, addr: Addr, msg: mav.Message) -> None:
         try:
@@ -168,9 +190,10 @@ class MavlinkLink:
             if self.counts.handler_errors == 1:
                 log.exception("handling %s from %s failed (counted)", msg.get_type(), addr)
 
-    def _parse(self, network: int, data: bytes, addr: Addr) -> None:
-        """One datagram through pymavlink (the full path)."""
-        self.counts.datagrams_in += 1
+    def _parse(self, network: int, data: bytes, addr: Addr, whole: bool = True) -> None:
+        """One datagram (or, not `whole`, a run of a datagram's frames) through pymavlink (the
+        full path)."""
+        self.counts.datagrams_in += int(whole)
         parsed = self.codecs[network].parse(data)
         self.counts.parse_errors += parsed.errors
         self.counts.bad_signatures += parsed.bad_signatures

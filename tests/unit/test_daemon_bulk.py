@@ -6,7 +6,8 @@ keys, unsigned, replays, out-of-order and implausible values, terminated and GCS
 other message types) leaves the two rosters equal in every array, count, candidate and
 contact report, and the two links in every count: with every vehicle at its own address (PX4
 SITL's layout), and with several behind one router's address (ROUTED), its datagrams holding
-frames of several systems (one not in the fleet, one known at another address)."""
+frames of several systems (one not in the fleet, one known at another address) and types; and
+datagrams as the wire may bring them (a bit flipped, a tail cut, junk, a MAVLink 1 frame)."""
 
 from __future__ import annotations
 
@@ -94,7 +95,27 @@ def datagrams(most: int) -> st.SearchStrategy[Any]:
             max_size=most,
         ),
         st.sampled_from(["own"] * 14 + ["stranger", "other_vehicle"]),
+        st.sampled_from(["whole"] * 12 + ["flipped", "cut", "junk", "v1"]),
     )
+
+
+# A MAVLink 1 HEARTBEAT of system 1's autopilot (pymavlink's v1.0 dialect packed it).
+V1_HEARTBEAT = bytes.fromhex("fe090001010000000000020c0004032c7e")
+
+
+def _mangled(data: bytes, how: str) -> bytes:
+    """A datagram as the wire may bring it: whole, a bit flipped in it, its tail cut, junk
+    between frames, a MAVLink 1 frame after them."""
+    if how == "flipped":
+        at = len(data) // 3
+        return data[:at] + bytes([data[at] ^ 0x10]) + data[at + 1 :]
+    if how == "cut":
+        return data[:-3]
+    if how == "junk":
+        return b"\x00\x13junk" + data
+    if how == "v1":
+        return data + V1_HEARTBEAT
+    return data
 
 
 def bursts(least: int = 1, most: int = 2) -> st.SearchStrategy[Any]:
@@ -195,9 +216,10 @@ def _fly(traffic: Any, signing: bool, own: dict[int, Addr] = OWN) -> int:
     for burst, dt in traffic:
         t[0] += dt
         datagrams = []
-        for frames, where in burst:
+        for frames, where, wire in burst:
             sysid = frames[0][0]
             data = b"".join(senders.frame(s, c, m, how) for s, c, m, how in frames)
+            data = _mangled(data, wire)
             addr = {"own": own[sysid], "stranger": STRANGER}.get(where, own[sysid % 4 + 1])
             datagrams.append((data, addr))
         for tx in (full_tx, hot_tx):
@@ -240,17 +262,20 @@ def test_the_hot_path_leaves_the_roster_as_the_full_path_does_at_a_shared_addres
 
 
 def test_the_routers_datagrams_of_fleet_telemetry_take_the_hot_path() -> None:
-    """Not vacuous either: the router's datagram of vehicles 1 and 2 skips pymavlink, one
-    with a frame of 4 (not in the fleet) or of 3 (at its own address) does not."""
+    """Not vacuous either: the router's datagram of vehicles 1 and 2 skips pymavlink, and so
+    do their frames beside a frame of 4 (not in the fleet), of 3 (at its own address), or
+    of another type (a router packs whatever its vehicles send): those go to pymavlink, in
+    order between the runs taken hot. A datagram with garbage goes to pymavlink whole."""
     pos = mav.build("GLOBAL_POSITION_INT", time_boot_ms=100, lat=473977420, lon=85455940,
                     alt=500_000, relative_alt=12_000, vx=0, vy=0, vz=0, hdg=0)  # fmt: skip
+    text = mav.build("STATUSTEXT", severity=4, text="hello")
     fleet = [(1, 1, pos, "signed"), (2, 1, pos, "signed")]
     for signing in (True, False):
-        assert _fly([([(fleet, "own")], 0.05)], signing, ROUTED) == 2
-        for odd in (4, 3):
-            assert (
-                _fly([([([*fleet, (odd, 1, pos, "signed")], "own")], 0.05)], signing, ROUTED) == 0
-            )
+        assert _fly([([(fleet, "own", "whole")], 0.05)], signing, ROUTED) == 2
+        for odd in [(4, 1, pos, "signed"), (3, 1, pos, "signed"), (1, 1, text, "signed")]:
+            first = [[odd, *fleet]] if ROUTED[odd[0]] == ROUTER else []  # sent from the router
+            for frames in [[*fleet, odd], [fleet[0], odd, fleet[1]], *first]:
+                assert _fly([([(frames, "own", "whole")], 0.05)], signing, ROUTED) == 2
 
 
 def test_the_fleets_own_telemetry_takes_the_hot_path() -> None:
@@ -258,10 +283,11 @@ def test_the_fleets_own_telemetry_takes_the_hot_path() -> None:
     a spoofer's do not."""
     pos = mav.build("GLOBAL_POSITION_INT", time_boot_ms=100, lat=473977420, lon=85455940,
                     alt=500_000, relative_alt=12_000, vx=0, vy=0, vz=0, hdg=0)  # fmt: skip
-    traffic = [([([(s, 1, pos, "signed")], "own") for s in (1, 2, 3)], 0.05)]
+    traffic = [([([(s, 1, pos, "signed")], "own", "whole") for s in (1, 2, 3)], 0.05)]
     assert _fly(traffic, signing=True) == 3
     assert _fly(traffic, signing=False) == 3
     elsewhere = [
-        ([([(1, 1, pos, "signed")], where)], 0.05) for where in ("stranger", "other_vehicle")
+        ([([(1, 1, pos, "signed")], where, "whole")], 0.05)
+        for where in ("stranger", "other_vehicle")
     ]
     assert _fly(elsewhere, signing=True) == 0
