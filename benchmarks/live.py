@@ -12,17 +12,23 @@ ticks and p99 <= 5 ms; issue 15 at N = 1000 (4 MAVLink networks), < 0.5 % late t
 `--start-timeout` (the simulator cannot keep up) is reported as such, with how many vehicles
 swarmd heard, instead of waiting for ever.
 
+Each size is flown twice (`--ports both`): with a UDP port per vehicle, as PX4 SITL has it (the
+baseline), and with one port per MAVLink network (`sim-autopilot --ports network`), as a fleet
+is reached through a radio or a MAVLink router in the field, frames packed into datagrams of at
+most 1,400 bytes both ways.
+
 On a machine with two cores or more each process gets a core of its own (sched_setaffinity:
 swarmd on CPU 0, the simulator on CPU 1), as they would have on separate machines in the field;
 `--shared` lets the scheduler move them, which on this 2-core machine costs the tail: the
 simulator's 254 sockets and the daemon's loop then take turns on the same caches.
-Run: `.venv/bin/python benchmarks/live.py [--seconds S] [--shared]`.
+Run: `.venv/bin/python benchmarks/live.py [--seconds S] [--shared] [--ports vehicle|network|both]`.
 """
 
 from __future__ import annotations
 
 import argparse
 import asyncio
+import itertools
 import json
 import math
 import os
@@ -71,7 +77,9 @@ def pinned() -> bool:
     return len(os.sched_getaffinity(0)) >= 2
 
 
-def one(n: int, seconds: float, pin: bool, start_timeout: float, sims: int) -> dict[str, Any]:
+def one(
+    n: int, seconds: float, pin: bool, start_timeout: float, sims: int, ports: str
+) -> dict[str, Any]:
     data = load_mission(ROOT / "missions" / "attack.json").model_dump(mode="json")
     data["fleet"]["count"] = n
     data["fleet"]["altitude"] = 5.0  # a short climb: the loop is what is measured
@@ -88,7 +96,8 @@ def one(n: int, seconds: float, pin: bool, start_timeout: float, sims: int) -> d
         path.write_text(json.dumps(data))
         sim = subprocess.Popen(
             [sys.executable, "-m", "sim_autopilot.cli", "--mission", str(path),
-             "--connect", f"udp:127.0.0.1:{port}", *(["--processes", str(sims)] * (sims > 1))],
+             "--connect", f"udp:127.0.0.1:{port}", *(["--processes", str(sims)] * (sims > 1)),
+             *(["--ports", ports] * (ports != "vehicle"))],
             stdout=subprocess.DEVNULL,
             stderr=subprocess.DEVNULL,
         )  # fmt: skip
@@ -172,22 +181,32 @@ def main() -> None:
         help="sim-autopilot --processes K: the fleet over K processes (all on the simulator's "
         "core when pinned)",
     )
+    parser.add_argument(
+        "--ports",
+        choices=["vehicle", "network", "both"],
+        default="both",
+        help="sim-autopilot --ports: a UDP port per vehicle (PX4 SITL's layout, the baseline), "
+        "one per MAVLink network (a router's or radio's: frames packed), or both, each size "
+        "(default both)",
+    )
     parser.add_argument("--one", type=int, help=argparse.SUPPRESS)
     args = parser.parse_args()
     pin = pinned() and not args.shared
     if args.one:
-        print(json.dumps(one(args.one, args.seconds, pin, args.start_timeout, args.sim_processes)))
+        r = one(args.one, args.seconds, pin, args.start_timeout, args.sim_processes, args.ports)
+        print(json.dumps(r))
         return
+    layouts = ["vehicle", "network"] if args.ports == "both" else [args.ports]
     cores = "one core each (swarmd CPU 0, simulator CPU 1)" if pin else "cores shared"
     print(f"# swarmd run on loopback, guidance at 10 Hz in real time, {args.seconds:g} s "
           f"measured per size after the fleet is in OFFBOARD; {cores}")  # fmt: skip
     header = (
-        f"{'N':>5} {'flown':>6} {'ticks/s':>8} {'late %':>7} {'p50 ms':>7} {'p99 ms':>7} "
-        f"{'swarmd CPU %':>13} {'sim CPU %':>10}   target"
+        f"{'N':>5} {'ports':>8} {'flown':>6} {'ticks/s':>8} {'late %':>7} {'p50 ms':>7} "
+        f"{'p99 ms':>7} {'swarmd CPU %':>13} {'sim CPU %':>10}   target"
     )
     print(header)
     print("-" * len(header))
-    for n in args.sizes:
+    for n, layout in itertools.product(args.sizes, layouts):
         out = subprocess.run(
             [
                 sys.executable,
@@ -200,6 +219,8 @@ def main() -> None:
                 str(args.start_timeout),
                 "--sim-processes",
                 str(args.sim_processes),
+                "--ports",
+                layout,
             ]
             + (["--shared"] if args.shared else []),
             capture_output=True,
@@ -208,7 +229,7 @@ def main() -> None:
         )
         r = json.loads(out.stdout.strip().splitlines()[-1])
         if "not_started" in r:
-            print(f"{n:5d}   {r['not_started']}")
+            print(f"{n:5d} {layout:>8}   {r['not_started']}")
             continue
         target = ""
         if n in TARGETS:
@@ -219,7 +240,7 @@ def main() -> None:
             )
             target += " (met)" if met else " (missed)"
         print(
-            f"{r['n']:5d} {r['flown']:6d} {r['rate']:8.2f} {r['late_pct']:7.2f} "
+            f"{r['n']:5d} {layout:>8} {r['flown']:6d} {r['rate']:8.2f} {r['late_pct']:7.2f} "
             f"{r['p50_ms']:7.2f} {r['p99_ms']:7.2f} {r['swarmd_cpu_pct']:13.1f} "
             f"{r['sim_cpu_pct']:10.1f}   {target}"
         )

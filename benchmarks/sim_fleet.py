@@ -18,6 +18,9 @@ Then the same fleets split over K processes (`--processes K`, default 2, as `sim
 K - 1 link processes the rest, each tick exchanged over TCP on loopback): the physics rate the
 world's process keeps, its late ticks, the CPU of each process, and the memory per vehicle
 summed over the processes. Target (issue 15): 10 ticks/s at N = 1000 with full telemetry.
+
+Last, the first table's fleets with a UDP port per MAVLink network (`--ports network`, as behind
+a radio or a router): the same frames, packed into datagrams of at most 1,400 bytes.
 """
 
 from __future__ import annotations
@@ -36,6 +39,7 @@ from typing import Any
 from sim_autopilot import telemetry
 from sim_autopilot.cli import split
 from sim_autopilot.fleet import FleetHost
+from sim_autopilot.netport import NetworkPorts
 from sim_autopilot.slicehost import SliceHost
 from swarmd.cli.types import IDS_PER_NETWORK
 from swarmd.mavlink import msg_id
@@ -78,9 +82,15 @@ def instrument(host: FleetHost, sent: list[int]) -> None:
         sim.transport.send = counting  # type: ignore[method-assign]
 
 
-def one(n: int, seconds: float, processes: int = 1) -> dict[str, Any]:
+def _datagrams_out(host: FleetHost) -> int:
+    """The datagrams the ports sent (a port per network), or None's 0 (then a frame each)."""
+    return host.ports.report().get("port_datagrams_out", 0)
+
+
+def one(n: int, seconds: float, processes: int = 1, ports: str = "vehicle") -> dict[str, Any]:
     """Serve N vehicles for `seconds` after a one-second warm-up; measure. With processes >
-    1 this process owns the world and the first slice, and starts the link processes."""
+    1 this process owns the world and the first slice, and starts the link processes; with
+    `ports` "network" each network's vehicles share a port (sim-autopilot --ports network)."""
     mission = grown(n)
     sinks = []
     port = 0
@@ -102,7 +112,12 @@ def one(n: int, seconds: float, processes: int = 1) -> dict[str, Any]:
     slices = split(n, IDS_PER_NETWORK, processes)
     listener = socket.create_server(("127.0.0.1", 0)) if processes > 1 else None
     host = FleetHost(
-        mission, ("127.0.0.1", port), rate_hz=RATE_HZ, hosted=slices[0], world_serve=listener
+        mission,
+        ("127.0.0.1", port),
+        rate_hz=RATE_HZ,
+        hosted=slices[0],
+        world_serve=listener,
+        ports=NetworkPorts() if ports == "network" else None,
     )
     sent = [0]
     links = []
@@ -144,12 +159,14 @@ def one(n: int, seconds: float, processes: int = 1) -> dict[str, Any]:
         await asyncio.sleep(1.0)
         waited0 = waited[0]
         ticks0, late0, sent0 = host.stats.ticks, host.stats.late_ticks, sent[0]
+        packed0 = _datagrams_out(host)
         cpu0, wall0 = time.process_time(), time.perf_counter()
         await asyncio.sleep(seconds)
         cpu, wall = time.process_time() - cpu0, time.perf_counter() - wall0
         ticks = host.stats.ticks - ticks0
         late = host.stats.late_ticks - late0
-        datagrams = sent[0] - sent0
+        datagrams = sent[0] - sent0  # frames: a datagram each with a socket per vehicle
+        packed = _datagrams_out(host) - packed0
         kib = rss_kib() - before
         others = [json.loads(await asyncio.to_thread(_line, p)) for p in links]
         task.cancel()
@@ -165,6 +182,7 @@ def one(n: int, seconds: float, processes: int = 1) -> dict[str, Any]:
             "cpu_each": cpus,
             "cpu_per_vehicle_pct": sum(cpus) / n,
             "datagrams_s": (datagrams + sum(o["datagrams"] for o in others)) / wall,
+            "packed_s": packed / wall,
             "kib_per_vehicle": (kib + sum(o["kib"] for o in others)) / n,
             "wait_pct": 100.0 * (waited[0] - waited0) / wall,
         }
@@ -219,13 +237,14 @@ def main() -> None:
         "--processes", type=int, default=2, help="processes of the split fleets (default 2)"
     )
     parser.add_argument("--one", type=int, help=argparse.SUPPRESS)
+    parser.add_argument("--ports", default="vehicle", help=argparse.SUPPRESS)
     parser.add_argument("--link", help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.link:
         link(args.link, args.seconds)
         return
     if args.one:
-        print(json.dumps(one(args.one, args.seconds, args.processes)))
+        print(json.dumps(one(args.one, args.seconds, args.processes, args.ports)))
         return
     print(f"# sim-autopilot fleet host: physics asked {RATE_HZ:g} Hz, position telemetry "
           f"{POSITION_HZ:g} Hz, {args.seconds:g} s measured per size")  # fmt: skip
@@ -265,11 +284,24 @@ def main() -> None:
         )
     print("wait %: the world's wall time waiting for the link processes' commands")
     print(f"target (issue 15): {RATE_HZ:g} ticks/s at N = 1000, <= 50 KiB per vehicle")
+    print("\n# the same fleets in one process, a UDP port per MAVLink network (--ports network)")
+    header = (
+        f"{'N':>6} {'ticks/s':>8} {'late %':>7} {'CPU %':>7} {'frames/s':>10} "
+        f"{'datagrams/s':>12} {'KiB/veh':>8}"
+    )
+    print(header)
+    print("-" * len(header))
+    for n in SIZES:
+        r = _measure(n, args.seconds, 1, "network")
+        print(
+            f"{r['n']:6d} {r['rate']:8.1f} {r['late_pct']:7.1f} {r['cpu_pct']:7.1f} "
+            f"{r['datagrams_s']:10.0f} {r['packed_s']:12.0f} {r['kib_per_vehicle']:8.1f}"
+        )
 
 
-def _measure(n: int, seconds: float, processes: int) -> dict[str, Any]:
+def _measure(n: int, seconds: float, processes: int, ports: str = "vehicle") -> dict[str, Any]:
     cmd = [sys.executable, __file__, "--one", str(n), "--seconds", str(seconds),
-           "--processes", str(processes)]  # fmt: skip
+           "--processes", str(processes), "--ports", ports]  # fmt: skip
     out = subprocess.run(cmd, capture_output=True, text=True, check=True)
     result: dict[str, Any] = json.loads(out.stdout.strip().splitlines()[-1])
     return result
