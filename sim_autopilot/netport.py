@@ -35,10 +35,10 @@ from fastcrc.crc16 import mcrf4xx
 from pymavlink.dialects.v20 import all as dialect  # type: ignore[import-untyped]  # swarmd.mavlink's
 
 from sim_autopilot.transport import Addr, UdpEndpoint, _Protocol
+from swarmd.datagrams import pack
 
 log = logging.getLogger(__name__)
 
-MAX_DATAGRAM = 1400  # bytes: an Ethernet MTU of 1500 less IP (<= 60) and UDP (8) headers, with room
 
 _V2, _V1 = 0xFD, 0xFE  # frame markers
 _SIGNED = 0x01  # MAVLink 2 incompat flag: 13 bytes of signature follow the CRC
@@ -104,23 +104,6 @@ def split(data: bytes) -> tuple[list[tuple[int, int, int]], int, int]:
         runs += 0 if junk else 1
         pos, junk = nxt, True
     return frames, garbage, runs
-
-
-def pack(parts: Sequence[bytes], limit: int = MAX_DATAGRAM) -> list[bytes]:
-    """`parts` (frames) joined in order into datagrams of at most `limit` bytes, none split;
-    a part bigger than `limit` goes alone."""
-    out: list[bytes] = []
-    run: list[bytes] = []
-    size = 0
-    for part in parts:
-        if run and size + len(part) > limit:
-            out.append(b"".join(run))
-            run, size = [], 0
-        run.append(part)
-        size += len(part)
-    if run:
-        out.append(b"".join(run))
-    return out
 
 
 class NetPort:
@@ -238,7 +221,7 @@ class NetPort:
             return
         for addr, parts in out.items():
             self.frames_out += len(parts)
-            for datagram in pack(parts):
+            for datagram, _ in pack(parts):
                 self._sendto(datagram, addr)
                 self.datagrams_out += 1
 

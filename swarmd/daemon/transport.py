@@ -19,6 +19,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Protocol
 
+from swarmd.datagrams import pack as pack_frames
 from swarmd.errors import LinkError
 
 log = logging.getLogger(__name__)
@@ -33,9 +34,6 @@ benchmarks/live.py at N = 254 it cut swarmd's CPU but showed many late ticks (27
 OnSendError = Callable[[], None]
 
 RECEIVE_BUFFER = 4 << 20  # bytes: a whole fleet's telemetry burst of one physics tick
-# The most bytes swarmd packs into one datagram: under an Ethernet MTU (1500) after the IP and
-# UDP headers, with room for IP options or a tunnel's header, so that no datagram is fragmented.
-MAX_DATAGRAM = 1400
 
 
 class Transport(Protocol):
@@ -61,23 +59,15 @@ class Transport(Protocol):
 
 def pack(frames: list[bytes], addrs: list[Addr]) -> list[tuple[bytes, Addr, int]]:
     """frames[k] to addrs[k] as datagrams: (bytes, address, frames in it). The frames to one
-    address go in the order given, as many whole frames a datagram as fit in MAX_DATAGRAM (a
-    frame is never split; one longer than that goes alone); the datagrams in the order of
-    their first frames. An address given one frame gets that frame as its datagram."""
+    address go in the order given, packed (swarmd.datagrams.pack: as many whole frames a
+    datagram as fit in MAX_DATAGRAM); the addresses in the order of their first frames. An
+    address given one frame gets that frame as its datagram."""
     if len(set(addrs)) == len(addrs):  # every vehicle at its own address: one frame each
         return [(frame, addr, 1) for frame, addr in zip(frames, addrs, strict=True)]
-    open_: dict[Addr, int] = {}  # an address -> its datagram being filled, in `out`
-    out: list[tuple[list[bytes], Addr, int]] = []  # (frames, address, bytes)
+    to: dict[Addr, list[bytes]] = {}
     for frame, addr in zip(frames, addrs, strict=True):
-        k = open_.get(addr)
-        if k is not None and out[k][2] + len(frame) <= MAX_DATAGRAM:
-            parts, _, size = out[k]
-            parts.append(frame)
-            out[k] = (parts, addr, size + len(frame))
-        else:
-            open_[addr] = len(out)
-            out.append(([frame], addr, len(frame)))
-    return [(b"".join(parts), addr, len(parts)) for parts, addr, _ in out]
+        to.setdefault(addr, []).append(frame)
+    return [(data, addr, count) for addr, run in to.items() for data, count in pack_frames(run)]
 
 
 def _grow_receive_buffer(sock: socket.socket) -> None:

@@ -24,13 +24,13 @@ from swarmd.clock import Clock
 from swarmd.daemon.link import MavlinkLink
 from swarmd.daemon.tlog import Tlog
 from swarmd.daemon.transport import (
-    MAX_DATAGRAM,
     Addr,
     Datagram,
     MemoryTransport,
     UdpTransport,
     pack,
 )
+from swarmd.datagrams import MAX_DATAGRAM
 from swarmd.mavlink import mavutil
 
 ADDRS: list[Addr] = [("10.0.0.1", 14550), ("10.0.0.2", 14550), ("10.0.0.1", 14551)]

@@ -21,16 +21,15 @@ from sim_autopilot.faults import Channel, Delay
 from sim_autopilot.fleet import FleetHost
 from sim_autopilot.netport import (
     KINDS,
-    MAX_DATAGRAM,
     Lane,
     NetPort,
     NetworkPorts,
     VehiclePorts,
-    pack,
     split,
 )
 from sim_autopilot.transport import Addr
 from swarmd import mavlink as mav
+from swarmd.datagrams import MAX_DATAGRAM, pack
 from tests.integration.small import small_mission
 
 SWARMD: Addr = ("127.0.0.1", 14540)
@@ -142,8 +141,12 @@ def test_frames_queued_in_a_turn_leave_packed_per_destination_in_order(
 
 
 def test_a_part_bigger_than_the_limit_goes_alone() -> None:
-    assert pack([b"a" * 10, b"b" * 30, b"c" * 5], limit=20) == [b"a" * 10, b"b" * 30, b"c" * 5]
-    assert pack([b"a" * 10, b"b" * 10, b"c"], limit=20) == [b"a" * 10 + b"b" * 10, b"c"]
+    assert pack([b"a" * 10, b"b" * 30, b"c" * 5], limit=20) == [
+        (b"a" * 10, 1),
+        (b"b" * 30, 1),
+        (b"c" * 5, 1),
+    ]
+    assert pack([b"a" * 10, b"b" * 10, b"c"], limit=20) == [(b"a" * 10 + b"b" * 10, 2), (b"c", 1)]
 
 
 def command_long(target: int, command: int = 400) -> Any:
