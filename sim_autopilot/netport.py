@@ -26,6 +26,7 @@ import asyncio
 import contextlib
 import logging
 import re
+import socket
 import struct
 from collections.abc import Callable, Sequence
 from types import TracebackType
@@ -34,8 +35,8 @@ from typing import Protocol
 from fastcrc.crc16 import mcrf4xx
 from pymavlink.dialects.v20 import all as dialect  # type: ignore[import-untyped]  # swarmd.mavlink's
 
-from sim_autopilot.transport import Addr, UdpEndpoint, _Protocol
-from swarmd.datagrams import pack
+from sim_autopilot.transport import Addr, UdpEndpoint
+from swarmd.datagrams import grow_receive_buffer, pack
 
 log = logging.getLogger(__name__)
 
@@ -43,6 +44,8 @@ log = logging.getLogger(__name__)
 _V2, _V1 = 0xFD, 0xFE  # frame markers
 _SIGNED = 0x01  # MAVLink 2 incompat flag: 13 bytes of signature follow the CRC
 NO_TARGET = -1  # the type has no target_system: every vehicle hears it
+READ_BURST = 256  # datagrams read from a port per readiness, at most (see NetPort._drain)
+RECV_MAX = 65535  # bytes: any UDP datagram
 
 
 def _target_offsets() -> dict[int, tuple[bytes, int]]:
@@ -113,7 +116,7 @@ class NetPort:
         self._bind = bind
         self.network = network
         self.lanes: dict[int, Lane] = {}  # the lanes up, by system id
-        self._transport: asyncio.DatagramTransport | None = None
+        self._sock: socket.socket | None = None
         self._out: dict[Addr, list[bytes]] = {}  # this turn's frames per destination
         self._flush_due = False
         self.send_errors = 0
@@ -142,31 +145,63 @@ class NetPort:
 
     # The socket operations, the only ones (tests replace them by memory).
     async def _open(self) -> None:
-        loop = asyncio.get_running_loop()
-        self._transport, _ = await loop.create_datagram_endpoint(
-            lambda: _Protocol(self), local_addr=self._bind
-        )
+        family = socket.AF_INET6 if ":" in self._bind[0] else socket.AF_INET
+        sock = socket.socket(family, socket.SOCK_DGRAM)
+        try:
+            sock.setblocking(False)
+            grow_receive_buffer(sock)  # a network's setpoints and commands all come here
+            sock.bind(self._bind)
+        except OSError:
+            sock.close()
+            raise
+        self._sock = sock
+        asyncio.get_running_loop().add_reader(sock.fileno(), self._drain)
+
+    def _drain(self) -> None:
+        """What the socket holds, up to READ_BURST datagrams: asyncio's datagram transport
+        reads one a turn of the loop, and a port a whole network talks to, read so in a busy
+        simulator, fell seconds behind (commands unacknowledged) where a socket per vehicle,
+        each read once a turn, kept up."""
+        sock = self._sock
+        for _ in range(READ_BURST):
+            if sock is None:
+                return
+            try:
+                data, addr = sock.recvfrom(RECV_MAX)
+            except (BlockingIOError, InterruptedError):
+                return
+            except OSError:  # ICMP unreachable from a peer that went away: UDP forgets it
+                self.send_errors += 1
+                continue
+            self._received(data, (str(addr[0]), int(addr[1])))
+            sock = self._sock  # a lane's handling may have closed the port
 
     def _shut(self) -> None:
-        if self._transport is not None:
-            self._transport.close()
-            self._transport = None
+        if self._sock is not None:
+            with contextlib.suppress(RuntimeError):  # the loop is already closed
+                asyncio.get_running_loop().remove_reader(self._sock.fileno())
+            self._sock.close()
+            self._sock = None
 
     @property
     def closed(self) -> bool:
         """Whether the socket is closed."""
-        return self._transport is None
+        return self._sock is None
 
     def _sendto(self, data: bytes, addr: Addr) -> None:
-        if self._transport is not None:
-            self._transport.sendto(data, addr)
+        if self._sock is None:
+            return
+        try:
+            self._sock.sendto(data, addr)
+        except (BlockingIOError, InterruptedError, OSError):  # full, or unreachable: dropped
+            self.send_errors += 1
 
     @property
     def address(self) -> Addr:
         """The bound (host, port)."""
-        if self._transport is None:
+        if self._sock is None:
             raise RuntimeError("NetPort is not open")
-        host, port = self._transport.get_extra_info("sockname")[:2]
+        host, port = self._sock.getsockname()[:2]
         return str(host), int(port)
 
     def attach(self, lane: Lane) -> None:

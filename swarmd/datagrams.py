@@ -4,9 +4,15 @@ pymavlink, MAVSDK, QGroundControl and mavlink-router, parse a datagram as a byte
 
 from __future__ import annotations
 
+import logging
+import socket
 from collections.abc import Sequence
 
-__all__ = ["MAX_DATAGRAM", "pack"]
+__all__ = ["MAX_DATAGRAM", "RECEIVE_BUFFER", "grow_receive_buffer", "pack"]
+
+log = logging.getLogger(__name__)
+
+RECEIVE_BUFFER = 4 << 20  # bytes: a whole network's burst of one physics tick, with room
 
 # The most bytes packed into one datagram: under an Ethernet MTU (1500) after the IP and UDP
 # headers, with room for IP options or a tunnel's header, so that no datagram is fragmented.
@@ -28,3 +34,13 @@ def pack(frames: Sequence[bytes], limit: int = MAX_DATAGRAM) -> list[tuple[bytes
     if run:
         out.append((b"".join(run), len(run)))
     return out
+
+
+def grow_receive_buffer(sock: socket.socket, size: int = RECEIVE_BUFFER) -> None:
+    """A socket that a whole MAVLink network talks to (swarmd's, a shared port's) gets hundreds
+    of datagrams at once, every vehicle's on one physics tick; the default buffer (~200 KiB,
+    ~300 small datagrams) would drop some. The kernel caps the size at net.core.rmem_max."""
+    sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, size)
+    got = sock.getsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF)
+    if got < size:
+        log.info("UDP receive buffer %d bytes (net.core.rmem_max caps it)", got)

@@ -19,6 +19,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Protocol
 
+from swarmd.datagrams import grow_receive_buffer
 from swarmd.datagrams import pack as pack_frames
 from swarmd.errors import LinkError
 
@@ -32,8 +33,6 @@ bursts instead (recvfrom until EAGAIN on readiness, up to 1024) was tried: in si
 benchmarks/live.py at N = 254 it cut swarmd's CPU but showed many late ticks (27-48 %, against
 0-18 % without, on a shared machine), for a reason not found, so it was left out."""
 OnSendError = Callable[[], None]
-
-RECEIVE_BUFFER = 4 << 20  # bytes: a whole fleet's telemetry burst of one physics tick
 
 
 class Transport(Protocol):
@@ -70,16 +69,6 @@ def pack(frames: list[bytes], addrs: list[Addr]) -> list[tuple[bytes, Addr, int]
     return [(data, addr, count) for addr, run in to.items() for data, count in pack_frames(run)]
 
 
-def _grow_receive_buffer(sock: socket.socket) -> None:
-    """Every vehicle of a network sends on one physics tick, so hundreds of datagrams arrive
-    at once; the default socket buffer (~200 KiB, ~300 small datagrams) would drop some. The
-    kernel caps the size at net.core.rmem_max."""
-    sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, RECEIVE_BUFFER)
-    got = sock.getsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF)
-    if got < RECEIVE_BUFFER:
-        log.info("UDP receive buffer %d bytes (net.core.rmem_max caps it)", got)
-
-
 class _Protocol(asyncio.DatagramProtocol):
     def __init__(self, receive: Receive, on_error: OnSendError, network: int) -> None:
         self.receive = receive
@@ -110,7 +99,7 @@ class UdpTransport:
                 sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
                 self._socks.append(sock)
                 sock.setblocking(False)
-                _grow_receive_buffer(sock)
+                grow_receive_buffer(sock)
                 sock.bind((host, port + k))
                 transport, _ = await loop.create_datagram_endpoint(
                     functools.partial(_Protocol, receive, on_error, k), sock=sock

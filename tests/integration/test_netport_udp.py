@@ -1,7 +1,8 @@
 """sim-autopilot --ports network over real UDP on 127.0.0.1: each MAVLink network's vehicles
 behind one port, their frames packed into shared datagrams, a command reaching the vehicle it
 names only; and swarmd run flying a mission against it as it flies one against a socket per
-vehicle (swarmd takes a shared address through its full path)."""
+vehicle (swarmd packs its setpoints to the shared address and takes the address's telemetry
+on its hot path)."""
 
 from __future__ import annotations
 
@@ -22,7 +23,8 @@ import numpy as np
 import pytest
 
 from sim_autopilot.fleet import FleetHost
-from sim_autopilot.netport import NetworkPorts
+from sim_autopilot.netport import Lane, NetPort, NetworkPorts
+from swarmd import mavlink as mav
 from swarmd.daemon.demo import free_ports
 from tests.integration.live import wait_for_line
 from tests.integration.small import small_mission_data
@@ -257,3 +259,28 @@ def test_a_dead_vehicle_behind_a_shared_port_goes_quiet_alone_and_boots_on_it() 
         assert {a for _, a in gcs.heard} == {addr}
         assert host.endpoints[1].address == addr
         assert (host.report()["deaths"], host.report()["boots"]) == (1, 1)
+
+
+def test_a_port_reads_what_its_socket_holds_in_one_turn_of_the_loop() -> None:
+    """A port that a whole network talks to is read to the bottom on each readiness: asyncio's
+    datagram transport read it one datagram a turn of the loop, so that in a busy simulator
+    (N = 1000, two processes on one core) its commands queued for seconds and a third to a half
+    of the fleet's OFFBOARD commands went unacknowledged (benchmarks/live.py --ports network);
+    a socket per vehicle, each read once a turn, kept up."""
+
+    async def main() -> tuple[int, int]:
+        async with NetPort(("127.0.0.1", 0)) as port:
+            lanes = [Lane(port, s) for s in (1, 2)]
+            for lane in lanes:
+                await lane.__aenter__()
+            setpoint = mav.Codec(255, 191).encode(mav.velocity_setpoint(1, 0, 1.0, 0.0, 0.0))
+            with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sender:
+                for _ in range(100):
+                    sender.sendto(setpoint, port.address)  # on loopback: there at once
+            for _ in range(3):  # a few turns of the loop
+                await asyncio.sleep(0)
+            return port.datagrams_in, lanes[0]._queue.qsize()
+
+    datagrams, queued = asyncio.run(main())
+    assert datagrams == 100
+    assert queued == 100
