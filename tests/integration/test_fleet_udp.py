@@ -26,6 +26,7 @@ os.environ["MAVLINK20"] = "1"
 from pymavlink.dialects.v20 import all as dialect
 
 from sim_autopilot.fleet import FleetHost
+from sim_autopilot.netport import Ports
 from sim_autopilot.px4 import Mode
 from swarmd.daemon.demo import FLEET_READY
 from swarmd.mission import Mission, mission_from_data
@@ -120,6 +121,7 @@ def hosted(
     ids_per_network: int,
     signing_key: bytes | None = None,
     time_scale: float = 1.0,
+    ports: Ports | None = None,
 ) -> Iterator[FleetHost]:
     """The fleet host on its own event loop in a thread, for the test's duration."""
     host = FleetHost(
@@ -128,6 +130,7 @@ def hosted(
         ids_per_network=ids_per_network,
         signing_key=signing_key,
         time_scale=time_scale,
+        ports=ports,
     )
     ready = threading.Event()
     box: dict[str, Any] = {}

@@ -7,24 +7,21 @@ on its hot path)."""
 from __future__ import annotations
 
 import asyncio
-import contextlib
 import json
 import socket
 import subprocess
 import sys
-import threading
 import time
 from collections import Counter
-from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pytest
 
-from sim_autopilot.fleet import FleetHost
 from sim_autopilot.netport import Lane, NetPort, NetworkPorts
 from swarmd import mavlink as mav
+from swarmd.cli.types import IDS_PER_NETWORK
 from swarmd.daemon.demo import free_ports
 from tests.integration.live import wait_for_line
 from tests.integration.small import small_mission_data
@@ -36,6 +33,7 @@ from tests.integration.test_fleet_udp import (
     Streamer,
     consecutive_ports,
     dialect,
+    hosted,
     mission,
 )
 
@@ -200,32 +198,6 @@ def test_a_lockstep_flight_behind_one_port_is_the_same_to_the_last_bit(tmp_path:
         assert np.array_equal(a[key], b[key], equal_nan=True), key
 
 
-@contextlib.contextmanager
-def network_hosted(m: Any, port: int) -> Iterator[FleetHost]:
-    """A fleet host with a port per network on its own event loop in a thread (as
-    tests/integration/test_fleet_udp.py's `hosted`)."""
-    host = FleetHost(m, ("127.0.0.1", port), ports=NetworkPorts())
-    ready = threading.Event()
-    box: dict[str, Any] = {}
-
-    async def main() -> None:
-        box["loop"], box["task"] = asyncio.get_running_loop(), asyncio.current_task()
-        event = asyncio.Event()
-        asyncio.create_task(event.wait()).add_done_callback(lambda _: ready.set())
-        with contextlib.suppress(asyncio.CancelledError):
-            await host.run(event)
-
-    thread = threading.Thread(target=asyncio.run, args=(main(),), daemon=True)
-    thread.start()
-    assert ready.wait(10.0), "the fleet host did not start"
-    try:
-        yield host
-    finally:
-        box["loop"].call_soon_threadsafe(box["task"].cancel)
-        thread.join(5.0)
-        assert not thread.is_alive()
-
-
 def test_a_dead_vehicle_behind_a_shared_port_goes_quiet_alone_and_boots_on_it() -> None:
     """Vehicle 1 (sysid 2) of three behind one port dies 0.5 s into the mission and restarts
     at 2.5 s: the others talk on through the port meanwhile, what is sent to it is counted for
@@ -234,7 +206,8 @@ def test_a_dead_vehicle_behind_a_shared_port_goes_quiet_alone_and_boots_on_it() 
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     sock.bind(("127.0.0.1", 0))
     gcs = Station(sock)
-    with sock, network_hosted(mission(3, faults=faults), gcs.port) as host:
+    shared = NetworkPorts()
+    with sock, hosted(mission(3, faults=faults), gcs.port, IDS_PER_NETWORK, ports=shared) as host:
         gcs.wait(lambda: gcs.sysids() == {1, 2, 3})
         (addr,) = {a for _, a in gcs.heard}
         daemon = Streamer(gcs, dict.fromkeys((1, 2, 3), addr))
