@@ -193,7 +193,7 @@ class NetPort:
             return
         try:
             self._sock.sendto(data, addr)
-        except (BlockingIOError, InterruptedError, OSError):  # full, or unreachable: dropped
+        except OSError:  # a full buffer, or unreachable: dropped, as UDP drops it
             self.send_errors += 1
 
     @property
