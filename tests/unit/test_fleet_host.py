@@ -138,13 +138,14 @@ def test_the_world_step_is_compiled_before_any_vehicle_is_served(
         warm_up()
         order.append("compiled")
 
-    class Endpoint(fleet.UdpEndpoint):
-        async def __aenter__(self) -> fleet.UdpEndpoint:
-            order.append("socket")
-            return await super().__aenter__()
+    open_endpoints = host.open_endpoints
+
+    async def recorded_open(stack: contextlib.AsyncExitStack) -> list[fleet.UdpEndpoint]:
+        order.append("socket")  # the vehicles' sockets (or ports), whichever the host has
+        return await open_endpoints(stack)
 
     monkeypatch.setattr(host, "warm_up", recorded_warm_up)
-    monkeypatch.setattr(fleet, "UdpEndpoint", Endpoint)
+    monkeypatch.setattr(host, "open_endpoints", recorded_open)
 
     async def serve() -> None:
         ready = asyncio.Event()
@@ -156,7 +157,7 @@ def test_the_world_step_is_compiled_before_any_vehicle_is_served(
 
     with caplog.at_level(logging.INFO, logger="sim_autopilot.fleet"):
         asyncio.run(serve())
-    assert order == ["compiled", "socket", "socket"]
+    assert order == ["compiled", "socket"]
     assert f"{FLEET_READY}: 2 vehicles" in [r.getMessage() for r in caplog.records]
 
 
