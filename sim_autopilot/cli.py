@@ -131,7 +131,8 @@ def build_parser() -> argparse.ArgumentParser:
         action="store_true",
         help="step the world once per mission dt, each step once the setpoints of every vehicle "
         "in OFFBOARD have come (with swarmd run --lockstep: as fast as the machine allows, the "
-        "same every run; sim_autopilot/lockstep.py); --rate does not apply",
+        "same every run; sim_autopilot/lockstep.py); --rate does not apply; with the fleet over "
+        "several processes, the world's and every link process's must say it",
     )
     parser.add_argument(
         "--ports",
@@ -379,9 +380,6 @@ def _plan(args: argparse.Namespace, count: int) -> Plan:
     """(the fleet indices served here or None for all, where the world is served, the slices
     of the link processes to start here); ValueError naming a bad combination of flags."""
     modes = [f for f in ("world_serve", "world", "processes") if getattr(args, f) is not None]
-    if args.lockstep and (modes or hosted_range(args, count) is not None):
-        flags = " ".join("--" + m.replace("_", "-") for m in modes) or "a fleet slice"
-        raise ValueError(f"--lockstep runs the whole fleet in one process for now, not {flags}")
     if len(modes) > 1:
         flags = " and ".join("--" + m.replace("_", "-") for m in modes)
         raise ValueError(f"{flags} exclude each other")

@@ -19,9 +19,11 @@ physics, telemetry, timeouts and time_boot_ms are simulated seconds. The mission
 the first vehicle of the fleet enters OFFBOARD (one of another process's: at the next tick):
 the mission's faults (sim_autopilot.faults) are timed from then, and so is the world's clock.
 Under lockstep (sim_autopilot.lockstep) the physics steps once per mission dt, each step once
-the setpoints for it have come, and the mission starts instead with swarmd's first mission
-tick: the world draws nothing before it, and the streams and threat reports start again
-from it, so that a flight is the same every time however its bring-up went.
+the setpoints for it have come (in every process: a link process answers the step's request
+once its own vehicles have theirs), and the mission starts instead with swarmd's first mission
+tick, whichever process's vehicle heard it: the world draws nothing before it, and the streams
+and threat reports start again from it (a link process's with the step's RESULT), so that a
+flight is the same every time however its bring-up went.
 Before it the predators and the target are held at their initial poses (advanced with no
 speed and no disturbance, their state kept, and no catch counted), so that from mission time 0
 they fly as the offline simulator flies them; the fleet's vehicles move as their flight modes
@@ -177,9 +179,6 @@ class FleetHost:
         self.dt = mission.dt / max(1, math.ceil(mission.dt * rate_hz - 1e-9))
         if lockstep:
             self.dt = mission.dt
-            if world_serve is not None or self.hosted != range(len(every)):
-                raise ValueError("--lockstep runs the whole fleet in one process for now: "
-                                 "not with a fleet slice or --world-serve")  # fmt: skip
         self.vehicles: list[SimVehicle] = []
         self.endpoints: list[UdpEndpoint] = []
         self.stats = Stats()
@@ -239,7 +238,8 @@ class FleetHost:
                 raise ValueError("a slice of the fleet needs world_serve for the rest")
             if self.world_serve is not None:
                 digest = worldlink.mission_digest(self.mission, self.rate_hz, self.ids_per_network)
-                server = WorldServer(self.world_serve, digest, self.remote())
+                server = WorldServer(self.world_serve, digest, self.remote(),
+                                     lockstep=self.lockstep)  # fmt: skip
                 self.server = await stack.enter_async_context(server)
                 host, port = server.address
                 log.info("the world served at tcp:%s:%d for fleet slice %d:%d", host, port,
@@ -287,15 +287,30 @@ class FleetHost:
 
     async def _lockstep(self) -> None:
         """Under lockstep: each step once the locked vehicles' setpoints for it have come
-        (sim_autopilot.lockstep), at the wall clock's pace while none is locked."""
+        (sim_autopilot.lockstep), at the wall clock's pace while none is locked. With link
+        processes, the step's REQUEST goes at once and each answers once its own locked
+        vehicles are ready: the world steps when every process's are. A link process with
+        none locked paces the step before it answers (its commands are then read after the
+        pause, as one process reads them), so the world does not pause after the answers."""
         clock = self.clock
         assert isinstance(clock, StepClock)
         while True:
             now = clock.now()
             up = [not e.silent for e in self.endpoints]
-            if not await self.gate.wait(self.vehicles, up, now, self.dt):
-                await asyncio.sleep(self.dt / self.time_scale)
-            self.step(clock.advance())
+            if self.server is None:
+                if not await self.gate.wait(self.vehicles, up, now, self.dt):
+                    await asyncio.sleep(self.dt / self.time_scale)
+                self.step(clock.advance())
+                continue
+            tick = clock.steps + 1  # one physics tick per step: the same count
+            nxt = tick * clock.dt  # the step's time, as clock.advance() will make it
+            _, remote = await asyncio.gather(
+                self.gate.wait(self.vehicles, up, now, self.dt),
+                self.server.exchange(tick, self.mission_time(nxt)),
+            )
+            now = clock.advance()
+            publish = functools.partial(self._publish_remote, tick, now)
+            self.step(now, [(range(p.lo, p.hi), c) for p, c in remote], publish)
 
     async def _physics(self) -> None:
         if self.lockstep:
@@ -318,13 +333,14 @@ class FleetHost:
             now = clock.now()
             tick = self.stats.ticks + 1
             remote = await self.server.exchange(tick, self.mission_time(now))
-            publish = functools.partial(self._publish_remote, tick)
+            publish = functools.partial(self._publish_remote, tick, now)
             self.step(now, [(range(p.lo, p.hi), c) for p, c in remote], publish)
 
-    def _publish_remote(self, tick: int, caught: Catches, rows: Rows | None) -> None:
-        """The world's outcome of `tick` to the link processes."""
+    def _publish_remote(self, tick: int, now: float, caught: Catches, rows: Rows | None) -> None:
+        """The world's outcome of `tick`, stepped at `now`, to the link processes."""
         if self.server is not None:
-            self.server.publish(tick, self.world.fleet_pose, caught, rows)
+            pose = self.world.fleet_pose
+            self.server.publish(tick, pose, caught, rows, self.mission_time(now))
 
     def mission_time(self, now: float) -> float | None:
         """Mission seconds at clock time `now`: since the first vehicle entered OFFBOARD."""
@@ -424,7 +440,9 @@ class FleetHost:
                 else:
                     self.boot_body(span.start + i, home[span.start + i])
         if self.mission_start is None and self.lockstep:
-            if self._controller_active:  # this step flies swarmd's first tick, read at now - dt
+            # This step flies swarmd's first tick, read at now - dt, whichever process's
+            # vehicles heard its ACTIVE heartbeat (all of them had their setpoints by now).
+            if self._controller_active or any(c.active for _, c in remote):
                 self._start_mission("swarmd flies its first mission tick", now - dt)
         elif self.mission_start is None:  # a vehicle put in OFFBOARD elsewhere than by a datagram
             offboard += [self._name(self.first + i) for i, v in enumerate(self.vehicles)

@@ -20,13 +20,24 @@ The protocol, all in standard MAVLink:
   sent before its setpoints. Until then the world is held and draws nothing, so that however
   long the bring-up took, mission time 0 is the offline simulator's tick 0. Every vehicle's
   streams (its heartbeat too) and the threat reports start again with it.
+- The fleet over several processes (--processes, --world-serve / --world; the world link is
+  sim_autopilot.worldlink) keeps all this: the world's REQUEST for step k goes to every link
+  process, each answers it (COMMANDS) only once its own locked vehicles have their setpoints
+  (its own Gate and counted WAIT), so the world steps once every vehicle of every process is
+  ready; a link process's StepClock follows the world's ticks, so its vehicles stamp the
+  world's time; with none of its vehicles locked it pauses (--time-scale) before it answers,
+  as one process pauses before such a step; COMMANDS say whether swarmd's ACTIVE heartbeat
+  reached one of its vehicles (the mission then starts on the same step as in one process);
+  RESULT's mission time tells it the step the mission started on, and its vehicles' streams
+  start again with it.
 
 The same every run: besides the above, each vehicle's ATTITUDE goes after the step's threat
 reports (so a tick that has every position and attitude of a step has what was sensed at it),
 a position on the wire does not depend on the altitude (frames.geodetic, daemon.geo), and
 swarmd's ages count whole milliseconds (swarmd.clock.whole_ms). The bring-up still varies
 (swarmd's commands land on whatever step they land on), but moves nothing the mission reads.
-tests/integration/test_lockstep_flight.py flies the attack mission twice, bit for bit.
+tests/integration/test_lockstep_flight.py flies the attack mission twice, bit for bit, and
+twice more over two processes (--processes 2), bit for bit the same as in one.
 """
 
 from __future__ import annotations

@@ -9,6 +9,14 @@ to the world's process as an edit with the tick's commands. It steps no physics:
 (sim_autopilot.worldlink) it answers the world's request with what its vehicles fly, then
 takes the outcome (poses, catches, threats) and sends each vehicle's streams. Mission time is
 the world's, given with each request.
+
+Under lockstep (sim_autopilot.lockstep) its time is the world's too: its StepClock follows the
+world's ticks (tick k is world time k * dt, so its vehicles' time_boot_ms is the world's), it
+answers a request only once its own locked vehicles have their setpoints for the step (its
+Gate, with its own counted timeout; with none locked, after the pause one process makes before
+such a step, --time-scale), and it tells the world whether swarmd's ACTIVE heartbeat reached
+one of its vehicles; its vehicles' streams start again with the step the world's RESULT says
+the mission started on, as the world's own do.
 """
 
 from __future__ import annotations
@@ -24,6 +32,7 @@ from sim_autopilot import control, worldlink
 from sim_autopilot.fleet import FleetHost, contacts_of
 from sim_autopilot.px4 import Mode
 from sim_autopilot.transport import Addr
+from swarmd.clock import StepClock
 from swarmd.errors import LinkError
 from swarmd.mission import Mission
 
@@ -60,7 +69,11 @@ class SliceHost(FleetHost):
     def receive(self, index: int, data: bytes, sender: Addr, now: float) -> None:
         """One datagram for the vehicle at `index` of the slice (the world starts the
         mission, told by the next tick's commands)."""
-        self.vehicles[index].receive(data, sender, now)
+        sim = self.vehicles[index]
+        sim.receive(data, sender, now)
+        if self.lockstep:
+            self.gate.heard()
+            self._controller_active |= sim.controller_active
 
     def kill_body(self, index: int) -> None:
         self._edits[index - self.first] = worldlink.KILL
@@ -80,7 +93,27 @@ class SliceHost(FleetHost):
         u1 = np.where(airborne, [c.u1 for c in commands], 0.0)
         u2 = np.where(airborne, [c.u2 for c in commands], 0.0)
         offboard = any(v.state.mode is Mode.OFFBOARD for v in self.vehicles)
-        return worldlink.Commands(tick, u1, u2, airborne, self._edits.copy(), offboard)
+        return worldlink.Commands(tick, u1, u2, airborne, self._edits.copy(), offboard,
+                                  active=self._controller_active)  # fmt: skip
+
+    async def step_request(self, tick: int) -> bool:
+        """Under lockstep, before answering the request for `tick`: wait (Gate) until the
+        slice's locked vehicles have their setpoints at the world's time of the last tick,
+        or with none locked pause as one process does before such a step (so that what it
+        flies is read after the pause there too), then move the clock to `tick`'s, as the
+        world's moves before it steps; whether a vehicle was waited for. LinkError for a tick
+        that is not the next."""
+        clock = self.clock
+        assert isinstance(clock, StepClock)
+        if tick != clock.steps + 1:
+            raise LinkError(f"world link: a REQUEST for tick {tick} under lockstep, expected "
+                            f"{clock.steps + 1}")  # fmt: skip
+        up = [not e.silent for e in self.endpoints]
+        locked = await self.gate.wait(self.vehicles, up, clock.now(), self.dt)
+        if not locked:
+            await asyncio.sleep(self.dt / self.time_scale)
+        clock.advance()
+        return locked
 
     def outcome(self, result: worldlink.Result) -> None:
         """The world's outcome of the tick the last commands were for."""
@@ -91,9 +124,17 @@ class SliceHost(FleetHost):
                 contacts = contacts_of(result.contacts, n_pred, self.mission.fleet.altitude)
             except ValueError as error:
                 raise LinkError(str(error)) from None
+        now = self.clock.now()
+        if self.lockstep and self.mission_start is None and result.mission_time is not None:
+            # The world started the mission with this step (read at now - dt): mission time 0
+            # there, as the world's own _start_mission has it, and every stream from it on.
+            self._mission_t = 0.0
+            self._start_mission("the world says swarmd flies its first mission tick", now - self.dt)
+        if self.lockstep:
+            self._mission_t = result.mission_time
         self.stats.ticks += 1
         self.stats.caught.extend(np.flatnonzero(result.caught >= 0).tolist())
-        self.apply(self.clock.now(), result.pose, result.caught, contacts, self._commands)
+        self.apply(now, result.pose, result.caught, contacts, self._commands)
 
     async def run(self, ready: asyncio.Event | None = None) -> None:
         """Join the world, open the slice's sockets, then serve the world's ticks and the
@@ -102,7 +143,8 @@ class SliceHost(FleetHost):
         reader, writer = await worldlink.connect(self.world_addr, self.world_wait)
         try:
             digest = worldlink.mission_digest(self.mission, self.rate_hz, self.ids_per_network)
-            worldlink.write_frame(writer, worldlink.encode_hello(digest, lo, hi))
+            hello = worldlink.encode_hello(digest, lo, hi, self.lockstep)
+            worldlink.write_frame(writer, hello)
             await writer.drain()
             worldlink.decode_welcome(await worldlink.read_frame(reader, worldlink.HELLO_MAX))
             async with contextlib.AsyncExitStack() as stack:
@@ -126,6 +168,8 @@ class SliceHost(FleetHost):
         n_pred = self.world.adversaries.pred_pose.shape[0]
         while True:
             tick, mission_time = worldlink.decode_request(await worldlink.read_frame(reader))
+            if self.lockstep:
+                await self.step_request(tick)
             worldlink.write_frame(
                 writer, worldlink.encode_commands(self.commands(tick, mission_time))
             )

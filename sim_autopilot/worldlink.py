@@ -9,12 +9,21 @@ process, in lockstep:
 
     world -> link  REQUEST  tick, mission time
     link -> world  COMMANDS its slice's (u1, u2) and airborne flags, its vehicles' deaths and
-                   boots (mission faults), whether one of them is in OFFBOARD
+                   boots (mission faults), whether one of them is in OFFBOARD; under lockstep
+                   whether swarmd's mission flies (its ACTIVE heartbeat heard)
     world -> link  RESULT   its slice's poses (x, y, heading), who was caught by which
-                   predator, the threats to report (when perception is due)
+                   predator, the threats to report (when perception is due), the mission time
+                   of the step (the mission may start with it)
 
 So the world's trajectory is a function of the mission, the seed and the vehicles' commands
 tick by tick, whatever process computed which command: the same as in one process.
+
+Under lockstep (sim_autopilot.lockstep; both ends must say --lockstep, checked at HELLO) the
+link process's clock is the world's: tick k is world time k * dt, a REQUEST must be for the
+tick after the last, and the link answers it only once its own locked vehicles have their
+setpoints for the step (its own Gate, its own counted timeout), so the world steps once every
+process's vehicles are ready; with none locked it paces the step (--time-scale) before it
+answers, as one process does before it steps.
 
 Frames are a 4-byte big-endian length and a payload whose first byte is its kind; numbers are
 little-endian float64 / int32 / int8 arrays of exactly the sizes the header and the slice say.
@@ -44,14 +53,19 @@ from swarmd.mission import Mission
 
 log = logging.getLogger(__name__)
 
-PROTOCOL = 1
+PROTOCOL = 2  # 2: lockstep (HELLO's flag, COMMANDS' ACTIVE, RESULT's mission time)
 MAX_FRAME = 1 << 24  # bytes: far above any fleet's frame, far below what would exhaust memory
 HELLO_MAX = 4096
 
 HELLO, WELCOME, REQUEST, COMMANDS, RESULT = 1, 2, 3, 4, 5
 _REQUEST = struct.Struct("<BQd")  # kind, tick, mission time (NaN: not started)
-_COMMANDS = struct.Struct("<BQIB")  # kind, tick, n, offboard
-_RESULT = struct.Struct("<BQII")  # kind, tick, n, contacts
+_COMMANDS = struct.Struct("<BQIB")  # kind, tick, n, flags (OFFBOARD | ACTIVE)
+_RESULT = struct.Struct("<BQIId")  # kind, tick, n, contacts, mission time (NaN: not started)
+
+# COMMANDS' flags: a vehicle of the slice is in OFFBOARD; under lockstep, one of them heard
+# swarmd's ACTIVE heartbeat (its mission flies).
+OFFBOARD, ACTIVE = 1, 2
+FLAGS = OFFBOARD | ACTIVE
 
 # A vehicle's world edit in COMMANDS (from its process's fault injector).
 NO_EDIT, KILL, BOOT = 0, 1, 2
@@ -78,39 +92,45 @@ class Commands:
     airborne: npt.NDArray[np.bool_]
     edits: npt.NDArray[np.int8]  # NO_EDIT, KILL or BOOT per vehicle
     offboard: bool  # one of its vehicles is in OFFBOARD
+    active: bool = False  # lockstep: one of its vehicles heard swarmd's ACTIVE heartbeat
 
 
 @dataclass(frozen=True, slots=True)
 class Result:
     """One slice's output of a physics tick: poses (n, 3) x, y, heading; caught[i] the
     predator that caught vehicle i this tick or -1; contacts (m, 5) icao, x, y, vx, vy, or
-    None when no threat report is due."""
+    None when no threat report is due; the world's mission time at the step (None: the
+    mission has not started)."""
 
     tick: int
     pose: Array
     caught: npt.NDArray[np.int32]
     contacts: Array | None
+    mission_time: float | None = None
 
 
-def encode_hello(digest: str, lo: int, hi: int) -> bytes:
-    body = {"protocol": PROTOCOL, "mission": digest, "slice": [lo, hi]}
+def encode_hello(digest: str, lo: int, hi: int, lockstep: bool = False) -> bytes:
+    body = {"protocol": PROTOCOL, "mission": digest, "slice": [lo, hi], "lockstep": lockstep}
     return bytes([HELLO]) + json.dumps(body).encode()
 
 
-def decode_hello(payload: bytes) -> tuple[str, int, int]:
-    """(digest, lo, hi) of a HELLO, or LinkError naming what is wrong."""
+def decode_hello(payload: bytes) -> tuple[str, int, int, bool]:
+    """(digest, lo, hi, lockstep) of a HELLO, or LinkError naming what is wrong."""
     if not payload or payload[0] != HELLO or len(payload) > HELLO_MAX:
         raise LinkError("world link: expected a HELLO frame first")
     try:
         body = json.loads(payload[1:])
-        digest, (lo, hi), protocol = body["mission"], body["slice"], body["protocol"]
+        protocol = body["protocol"]
+        if protocol != PROTOCOL:
+            raise LinkError(f"world link: protocol {protocol!r}, this process speaks {PROTOCOL}")
+        digest, (lo, hi), lockstep = body["mission"], body["slice"], body["lockstep"]
     except (ValueError, KeyError, TypeError):
         raise LinkError("world link: a malformed HELLO") from None
-    if protocol != PROTOCOL:
-        raise LinkError(f"world link: protocol {protocol!r}, this process speaks {PROTOCOL}")
     if not (isinstance(digest, str) and isinstance(lo, int) and isinstance(hi, int)):
         raise LinkError("world link: a malformed HELLO")
-    return digest, lo, hi
+    if not isinstance(lockstep, bool):
+        raise LinkError(f"world link: a HELLO whose lockstep is {lockstep!r}, not true or false")
+    return digest, lo, hi, lockstep
 
 
 def encode_welcome(error: str | None = None) -> bytes:
@@ -144,9 +164,10 @@ def decode_request(payload: bytes) -> tuple[int, float | None]:
 
 def encode_commands(c: Commands) -> bytes:
     n = len(c.u1)
+    flags = OFFBOARD * c.offboard | ACTIVE * c.active
     return b"".join(
         (
-            _COMMANDS.pack(COMMANDS, c.tick, n, int(c.offboard)),
+            _COMMANDS.pack(COMMANDS, c.tick, n, flags),
             np.ascontiguousarray(c.u1, "<f8").tobytes(),
             np.ascontiguousarray(c.u2, "<f8").tobytes(),
             np.ascontiguousarray(c.airborne, "u1").tobytes(),
@@ -160,9 +181,11 @@ def decode_commands(payload: bytes, tick: int, n: int) -> Commands:
     head = _COMMANDS.size
     if len(payload) != head + n * 18 or payload[0] != COMMANDS:
         raise LinkError(f"world link: expected a COMMANDS frame of {head + n * 18} bytes")
-    _, got, count, offboard = _COMMANDS.unpack_from(payload)
-    if got != tick or count != n or offboard > 1:
+    _, got, count, flags = _COMMANDS.unpack_from(payload)
+    if got != tick or count != n:
         raise LinkError(f"world link: COMMANDS for tick {got} of {count}, expected {tick} of {n}")
+    if flags & ~FLAGS:
+        raise LinkError(f"world link: COMMANDS flags {flags:#04x}, only {FLAGS:#04x} are defined")
     u1 = np.frombuffer(payload, "<f8", n, head).astype(np.float64)
     u2 = np.frombuffer(payload, "<f8", n, head + 8 * n).astype(np.float64)
     airborne = np.frombuffer(payload, "u1", n, head + 16 * n)
@@ -171,14 +194,24 @@ def decode_commands(payload: bytes, tick: int, n: int) -> Commands:
         raise LinkError("world link: a non-finite command")
     if (airborne > 1).any() or ((edits < NO_EDIT) | (edits > BOOT)).any():
         raise LinkError("world link: a flag out of range in COMMANDS")
-    return Commands(got, u1, u2, airborne.astype(bool), edits, bool(offboard))
+    return Commands(
+        got,
+        u1,
+        u2,
+        airborne.astype(bool),
+        edits,
+        offboard=bool(flags & OFFBOARD),
+        active=bool(flags & ACTIVE),
+    )
 
 
 def encode_result(r: Result) -> bytes:
     contacts = np.zeros((0, 5)) if r.contacts is None else r.contacts
+    m1 = len(contacts) + (r.contacts is not None)
+    t = math.nan if r.mission_time is None else r.mission_time
     return b"".join(
         (
-            _RESULT.pack(RESULT, r.tick, len(r.pose), len(contacts) + (r.contacts is not None)),
+            _RESULT.pack(RESULT, r.tick, len(r.pose), m1, t),
             np.ascontiguousarray(r.pose, "<f8").tobytes(),
             np.ascontiguousarray(r.caught, "<i4").tobytes(),
             np.ascontiguousarray(contacts, "<f8").tobytes(),
@@ -191,10 +224,12 @@ def decode_result(payload: bytes, tick: int, n: int, n_predators: int) -> Result
     head = _RESULT.size
     if len(payload) < head or payload[0] != RESULT:
         raise LinkError("world link: expected a RESULT frame")
-    _, got, count, m1 = _RESULT.unpack_from(payload)
+    _, got, count, m1, t = _RESULT.unpack_from(payload)
     m = m1 - 1  # 0 on the wire: no report due
     if got != tick or count != n or m > n_predators + 1:
         raise LinkError(f"world link: RESULT for tick {got} of {count}, expected {tick} of {n}")
+    if math.isinf(t):
+        raise LinkError("world link: a RESULT with an infinite mission time")
     size = head + n * 28 + max(m, 0) * 40
     if len(payload) != size:
         raise LinkError(f"world link: a RESULT frame of {len(payload)} bytes, expected {size}")
@@ -207,7 +242,7 @@ def decode_result(payload: bytes, tick: int, n: int, n_predators: int) -> Result
         raise LinkError("world link: a non-finite number in RESULT")
     if ((caught < -1) | (caught >= n_predators)).any():
         raise LinkError("world link: a catch by no predator of this world in RESULT")
-    return Result(got, pose, caught, contacts)
+    return Result(got, pose, caught, contacts, None if math.isnan(t) else t)
 
 
 async def read_frame(reader: asyncio.StreamReader, limit: int = MAX_FRAME) -> bytes:
@@ -264,9 +299,17 @@ class WorldServer:
     """The world's end: accepts link processes until their slices cover `remote`, then
     exchanges each tick with all of them. `async with WorldServer(...) as server:`."""
 
-    def __init__(self, listen: tuple[str, int] | socket.socket, digest: str, remote: range) -> None:
+    def __init__(
+        self,
+        listen: tuple[str, int] | socket.socket,
+        digest: str,
+        remote: range,
+        *,
+        lockstep: bool = False,
+    ) -> None:
         self._listen = listen
         self._digest = digest
+        self.lockstep = lockstep  # the link processes must say the same in their HELLO
         self.free: list[range] = [remote] if remote else []
         self.peers: list[Peer] = []
         self.covered = asyncio.Event()
@@ -301,13 +344,17 @@ class WorldServer:
         nodelay(writer)
         try:
             payload = await asyncio.wait_for(read_frame(reader, HELLO_MAX), HELLO_TIMEOUT)
-            digest, lo, hi = decode_hello(payload)
+            digest, lo, hi, lockstep = decode_hello(payload)
         except (LinkError, TimeoutError) as error:
             log.warning("world link from %s refused: %s", peer, error or "no HELLO in time")
             writer.close()
             return
         if digest != self._digest:
             why: str | None = "another mission, seed, physics rate or ids per network"
+        elif lockstep != self.lockstep:
+            why = (f"the world {'flies' if self.lockstep else 'does not fly'} in lockstep and "
+                   f"the slice {'does' if lockstep else 'does not'}: give both or neither "
+                   "--lockstep")  # fmt: skip
         else:
             why = check_slice(lo, hi, self.free)
         write_frame(writer, encode_welcome(why))
@@ -346,12 +393,18 @@ class WorldServer:
         return [t.result() for t in tasks]
 
     def publish(
-        self, tick: int, pose: Array, caught: npt.NDArray[np.int32], contacts: Array | None
+        self,
+        tick: int,
+        pose: Array,
+        caught: npt.NDArray[np.int32],
+        contacts: Array | None,
+        mission_time: float | None = None,
     ) -> None:
         """Send every link process its slice of the tick's result."""
         for p in self.peers:
             sl = slice(p.lo, p.hi)
-            write_frame(p.writer, encode_result(Result(tick, pose[sl], caught[sl], contacts)))
+            result = Result(tick, pose[sl], caught[sl], contacts, mission_time)
+            write_frame(p.writer, encode_result(result))
 
 
 Stream = tuple[asyncio.StreamReader, asyncio.StreamWriter]

@@ -143,7 +143,7 @@ def test_the_world_is_the_same_in_one_process_and_split_over_two() -> None:
     assert link.stats.ticks == TICKS
 
 
-def test_a_link_process_of_another_mission_or_a_taken_slice_is_refused() -> None:
+def test_a_link_process_of_another_mission_a_taken_slice_or_lockstep_is_refused() -> None:
     mission = scripted_mission()
     other = mission_from_data({**mission.model_dump(mode="json"), "seed": 8})
 
@@ -152,17 +152,22 @@ def test_a_link_process_of_another_mission_or_a_taken_slice_is_refused() -> None
         digest = worldlink.mission_digest(mission, world.rate_hz, world.ids_per_network)
         errors = []
         async with worldlink.WorldServer(("127.0.0.1", 0), digest, range(3, 6)) as server:
-            for m, hosted in ((other, range(3, 6)), (mission, range(2, 6))):
-                link = SliceHost(m, DISCARD, server.address, hosted, world_wait=0.0)
+            cases = ((other, range(3, 6), False), (mission, range(2, 6), False),
+                     (mission, range(3, 6), True))  # fmt: skip
+            for m, hosted, lockstep in cases:
+                link = SliceHost(m, DISCARD, server.address, hosted, world_wait=0.0,
+                                 lockstep=lockstep)  # fmt: skip
                 with pytest.raises(LinkError) as info:
                     await link.run()
                 errors.append(str(info.value))
             assert not server.covered.is_set()
         return errors
 
-    seed, taken = asyncio.run(main())
+    seed, taken, lockstep = asyncio.run(main())
     assert "another mission, seed" in seed
     assert "slice 2:6 is not free (free: 3:6)" in taken
+    assert ("the world does not fly in lockstep and the slice does: give both or neither "
+            "--lockstep") in lockstep  # fmt: skip
 
 
 def _mission_file(tmp_path: Path) -> Path:

@@ -3,12 +3,15 @@ processes on loopback fly the paper's attack mission twice. Each tick reads the 
 step, the world steps on swarmd's setpoints, and its mission clock starts with swarmd's first
 tick: the two flights are the same to the last bit, and the same as the offline simulator's
 to MAVLink's resolution (GLOBAL_POSITION_INT's 1e-7 degree is 1.1 cm) until the attack's own
-sensitivity takes over. How fast it flies is in benchmarks/live.py --lockstep, never asserted
-here."""
+sensitivity takes over. Flown with the fleet over two processes (sim-autopilot --processes 2:
+the world and vehicles 0-11 in one, 12-24 in a link process), it is the one-process flight to
+the last bit, twice: the physics is split-invariant and lockstep makes the setpoints so. How
+fast it flies is in benchmarks/live.py --lockstep, never asserted here."""
 
 from __future__ import annotations
 
 import json
+import re
 import subprocess
 import sys
 from dataclasses import dataclass
@@ -37,7 +40,7 @@ class Flight:
     sim_log: str
 
 
-def fly(data: dict[str, Any], where: Path) -> Flight:
+def fly(data: dict[str, Any], where: Path, fleet_flags: tuple[str, ...] = ()) -> Flight:
     where.mkdir(parents=True, exist_ok=True)
     path = where / "mission.json"
     path.write_text(json.dumps(data))
@@ -45,7 +48,7 @@ def fly(data: dict[str, Any], where: Path) -> Flight:
     sim = subprocess.Popen(
         [sys.executable, "-m", "sim_autopilot.cli", "--mission", str(path),
          "--connect", f"udp:127.0.0.1:{port}", "--lockstep",
-         "--time-scale", f"{BRING_UP_SCALE:g}"],
+         "--time-scale", f"{BRING_UP_SCALE:g}", *fleet_flags],
         stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
     )  # fmt: skip
     try:
@@ -74,6 +77,22 @@ def attack() -> dict[str, Any]:
 @pytest.fixture(scope="module")
 def flights(attack: dict[str, Any], tmp_path_factory: pytest.TempPathFactory) -> list[Flight]:
     return [fly(attack, tmp_path_factory.mktemp(f"lockstep{i}")) for i in range(2)]
+
+
+@pytest.fixture(scope="module")
+def split_flights(attack: dict[str, Any], tmp_path_factory: pytest.TempPathFactory) -> list[Flight]:
+    return [
+        fly(attack, tmp_path_factory.mktemp(f"lockstep_split{i}"), ("--processes", "2"))
+        for i in range(2)
+    ]
+
+
+def stats(sim_log: str, vehicles: int) -> dict[str, int]:
+    """The last stats line of the sim-autopilot process that served `vehicles` vehicles."""
+    lines = [line for line in sim_log.splitlines()
+             if line.startswith(f"sim-autopilot stats: vehicles={vehicles},")]  # fmt: skip
+    assert lines, sim_log[-3000:]
+    return {k: int(v) for k, v in re.findall(r"(\w+)=(-?\d+)", lines[-1])}
 
 
 def test_every_tick_reads_one_step_and_none_is_late_or_waited_out(flights: list[Flight]) -> None:
@@ -115,3 +134,25 @@ def test_a_lockstep_flight_is_the_offline_flight_to_the_wires_resolution(
         traj["predator_pose"][:101, :, :2] - offline.predator_pose[:101, :, :2], axis=2
     )
     assert pred_dev[seen].max() <= 2.5 * WIRE  # they chase a fleet that is a wire's width off
+
+
+def test_over_two_processes_a_lockstep_flight_is_the_one_process_flight_to_the_bit(
+    flights: list[Flight], split_flights: list[Flight]
+) -> None:
+    one = flights[0].traj
+    for f in split_flights:
+        assert f.metrics["ended"] == "gathered on the target"
+        assert f.metrics["lockstep_timeouts"] == 0
+        assert "fleet slice 12:25 served" in f.sim_log  # the link process's vehicles
+        for key in ("t", "fleet_pose", "fleet_mode", "fleet_cluster", "predator_pose",
+                    "target_pose", "fleet_terminated"):  # fmt: skip
+            assert np.array_equal(f.traj[key], one[key], equal_nan=True), key
+        assert f.metrics["survivors"] == flights[0].metrics["survivors"]
+        # Each process waited for its own vehicles' setpoints, in vain at most once: at the
+        # mission's end, when swarmd's stream stops (the one-process flight counts it too).
+        world, link = stats(f.sim_log, 12), stats(f.sim_log, 13)
+        alone = stats(flights[0].sim_log, 25)["lockstep_timeouts"]
+        for s in (world, link):
+            assert s["lockstep_locked_steps"] > 0
+            assert s["lockstep_timeouts"] <= max(alone, 1)
+        assert link["ticks"] == world["ticks"]

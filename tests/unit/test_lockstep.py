@@ -15,19 +15,21 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from sim_autopilot.cli import main as sim_main
 from sim_autopilot.fleet import FleetHost
 from sim_autopilot.frames import Origin, Pose, geodetic
 from sim_autopilot.lockstep import Gate, locked, ready
 from sim_autopilot.px4 import Mode
+from sim_autopilot.slicehost import SliceHost
 from sim_autopilot.state import VehicleState, initial
 from sim_autopilot.telemetry import GLOBAL_POSITION_INT, build, due, reschedule
 from sim_autopilot.transport import MemoryTransport
+from sim_autopilot.worldlink import Result
 from swarmd import mavlink as mav
 from swarmd.cli.main import main as swarmd_main
 from swarmd.clock import HALF_MS, StepClock, WorldClock, settle
 from swarmd.daemon import protocol
 from swarmd.daemon.geo import Geodesy
+from swarmd.errors import LinkError
 from swarmd.mission import mission_from_data
 from swarmd.sim.runner import simulate
 from tests.unit.test_daemon_roster import ADDR, attitude, fleet, position, wire
@@ -277,6 +279,63 @@ def test_an_unsigned_heartbeat_does_not_start_a_signed_world() -> None:
     assert host.mission_start == pytest.approx(0.1)
 
 
+# A link process under lockstep (the fleet over several processes) --------------------------
+
+
+class Up:
+    silent = False  # a link process's endpoint, as its gate reads it
+
+
+def link_host(data: dict[str, Any]) -> SliceHost:
+    mission = mission_from_data(data)
+    hosted = range(20, mission.fleet.count)
+    link = SliceHost(mission, ("127.0.0.1", 14540), ("127.0.0.1", 9), hosted, lockstep=True)
+    link.populate([MemoryTransport() for _ in link.slots])
+    link.endpoints = [Up() for _ in link.slots]  # what its gate reads of them
+    return link
+
+
+def sent(link: SliceHost, index: int) -> list[mav.Message]:
+    """What vehicle `index` of the link process sent, in order."""
+    transport = link.vehicles[index].transport
+    assert isinstance(transport, MemoryTransport)
+    codec = mav.Codec(255, 190)
+    return [m for data, _ in transport.sent for m in codec.parse(data).messages]
+
+
+def test_a_link_process_follows_the_worlds_ticks_and_tells_it_what_it_heard() -> None:
+    link = link_host(fig10())
+    n = len(link.vehicles)
+
+    async def run() -> None:
+        assert not await link.step_request(1)  # nobody in a stream: not waited for
+        assert link.clock.now() == 0.1  # the world's time of tick 1, before its outcome
+        assert not link.commands(1, None).active
+        link.outcome(Result(1, np.zeros((n, 3)), np.full(n, -1, np.int32), None, None))
+        with pytest.raises(LinkError, match="REQUEST for tick 3 under lockstep, expected 2"):
+            await link.step_request(3)
+        enter_offboard(link, 0, 0.1)  # a setpoint at 0.1: in swarmd's stream
+        sim = link.vehicles[0]
+        sim.state = replace(sim.state, armed=True)
+        link.receive(0, swarmd_heartbeat(True), GCS, 0.1)  # swarmd's first mission tick
+        assert await link.step_request(2)  # waited for (its setpoint was there)
+        assert link.commands(2, None).active
+        # The world says the mission started with tick 2 (read at 0.1): mission time 0.1.
+        before = [len(sent(link, i)) for i in range(n)]
+        link.outcome(Result(2, np.zeros((n, 3)), np.full(n, -1, np.int32), None, 0.1))
+        # Every vehicle's streams start again with the mission's step (its 1 Hz heartbeat,
+        # sent at 0.1, too), stamped with the world's time.
+        for i in range(n):
+            new = sent(link, i)[before[i] :]
+            assert "HEARTBEAT" in [m.get_type() for m in new]
+            positions = [m for m in new if m.get_type() == "GLOBAL_POSITION_INT"]
+            assert [mav.integer(m, "time_boot_ms") for m in positions] == [200]
+
+    asyncio.run(run())
+    assert link.mission_start == pytest.approx(0.1)
+    assert link.mission_time(0.0) == 0.1
+
+
 # Telemetry on a stepped clock ---------------------------------------------------------------
 
 
@@ -298,8 +357,6 @@ def test_on_a_stepped_clock_a_stream_at_the_step_rate_sends_every_step() -> None
 
 def test_lockstep_refuses_what_it_cannot_do(capsys: pytest.CaptureFixture[str]) -> None:
     mission = str(MISSIONS / "fig10-formation.json")
-    assert sim_main(["--mission", mission, "--lockstep", "--processes", "2"]) == 2
-    assert "--lockstep runs the whole fleet in one process" in capsys.readouterr().err
     code = swarmd_main(["run", "--mission", mission, "--lockstep", "--time-scale", "2"])
     assert code == 2
     assert "--lockstep: the world's steps set the pace; no --time-scale" in capsys.readouterr().err

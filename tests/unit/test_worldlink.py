@@ -4,6 +4,10 @@ fleet: round trips, and hostile or mistaken frames refused with what is wrong.""
 from __future__ import annotations
 
 import argparse
+import itertools
+import json
+import socket
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -78,8 +82,8 @@ def test_a_bad_result_frame_is_refused() -> None:
 
 
 def test_hello_and_welcome() -> None:
-    digest, lo, hi = worldlink.decode_hello(worldlink.encode_hello("ab", 3, 6))
-    assert (digest, lo, hi) == ("ab", 3, 6)
+    assert worldlink.decode_hello(worldlink.encode_hello("ab", 3, 6)) == ("ab", 3, 6, False)
+    assert worldlink.decode_hello(worldlink.encode_hello("ab", 3, 6, True)) == ("ab", 3, 6, True)
     with pytest.raises(LinkError, match="malformed HELLO"):
         worldlink.decode_hello(bytes([worldlink.HELLO]) + b"{not json")
     with pytest.raises(LinkError, match="the world refused this slice: taken"):
@@ -133,7 +137,55 @@ def test_flags_that_do_not_make_a_split_are_refused(flags: list[str], message: s
         cli._plan(_args(*flags), 6)
 
 
+def test_lockstep_takes_the_fleet_over_several_processes() -> None:
+    link = cli._plan(_args("--lockstep", "--world", "tcp:h:1", "--slice", "3:6"), 6)
+    assert link == (range(3, 6), None, [])
+    hosted, listener, children = cli._plan(_args("--lockstep", "--processes", "2"), 6)
+    assert isinstance(listener, socket.socket)
+    listener.close()
+    assert (hosted, children) == (range(0, 3), [range(3, 6)])
+
+
 def test_networks_name_a_slice_of_vehicles() -> None:
     assert cli.hosted_range(_args("--networks", "1:3", "--ids-per-network", "3"), 7) == range(3, 7)
     with pytest.raises(SystemExit):
         cli.build_parser().parse_args(["--mission", "m", "--world", "udp:h:1"])
+
+
+@pytest.mark.parametrize(("offboard", "active"), list(itertools.product([False, True], repeat=2)))
+def test_the_commands_flags_round_trip(offboard: bool, active: bool) -> None:
+    c = replace(commands(3), offboard=offboard, active=active)
+    back = worldlink.decode_commands(worldlink.encode_commands(c), 7, 3)
+    assert (back.offboard, back.active) == (offboard, active)
+
+
+@pytest.mark.parametrize("flags", [0x04, 0x80, 0xFF])
+def test_a_commands_flag_nobody_defined_is_refused(flags: int) -> None:
+    frame = bytearray(worldlink.encode_commands(commands(3)))
+    frame[worldlink._COMMANDS.size - 1] = flags  # the header's last byte
+    with pytest.raises(LinkError, match=f"COMMANDS flags {flags:#04x}, only 0x03 are defined"):
+        worldlink.decode_commands(bytes(frame), 7, 3)
+
+
+def test_a_results_mission_time_round_trips_and_an_infinite_one_is_refused() -> None:
+    pose, caught = np.zeros((2, 3)), np.array([-1, -1], dtype=np.int32)
+    for t in (None, 0.0, 0.1, 123.45):
+        frame = worldlink.encode_result(Result(1, pose, caught, None, t))
+        assert worldlink.decode_result(frame, 1, 2, 2).mission_time == t
+    frame = worldlink.encode_result(Result(1, pose, caught, None, np.inf))
+    with pytest.raises(LinkError, match="RESULT with an infinite mission time"):
+        worldlink.decode_result(frame, 1, 2, 2)
+
+
+def test_a_hello_of_another_protocol_or_without_a_lockstep_flag_is_refused() -> None:
+    def hello(**body: object) -> bytes:
+        return bytes([worldlink.HELLO]) + json.dumps(body).encode()
+
+    old = hello(protocol=1, mission="ab", slice=[3, 6])  # version 1 had no lockstep flag
+    with pytest.raises(LinkError, match=f"protocol 1, this process speaks {worldlink.PROTOCOL}"):
+        worldlink.decode_hello(old)
+    good = {"protocol": worldlink.PROTOCOL, "mission": "ab", "slice": [3, 6]}
+    with pytest.raises(LinkError, match="malformed HELLO"):
+        worldlink.decode_hello(hello(**good))
+    with pytest.raises(LinkError, match="lockstep is 1, not true or false"):
+        worldlink.decode_hello(hello(**good, lockstep=1))
