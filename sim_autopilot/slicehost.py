@@ -14,9 +14,9 @@ Under lockstep (sim_autopilot.lockstep) its time is the world's too: its StepClo
 world's ticks (tick k is world time k * dt, so its vehicles' time_boot_ms is the world's), it
 answers a request only once its own locked vehicles have their setpoints for the step (its
 Gate, with its own counted timeout; with none locked, after the pause one process makes before
-such a step, --time-scale), and it tells the world whether swarmd's ACTIVE heartbeat reached
-one of its vehicles; its vehicles' streams start again with the step the world's RESULT says
-the mission started on, as the world's own do.
+such a step, by its own --time-scale: the world's then sets no pace), and it tells the world
+whether swarmd's ACTIVE heartbeat reached one of its vehicles; its vehicles' streams start
+again with the step the world's RESULT says the mission started on, as the world's own do.
 """
 
 from __future__ import annotations
