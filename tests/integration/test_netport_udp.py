@@ -36,6 +36,7 @@ from tests.integration.test_fleet_udp import (
     hosted,
     mission,
 )
+from tests.integration.test_lockstep_flight import fly
 
 pytestmark = pytest.mark.integration
 
@@ -156,41 +157,14 @@ def test_swarmd_flies_a_network_behind_one_port_as_it_flies_a_socket_each(
         assert metrics["survivors"] == metrics["vehicles_flown"] == 6
 
 
-def _lockstep(data: dict[str, Any], where: Path, ports: str) -> tuple[dict[str, Any], Any]:
-    """A lockstep flight of `data` (as tests/integration/test_lockstep_flight.py flies it) with
-    the fleet's sockets `ports`: swarmd's metrics and trajectory."""
-    where.mkdir(parents=True, exist_ok=True)
-    path = where / "mission.json"
-    path.write_text(json.dumps(data))
-    port = free_ports(1, 16740)
-    sim = subprocess.Popen(
-        [sys.executable, "-m", "sim_autopilot.cli", "--mission", str(path),
-         "--connect", f"udp:127.0.0.1:{port}", "--lockstep", "--time-scale", "10",
-         "--ports", ports],
-        stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
-    )  # fmt: skip
-    try:
-        run = subprocess.run(
-            [sys.executable, "-m", "swarmd.cli", "run", "--mission", str(path),
-             "--listen", f"udp:127.0.0.1:{port}", "--out", str(where / "out"), "--lockstep",
-             "--no-gcs", "--quiet"],
-            capture_output=True, text=True, timeout=300, check=False,
-        )  # fmt: skip
-    finally:
-        sim.terminate()
-        _, sim_log = sim.communicate(timeout=30)
-    assert run.returncode == 0, run.stdout + run.stderr + sim_log[-2000:]
-    with np.load(where / "out" / "trajectory.npz") as npz:
-        traj = {k: npz[k] for k in npz.files}
-    return json.loads((where / "out" / "metrics.json").read_text()), traj
-
-
 @pytest.mark.scenario
 def test_a_lockstep_flight_behind_one_port_is_the_same_to_the_last_bit(tmp_path: Path) -> None:
     """The paper's attack mission (25 vehicles) under lockstep: the same flight, bit for bit,
     with a port per network as with a socket per vehicle."""
     data = json.loads((ROOT / "missions" / "attack.json").read_text())
-    (m_vehicle, a), (m_network, b) = (_lockstep(data, tmp_path / p, p) for p in PORTS)
+    by_vehicle, by_network = (fly(data, tmp_path / p, ("--ports", p)) for p in PORTS)
+    m_vehicle, a = by_vehicle.metrics, by_vehicle.traj
+    m_network, b = by_network.metrics, by_network.traj
     assert m_network["ended"] == m_vehicle["ended"] == "gathered on the target"
     assert m_network["lockstep_timeouts"] == 0
     for key in ("t", "fleet_pose", "fleet_mode", "predator_pose", "target_pose",
