@@ -11,13 +11,16 @@ waited for then). The baselines, measured in the same run: real time (the missio
 200 s), and `swarmd simulate` of the same mission (the compiled laws with no MAVLink at all).
 Target (issue 15): the 200 s mission at N = 254 in less than 200 s of wall time.
 
-Run: `.venv/bin/python benchmarks/lockstep.py [--sizes 25 254] [--duration 200]`.
+Run: `.venv/bin/python benchmarks/lockstep.py [--sizes 25 254] [--duration 200]
+[--fleet '--processes 2 --ports network']` (the fleet's layout: one process and a socket per
+vehicle by default).
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import shlex
 import subprocess
 import sys
 import tempfile
@@ -42,7 +45,7 @@ def mission_data(n: int, duration: float) -> dict[str, Any]:
     return data
 
 
-def one(n: int, duration: float, scale: float) -> dict[str, Any]:
+def one(n: int, duration: float, scale: float, fleet: list[str]) -> dict[str, Any]:
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / "mission.json"
         path.write_text(json.dumps(mission_data(n, duration)))
@@ -50,7 +53,8 @@ def one(n: int, duration: float, scale: float) -> dict[str, Any]:
         t0 = time.perf_counter()
         sim = subprocess.Popen(
             [sys.executable, "-m", "sim_autopilot.cli", "--mission", str(path),
-             "--connect", f"udp:127.0.0.1:{port}", "--lockstep", "--time-scale", f"{scale:g}"],
+             "--connect", f"udp:127.0.0.1:{port}", "--lockstep", "--time-scale", f"{scale:g}",
+             *fleet],
             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
         )  # fmt: skip
         try:
@@ -98,10 +102,16 @@ def main() -> None:
     parser.add_argument(
         "--bring-up-scale", type=float, default=10.0, help="sim-autopilot --time-scale"
     )
+    parser.add_argument(
+        "--fleet",
+        default="",
+        help="more sim-autopilot flags, e.g. '--processes 2' or '--ports network'",
+    )
     args = parser.parse_args()
+    fleet = shlex.split(args.fleet)
     print(f"# a {args.duration:g} s mission under lockstep (sim-autopilot --lockstep "
-          f"--time-scale {args.bring_up_scale:g}, swarmd run --lockstep), beside real time "
-          "and swarmd simulate")  # fmt: skip
+          f"--time-scale {args.bring_up_scale:g}{' ' * bool(fleet)}{args.fleet}, swarmd run "
+          "--lockstep), beside real time and swarmd simulate")  # fmt: skip
     header = (
         f"{'N':>5} {'ticks':>6} {'mission wall s':>15} {'x real time':>12} {'run wall s':>11} "
         f"{'simulate s':>11} {'lockstep waits (swarmd/sim)':>28}   target"
@@ -109,7 +119,7 @@ def main() -> None:
     print(header)
     print("-" * len(header))
     for n in args.sizes:
-        r = one(n, args.duration, args.bring_up_scale)
+        r = one(n, args.duration, args.bring_up_scale, fleet)
         target = ""
         if n == TARGET_N:
             met = r["mission_wall_s"] < args.duration
