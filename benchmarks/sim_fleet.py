@@ -83,7 +83,8 @@ def instrument(host: FleetHost, sent: list[int]) -> None:
 
 
 def _datagrams_out(host: FleetHost) -> int:
-    """The datagrams the ports sent (a port per network), or None's 0 (then a frame each)."""
+    """The datagrams the ports sent with a port per network; 0 with a socket per vehicle (a
+    datagram a frame, counted as frames)."""
     return host.ports.report().get("port_datagrams_out", 0)
 
 

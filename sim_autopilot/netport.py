@@ -25,24 +25,30 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import logging
-import re
 import socket
-import struct
 from collections.abc import Callable, Sequence
 from types import TracebackType
 from typing import Protocol
 
 from fastcrc.crc16 import mcrf4xx
-from pymavlink.dialects.v20 import all as dialect  # type: ignore[import-untyped]  # swarmd.mavlink's
 
 from sim_autopilot.transport import Addr, UdpEndpoint
-from swarmd.datagrams import grow_receive_buffer, pack
+from swarmd import mavlink as mav
+from swarmd.datagrams import (
+    HEADER_V1,
+    HEADER_V2,
+    SIGNED,
+    V1,
+    V2,
+    frame_end,
+    grow_receive_buffer,
+    pack,
+)
+from swarmd.mavlink_bulk import payload_dtype
 
 log = logging.getLogger(__name__)
 
 
-_V2, _V1 = 0xFD, 0xFE  # frame markers
-_SIGNED = 0x01  # MAVLink 2 incompat flag: 13 bytes of signature follow the CRC
 NO_TARGET = -1  # the type has no target_system: every vehicle hears it
 READ_BURST = 256  # datagrams read from a port per readiness, at most (see NetPort._drain)
 RECV_MAX = 65535  # bytes: any UDP datagram
@@ -50,15 +56,13 @@ RECV_MAX = 65535  # bytes: any UDP datagram
 
 def _target_offsets() -> dict[int, tuple[bytes, int]]:
     """Message id -> (CRC extra, offset of target_system in the payload or NO_TARGET), from
-    pymavlink's generated dialect (its unpack formats and field orders), once."""
+    the dialect's wire layouts (swarmd.mavlink_bulk.payload_dtype), once."""
     out = {}
-    for msgid, cls in dialect.mavlink_map.items():
-        offset = NO_TARGET
-        if "target_system" in cls.fieldnames:
-            items = re.findall(r"\d*[a-zA-Z]", cls.unpacker.format.lstrip("<"))
-            wire = cls.orders[cls.fieldnames.index("target_system")]
-            offset = struct.calcsize("<" + "".join(items[:wire]))
-        out[int(msgid)] = (bytes([cls.crc_extra]), offset)
+    for name in mav.message_names():
+        layout, fields = mav.wire_layout(name), payload_dtype(name).fields
+        assert fields is not None
+        offset = int(fields["target_system"][1]) if "target_system" in fields else NO_TARGET
+        out[layout.msgid] = (bytes([layout.crc_extra]), offset)
     return out
 
 
@@ -76,22 +80,17 @@ def split(data: bytes) -> tuple[list[tuple[int, int, int]], int, int]:
     junk = False  # in a run of garbage
     pos, end = 0, len(data)
     while pos < end:
-        marker = data[pos]
-        stop, kind = 0, None  # not a whole frame here
-        if marker == _V2 and end - pos >= 12 and not data[pos + 2] & ~_SIGNED:
+        stop, kind = frame_end(data, pos), None  # no whole frame here unless a kind is found
+        if stop and stop <= end:
             plen = data[pos + 1]
-            body = pos + 10 + plen
-            kind = kinds.get(data[pos + 7] | data[pos + 8] << 8 | data[pos + 9] << 16)
-            stop = body + 2 + (13 if data[pos + 2] else 0)
-        elif marker == _V1 and end - pos >= 8:
-            plen = data[pos + 1]
-            body = pos + 6 + plen
-            kind = kinds.get(data[pos + 5])
-            stop = body + 2
+            if data[pos] == V1:
+                body = pos + HEADER_V1 + plen
+                kind = kinds.get(data[pos + 5])
+            elif not data[pos + 2] & ~SIGNED:
+                body = pos + HEADER_V2 + plen
+                kind = kinds.get(data[pos + 7] | data[pos + 8] << 8 | data[pos + 9] << 16)
         if (
-            stop
-            and stop <= end
-            and kind is not None
+            kind is not None
             and mcrf4xx(kind[0], mcrf4xx(data[pos + 1 : body])) == data[body] | data[body + 1] << 8
         ):
             offset = kind[1]
@@ -101,7 +100,7 @@ def split(data: bytes) -> tuple[list[tuple[int, int, int]], int, int]:
             pos, junk = stop, False
             continue
         # Not a frame: skip to the next marker (a frame's bytes may hide one: look again there).
-        nxt = min((i for i in (data.find(_V2, pos + 1), data.find(_V1, pos + 1)) if i >= 0),
+        nxt = min((i for i in (data.find(V2, pos + 1), data.find(V1, pos + 1)) if i >= 0),
                   default=end)  # fmt: skip
         garbage += nxt - pos
         runs += 0 if junk else 1
@@ -285,26 +284,24 @@ class Lane(UdpEndpoint):
         super().__init__(port._bind, remote, also)
         self.port = port
         self.sysid = sysid
-        self._up = False
 
     async def _open(self) -> None:
         self.port.attach(self)
-        self._up = True
 
     def _shut(self) -> None:
         self.port.detach(self)
-        self._up = False
 
     @property
     def closed(self) -> bool:
-        return not self._up
+        """Whether the lane is off its port (the port's lanes are the ones up)."""
+        return self.port.lanes.get(self.sysid) is not self
 
     @property
     def address(self) -> Addr:
         return self.port.address
 
     def _sendto(self, data: bytes, addr: Addr) -> None:
-        if self._up:
+        if not self.closed:
             self.port.queue(data, addr)
 
 

@@ -8,11 +8,41 @@ import logging
 import socket
 from collections.abc import Sequence
 
-__all__ = ["MAX_DATAGRAM", "RECEIVE_BUFFER", "grow_receive_buffer", "pack"]
+__all__ = [
+    "HEADER_V1",
+    "HEADER_V2",
+    "MAX_DATAGRAM",
+    "RECEIVE_BUFFER",
+    "SIGNED",
+    "V1",
+    "V2",
+    "frame_end",
+    "grow_receive_buffer",
+    "pack",
+]
 
 log = logging.getLogger(__name__)
 
 RECEIVE_BUFFER = 4 << 20  # bytes: a whole network's burst of one physics tick, with room
+
+V2, V1 = 0xFD, 0xFE  # MAVLink 2 and 1 frame markers
+HEADER_V2, HEADER_V1 = 10, 6  # bytes of header, the marker included
+SIGNED = 0x01  # MAVLink 2 incompat flag: 13 bytes of signature follow the CRC
+
+
+def frame_end(data: bytes, pos: int) -> int:
+    """Where the MAVLink frame starting at `data[pos]` ends by its header: the header, the
+    payload, 2 bytes of CRC and, for a signed MAVLink 2 frame, 13 of signature (as pymavlink
+    counts it: it consumes that many bytes whatever is wrong inside); 0 if `data[pos]` is no
+    frame marker or the header is cut. It may lie past the end of `data` (a cut frame)."""
+    left = len(data) - pos
+    marker = data[pos]
+    if marker == V2 and left >= HEADER_V2 + 2:
+        return pos + HEADER_V2 + data[pos + 1] + 2 + (13 if data[pos + 2] & SIGNED else 0)
+    if marker == V1 and left >= HEADER_V1 + 2:
+        return pos + HEADER_V1 + data[pos + 1] + 2
+    return 0
+
 
 # The most bytes packed into one datagram: under an Ethernet MTU (1500) after the IP and UDP
 # headers, with room for IP options or a tunnel's header, so that no datagram is fragmented.

@@ -35,6 +35,7 @@ __all__ = [
     "frame_bytes",
     "integer",
     "mavutil",
+    "message_names",
     "msg_id",
     "signed",
     "text",
@@ -79,6 +80,11 @@ def wire_layout(name: str) -> WireLayout:
         int(cls.id), int(cls.crc_extra), str(cls.unpacker.format), tuple(cls.fieldnames),
         tuple(int(k) for k in cls.orders), int(cls.unpacker.size),
     )  # fmt: skip
+
+
+def message_names() -> list[str]:
+    """Every message type of the dialect, by name."""
+    return [str(cls.msgname) for cls in dialect.mavlink_map.values()]
 
 
 def msg_id(name: str) -> int:

@@ -38,6 +38,7 @@ import numpy as np
 from fastcrc.crc16 import mcrf4xx
 
 from swarmd import mavlink as mav
+from swarmd.datagrams import frame_end
 
 __all__ = ["HOT", "BulkDecoder", "HotMessage", "payload_dtype", "runs", "sender"]
 
@@ -45,7 +46,6 @@ HOT = ("HEARTBEAT", "ATTITUDE", "GLOBAL_POSITION_INT", "ADSB_VEHICLE")
 _STX = 0xFD  # MAVLink 2
 _SIGNED = 0x01  # MAVLINK_IFLAG_SIGNED
 _HEADER = 10
-_STX_V1, _HEADER_V1 = 0xFE, 6  # MAVLink 1: never hot, but its length cuts a router's datagram
 _SIGNATURE = 13  # link id, 6-byte timestamp, 6-byte signature
 _NEW_STREAM_SLACK = 6000 * 1000  # pymavlink: a new stream may be a minute behind, 10 us units
 
@@ -109,23 +109,16 @@ def runs(data: bytes, sysids: Container[int], compid: int) -> list[tuple[bytes, 
     pos, start, end = 0, 0, len(data)
     hot = False
     while pos < end:
-        marker = data[pos]
-        if marker == _STX and end - pos >= _HEADER + 2:
-            incompat = data[pos + 2]
-            stop = pos + _HEADER + data[pos + 1] + 2 + (_SIGNATURE if incompat & _SIGNED else 0)
-            msgid = data[pos + 7] | data[pos + 8] << 8 | data[pos + 9] << 16
-            may = (
-                not incompat & ~_SIGNED
-                and msgid in kinds
-                and data[pos + 5] in sysids
-                and data[pos + 6] == compid
-            )
-        elif marker == _STX_V1 and end - pos >= _HEADER_V1 + 2:
-            stop, may = pos + _HEADER_V1 + data[pos + 1] + 2, False
-        else:
+        stop = frame_end(data, pos)
+        if not stop or stop > end:
             return None
-        if stop > end:
-            return None
+        may = (
+            data[pos] == _STX
+            and not data[pos + 2] & ~_SIGNED
+            and (data[pos + 7] | data[pos + 8] << 8 | data[pos + 9] << 16) in kinds
+            and data[pos + 5] in sysids
+            and data[pos + 6] == compid
+        )
         if pos > start and may != hot:
             out.append((data[start:pos], hot))
             start = pos

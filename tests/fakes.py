@@ -37,7 +37,8 @@ from swarmd.daemon import protocol
 from swarmd.daemon.daemon import Daemon
 from swarmd.daemon.settings import LiveResult, Settings
 from swarmd.daemon.tick import prepare
-from swarmd.daemon.transport import Addr, Datagram, MemoryTransport, pack
+from swarmd.daemon.transport import Addr, Datagram, MemoryTransport
+from swarmd.datagrams import pack
 from swarmd.mission import Mission
 from swarmd.mission.convert import fleet_poses
 from swarmd.mqtt.bridge import MqttBridge, OnCommand, OnUpload
@@ -200,8 +201,8 @@ class ScriptedFleet:
             [v.codec.encode(m) for m in self._telemetry(v)] for v in vehicles if not v.silent
         ]
         for frames in zip(*by_vehicle, strict=True):  # one message type, every vehicle
-            for data, addr, _ in pack(list(frames), [self.router] * len(frames)):
-                self.transport.inject(0, addr, data)
+            for data, _ in pack(frames):
+                self.transport.inject(0, self.router, data)
 
     async def run(self) -> None:
         """Fly and report, every PERIOD wall seconds, until cancelled."""

@@ -310,7 +310,7 @@ class MavlinkLink:
         down: np.ndarray,
     ) -> None:
         """A tick's velocity setpoints on `network`, vehicle k (system sysids[k]) at addrs[k],
-        encoded for the whole network at once, sent packed per address (transport.pack: the
+        encoded for the whole network at once, sent packed per address (transport.per_address: the
         vehicles behind one router's address share datagrams); a full send buffer drops a
         datagram, as UDP does, each of its frames counted."""
         if network >= self.networks:

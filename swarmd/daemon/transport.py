@@ -5,7 +5,7 @@ simulated fleet in the tests), so the whole daemon runs without a socket.
 
 A transport moves bytes only: it never parses, encodes or routes. A tick's setpoints to one
 address (a MAVLink router's or a mesh radio's bridge, reaching many vehicles) go packed, several
-whole frames a datagram (`pack`), as ArduPilot packs its own: MAVLink receivers (pymavlink,
+whole frames a datagram (`per_address`), as ArduPilot packs its own: MAVLink receivers (pymavlink,
 MAVSDK, QGroundControl, mavlink-router) parse a datagram as a byte stream. A vehicle at its own
 address (PX4 SITL's layout) gets one frame a datagram, as before."""
 
@@ -19,8 +19,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Protocol
 
-from swarmd.datagrams import grow_receive_buffer
-from swarmd.datagrams import pack as pack_frames
+from swarmd.datagrams import grow_receive_buffer, pack
 from swarmd.errors import LinkError
 
 log = logging.getLogger(__name__)
@@ -52,11 +51,11 @@ class Transport(Protocol):
         does, unless `buffered`: then it waits in the loop's buffer)."""
 
     def send_batch(self, network: int, frames: list[bytes], addrs: list[Addr]) -> int:
-        """frames[k] to addrs[k], unbuffered (a tick's setpoints), packed per address (`pack`);
-        how many frames were dropped (a datagram dropped drops all its frames)."""
+        """frames[k] to addrs[k], unbuffered (a tick's setpoints), packed per address
+        (`per_address`); how many frames were dropped (a datagram dropped drops all of them)."""
 
 
-def pack(frames: list[bytes], addrs: list[Addr]) -> list[tuple[bytes, Addr, int]]:
+def per_address(frames: list[bytes], addrs: list[Addr]) -> list[tuple[bytes, Addr, int]]:
     """frames[k] to addrs[k] as datagrams: (bytes, address, frames in it). The frames to one
     address go in the order given, packed (swarmd.datagrams.pack: as many whole frames a
     datagram as fit in MAX_DATAGRAM); the addresses in the order of their first frames. An
@@ -66,7 +65,7 @@ def pack(frames: list[bytes], addrs: list[Addr]) -> list[tuple[bytes, Addr, int]
     to: dict[Addr, list[bytes]] = {}
     for frame, addr in zip(frames, addrs, strict=True):
         to.setdefault(addr, []).append(frame)
-    return [(data, addr, count) for addr, run in to.items() for data, count in pack_frames(run)]
+    return [(data, addr, count) for addr, run in to.items() for data, count in pack(run)]
 
 
 class _Protocol(asyncio.DatagramProtocol):
@@ -139,7 +138,7 @@ class UdpTransport:
             return len(frames)
         send = self._socks[network].sendto
         dropped = 0
-        for data, addr, count in pack(frames, addrs):
+        for data, addr, count in per_address(frames, addrs):
             try:
                 send(data, addr)
             except (BlockingIOError, InterruptedError, ConnectionRefusedError):
@@ -193,7 +192,7 @@ class MemoryTransport:
         return True
 
     def send_batch(self, network: int, frames: list[bytes], addrs: list[Addr]) -> int:
-        datagrams = pack(frames, addrs)
+        datagrams = per_address(frames, addrs)
         return sum(count for data, addr, count in datagrams if not self.sendto(network, data, addr))
 
     def inject(self, network: int, addr: Addr, data: bytes) -> None:

@@ -1,4 +1,4 @@
-"""A tick's setpoints packed per address (transport.pack, send_batch): the datagrams to each
+"""A tick's setpoints packed per address (transport.per_address, send_batch): the datagrams to each
 address split back into exactly the frames given to it, in order, none over MAX_DATAGRAM; a
 vehicle at its own address gets one frame a datagram, byte for byte; a dropped datagram counts
 all its frames; the link's setpoints (send_setpoints) go packed where vehicles share an
@@ -28,7 +28,7 @@ from swarmd.daemon.transport import (
     Datagram,
     MemoryTransport,
     UdpTransport,
-    pack,
+    per_address,
 )
 from swarmd.datagrams import MAX_DATAGRAM
 from swarmd.mavlink import mavutil
@@ -66,7 +66,7 @@ rows = st.lists(st.tuples(st.integers(0, 2), st.integers(1, 50), st.booleans()),
 @given(rows)
 def test_the_datagrams_to_each_address_are_its_frames_in_order(plan: Any) -> None:
     frames, addrs = _frames(plan)
-    sent = pack(frames, addrs)
+    sent = per_address(frames, addrs)
     assert sum(count for _, _, count in sent) == len(frames)
     for where in ADDRS:
         datagrams = [(data, count) for data, addr, count in sent if addr == where]
@@ -81,7 +81,7 @@ def test_the_datagrams_to_each_address_are_its_frames_in_order(plan: Any) -> Non
 def test_frames_fill_a_datagram_before_the_next(plan: Any) -> None:
     """As few datagrams as fit: the next frame did not fit in the datagram before it."""
     frames, addrs = _frames(plan)
-    sent = pack(frames, addrs)
+    sent = per_address(frames, addrs)
     for where in ADDRS:
         datagrams = [data for data, addr, _ in sent if addr == where]
         for a, b in itertools.pairwise(datagrams):
@@ -91,7 +91,7 @@ def test_frames_fill_a_datagram_before_the_next(plan: Any) -> None:
 def test_a_frame_longer_than_a_datagram_goes_whole_and_alone() -> None:
     small, big = bytes([0xFD, 1, 0]) + bytes(10), bytes([0xFD, 250, 0]) + bytes(259)
     long = bytes([0xFD, 250, 0]) + bytes(1500)  # longer than any frame: kept whole all the same
-    sent = pack([small, big, small, long, small], [ADDRS[0]] * 5)
+    sent = per_address([small, big, small, long, small], [ADDRS[0]] * 5)
     assert [d for d, _, _ in sent] == [small + big + small, long, small]
 
 
