@@ -41,7 +41,7 @@ from typing import Any
 
 from swarmd.daemon.daemon import Daemon
 from swarmd.daemon.demo import free_ports, stop_fleet
-from swarmd.daemon.settings import Settings
+from swarmd.daemon.settings import READ_PAUSE, Settings
 from swarmd.mission import load_mission, mission_from_data
 
 SIZES = [25, 254, 508, 1000]
@@ -78,7 +78,13 @@ def pinned() -> bool:
 
 
 def one(
-    n: int, seconds: float, pin: bool, start_timeout: float, sims: int, ports: str
+    n: int,
+    seconds: float,
+    pin: bool,
+    start_timeout: float,
+    sims: int,
+    ports: str,
+    read_pause: float = READ_PAUSE,
 ) -> dict[str, Any]:
     data = load_mission(ROOT / "missions" / "attack.json").model_dump(mode="json")
     data["fleet"]["count"] = n
@@ -106,15 +112,17 @@ def one(
             os.sched_setaffinity(0, {cpus[0]})
             os.sched_setaffinity(sim.pid, {cpus[1]})
         try:
-            return asyncio.run(_measure(mission, port, sim.pid, n, seconds, start_timeout))
+            settings = Settings(mission, listen=("127.0.0.1", port), discovery_timeout=60.0,
+                                read_pause=read_pause)  # fmt: skip
+            return asyncio.run(_measure(settings, sim.pid, n, seconds, start_timeout))
         finally:
             stop_fleet(sim)
 
 
 async def _measure(
-    mission: Any, port: int, pid: int, n: int, seconds: float, start_timeout: float
+    settings: Settings, pid: int, n: int, seconds: float, start_timeout: float
 ) -> dict[str, Any]:
-    daemon = Daemon(Settings(mission, listen=("127.0.0.1", port), discovery_timeout=60.0))
+    daemon = Daemon(settings)
     task = asyncio.create_task(daemon.run())
     deadline = time.perf_counter() + start_timeout
     while daemon.sortie.mission_t0 is None:
@@ -189,11 +197,21 @@ def main() -> None:
         "one per MAVLink network (a router's or radio's: frames packed), or both, each size "
         "(default both)",
     )
+    parser.add_argument(
+        "--read-pause",
+        type=float,
+        nargs="+",
+        default=[READ_PAUSE * 1e3],
+        metavar="MS",
+        help="swarmd's pause in reading before each deadline (ms; swarmd.daemon.loop), each "
+        "size flown with each (0: reading never paused, as before; default the daemon's)",
+    )
     parser.add_argument("--one", type=int, help=argparse.SUPPRESS)
     args = parser.parse_args()
     pin = pinned() and not args.shared
     if args.one:
-        r = one(args.one, args.seconds, pin, args.start_timeout, args.sim_processes, args.ports)
+        r = one(args.one, args.seconds, pin, args.start_timeout, args.sim_processes, args.ports,
+                args.read_pause[0] / 1e3)  # fmt: skip
         print(json.dumps(r))
         return
     layouts = ["vehicle", "network"] if args.ports == "both" else [args.ports]
@@ -201,12 +219,13 @@ def main() -> None:
     print(f"# swarmd run on loopback, guidance at 10 Hz in real time, {args.seconds:g} s "
           f"measured per size after the fleet is in OFFBOARD; {cores}")  # fmt: skip
     header = (
-        f"{'N':>5} {'ports':>8} {'flown':>6} {'ticks/s':>8} {'late %':>7} {'p50 ms':>7} "
-        f"{'p99 ms':>7} {'swarmd CPU %':>13} {'sim CPU %':>10}   target"
+        f"{'N':>5} {'ports':>8} {'pause':>6} {'flown':>6} {'ticks/s':>8} {'late %':>7} "
+        f"{'p50 ms':>7} {'p99 ms':>7} {'out p99/max ms':>15} {'swarmd CPU %':>13} "
+        f"{'sim CPU %':>10}   target"
     )
     print(header)
     print("-" * len(header))
-    for n, layout in itertools.product(args.sizes, layouts):
+    for n, layout, pause in itertools.product(args.sizes, layouts, args.read_pause):
         out = subprocess.run(
             [
                 sys.executable,
@@ -221,6 +240,8 @@ def main() -> None:
                 str(args.sim_processes),
                 "--ports",
                 layout,
+                "--read-pause",
+                str(pause),
             ]
             + (["--shared"] if args.shared else []),
             capture_output=True,
@@ -229,7 +250,7 @@ def main() -> None:
         )
         r = json.loads(out.stdout.strip().splitlines()[-1])
         if "not_started" in r:
-            print(f"{n:5d} {layout:>8}   {r['not_started']}")
+            print(f"{n:5d} {layout:>8} {pause:4g}ms   {r['not_started']}")
             continue
         target = ""
         if n in TARGETS:
@@ -240,9 +261,10 @@ def main() -> None:
             )
             target += " (met)" if met else " (missed)"
         print(
-            f"{r['n']:5d} {layout:>8} {r['flown']:6d} {r['rate']:8.2f} {r['late_pct']:7.2f} "
-            f"{r['p50_ms']:7.2f} {r['p99_ms']:7.2f} {r['swarmd_cpu_pct']:13.1f} "
-            f"{r['sim_cpu_pct']:10.1f}   {target}"
+            f"{r['n']:5d} {layout:>8} {pause:4g}ms {r['flown']:6d} {r['rate']:8.2f} "
+            f"{r['late_pct']:7.2f} {r['p50_ms']:7.2f} {r['p99_ms']:7.2f} "
+            f"{r['behind_p99_ms']:7.2f}/{r['behind_max_ms']:<7.2f} "
+            f"{r['swarmd_cpu_pct']:13.1f} {r['sim_cpu_pct']:10.1f}   {target}"
         )
         if r["failures"]:
             print(f"      not flown: {'; '.join(r['failures'])}")

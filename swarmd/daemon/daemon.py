@@ -179,6 +179,7 @@ class Daemon:
             progress,
             link_timeout=settings.link_timeout,
             pose_timeout=settings.pose_timeout,
+            read_pause=settings.read_pause,
         )
         self.on_mission_done = on_mission_done
         self.exiting = False

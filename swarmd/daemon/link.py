@@ -125,6 +125,15 @@ class MavlinkLink:
     def ports(self) -> list[int]:
         return self.transport.ports
 
+    def hold_from(self, when: float) -> None:
+        """From `when` (time.monotonic seconds) on, read nothing until `release`: what comes
+        meanwhile waits, in order."""
+        self.transport.hold_from(when)
+
+    def release(self) -> None:
+        """Read what waited, in order, and what comes."""
+        self.transport.release()
+
     def _send_error(self) -> None:
         self.counts.send_errors += 1
 

@@ -7,7 +7,18 @@ Under lockstep (the clock a WorldClock: sim_autopilot/lockstep.py) a tick waits,
 time, until every vehicle in the stream that reported the last step has reported this one
 (position and attitude stamped with the step), at most STEP_WAIT wall seconds; the mission's
 first tick tells the vehicles that swarmd's mission flies (its HEARTBEAT turns ACTIVE) before
-its setpoints, which starts the world's mission clock on that same step."""
+its setpoints, which starts the world's mission clock on that same step.
+
+In real time, no datagram is read in the last `read_pause` wall seconds before each deadline
+(at most a tenth of the period) until the tick has sent its setpoints. A tick's timer otherwise
+waits behind the datagrams ready when it fires: asyncio runs a turn's I/O callbacks before its
+timers, and the tick's task wakes a turn later still. With 1,000 vehicles behind four ports
+that is up to eight packed datagrams at 0.4-3 ms each, and a tick 10 ms late now and then. The
+hold starts at a time, not by a timer or a task, which would wait their turn behind the same
+reads: the first datagram read after it is kept and its socket leaves the selector, so the hold
+takes hold within one datagram. What arrives meanwhile waits in the kernel's buffer, in order,
+and is read right after the tick: the snapshot is at most that pause older. Under lockstep
+nothing is held: reading the fleet's reports is what moves the clock."""
 
 from __future__ import annotations
 
@@ -33,6 +44,7 @@ from swarmd.mqtt.payloads import EventKind
 GC_MIDDLE_EVERY = 10  # ticks between collections of the middle generation
 GC_FULL_EVERY = 600  # ticks between full collections
 STEP_WAIT = 1.0  # lockstep: wall seconds a tick waits for the fleet's reports of its step
+PAUSE_SHARE = 0.1  # the most of a period reading may pause (at time scales above 1)
 
 OnChange = Callable[[int, str, int, EventKind | None], None]  # (index, text, severity, kind)
 
@@ -55,6 +67,7 @@ class GuidanceLoop:
         *,
         link_timeout: float,
         pose_timeout: float,
+        read_pause: float,
     ) -> None:
         self.clock = clock
         self.roster = roster
@@ -63,6 +76,7 @@ class GuidanceLoop:
         self.progress = progress
         self.link_timeout = link_timeout
         self.pose_timeout = pose_timeout
+        self.read_pause = read_pause
         self.on_change = on_change  # a vehicle's event, to be told
         self.on_end = on_end  # the mission ends, and why
 
@@ -71,23 +85,44 @@ class GuidanceLoop:
         the current mission's: a served mission may fly at another rate than the one before)."""
         due = self.clock.now()
         while True:
-            s = self.sortie
-            dt = s.mission.dt
+            dt = self.sortie.mission.dt
             due += dt
-            await self.clock.sleep_until(due)
-            if isinstance(self.clock, WorldClock):
-                await self.step_reported(self.clock, s, due)
-            s = self.sortie
-            behind = math.floor((self.clock.now() - due) / dt)
-            if behind > 0:  # a stall: resynchronise rather than fly a burst of ticks
-                s.timing.skipped += behind
-                due += behind * dt
-            if s.mission_t0 is not None and not s.end.is_set() and not s.paused:
-                self.tick(s, due)
-                self.collect_garbage(s.k_last)
-            else:
-                altitude = s.mission.fleet.altitude
-                self.send(s, hold_setpoints(self.roster.rel_alt, altitude))
+            pause = self.pause_before(dt)
+            if pause > 0.0:
+                wall = (due - pause - self.clock.now()) / self.clock.scale
+                self.link.hold_from(time.monotonic() + wall)
+            try:
+                due = await self.turn(due, dt)
+            finally:
+                if pause > 0.0:
+                    self.link.release()
+
+    def pause_before(self, dt: float) -> float:
+        """Mission seconds before a deadline in which no datagram is read (module docstring):
+        none under lockstep, whose clock has no ratio to the wall's."""
+        scale = self.clock.scale
+        if not math.isfinite(scale) or self.read_pause <= 0.0:
+            return 0.0
+        return min(self.read_pause * scale, PAUSE_SHARE * dt)
+
+    async def turn(self, due: float, dt: float) -> float:
+        """The tick due at `due`, or the setpoints that hold: the deadline it was flown at,
+        moved on past the whole periods of `dt` a stall missed."""
+        await self.clock.sleep_until(due)
+        if isinstance(self.clock, WorldClock):
+            await self.step_reported(self.clock, self.sortie, due)
+        s = self.sortie
+        behind = math.floor((self.clock.now() - due) / dt)
+        if behind > 0:  # a stall: resynchronise rather than fly a burst of ticks
+            s.timing.skipped += behind
+            due += behind * dt
+        if s.mission_t0 is not None and not s.end.is_set() and not s.paused:
+            self.tick(s, due)
+            self.collect_garbage(s.k_last)
+        else:
+            altitude = s.mission.fleet.altitude
+            self.send(s, hold_setpoints(self.roster.rel_alt, altitude))
+        return due
 
     async def step_reported(self, clock: WorldClock, s: Sortie, due: float) -> None:
         """Lockstep: until every vehicle in the stream that reported the step before `due`

@@ -20,6 +20,8 @@ from swarmd.mission import Mission
 from swarmd.mqtt.settings import MqttSettings
 from swarmd.record.trajectory import Trajectory
 
+READ_PAUSE = 0.003  # wall s: one packed datagram's handling, with margin (daemon.loop)
+
 TickLogs = Callable[[str, Mission], TickWriter | None]
 """(mission id, mission) -> the mission's tick journal, opened (None: none), as each begins."""
 
@@ -38,6 +40,7 @@ class Settings:
     signing_key: bytes | None = None
     link_timeout: float = 1.5  # mission seconds with no frame from a vehicle: out (roster.linked)
     pose_timeout: float = 1.5  # mission seconds without position or attitude: same
+    read_pause: float = READ_PAUSE  # wall s before each deadline with no datagram read
     hold_s: float = 2.0  # mission seconds of hold before landing at the end
     tlog: Tlog | None = None
     gcs: tuple[Addr, ...] = ()  # ground stations to forward the fleet to (network k: port + k)

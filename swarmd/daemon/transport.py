@@ -14,9 +14,11 @@ from __future__ import annotations
 import asyncio
 import functools
 import logging
+import math
 import socket
+import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Protocol
 
 from swarmd.datagrams import grow_receive_buffer, pack
@@ -41,6 +43,13 @@ class Transport(Protocol):
         """Start receiving on `networks` networks; LinkError if that cannot be."""
 
     def close(self) -> None: ...
+
+    def hold_from(self, when: float) -> None:
+        """From `when` (time.monotonic seconds) on, hand nothing over until `release`: what
+        arrives meanwhile waits, in order (in the sockets' receive buffers)."""
+
+    def release(self) -> None:
+        """Hand over what was held, in order, and read again."""
 
     @property
     def ports(self) -> list[int]:
@@ -68,14 +77,46 @@ def per_address(frames: list[bytes], addrs: list[Addr]) -> list[tuple[bytes, Add
     return [(data, addr, count) for addr, run in to.items() for data, count in pack(run)]
 
 
+@dataclass(slots=True)
+class Hold:
+    """From `at` (time.monotonic seconds) on, what arrives waits, in order, until released
+    (`Transport.hold_from`)."""
+
+    at: float = math.inf
+    held: list[tuple[int, bytes, Addr]] = field(default_factory=list)  # (network, data, sender)
+
+    def keeps(self, network: int, data: bytes, sender: Addr) -> bool:
+        """Whether the hold has started, and keeps this datagram."""
+        if self.at > time.monotonic():
+            return False
+        self.held.append((network, data, sender))
+        return True
+
+    def release(self, receive: Receive | None) -> None:
+        """What was held to `receive` (None: dropped), in order; nothing held from now on."""
+        held, self.held, self.at = self.held, [], math.inf
+        if receive is not None:
+            for network, data, sender in held:
+                receive(network, [(data, sender)])
+
+
 class _Protocol(asyncio.DatagramProtocol):
-    def __init__(self, receive: Receive, on_error: OnSendError, network: int) -> None:
+    def __init__(self, receive: Receive, on_error: OnSendError, network: int, hold: Hold) -> None:
         self.receive = receive
         self.on_error = on_error
         self.network = network
+        self.hold = hold
+        self.transport: asyncio.BaseTransport | None = None
+
+    def connection_made(self, transport: asyncio.BaseTransport) -> None:
+        self.transport = transport
 
     def datagram_received(self, data: bytes, addr: tuple[str | int, ...]) -> None:
-        self.receive(self.network, [(data, (str(addr[0]), int(addr[1])))])
+        sender = (str(addr[0]), int(addr[1]))
+        if not self.hold.keeps(self.network, data, sender):
+            self.receive(self.network, [(data, sender)])
+        elif isinstance(self.transport, asyncio.ReadTransport):  # asyncio's selector loops
+            self.transport.pause_reading()  # out of the selector: the kernel keeps the rest
 
     def error_received(self, exc: Exception) -> None:
         del exc  # ICMP unreachable from a vehicle that went away: UDP is fire and forget
@@ -89,10 +130,13 @@ class UdpTransport:
         self.listen = listen
         self._transports: list[asyncio.DatagramTransport] = []
         self._socks: list[socket.socket] = []  # the transports' sockets, for direct sends
+        self._hold = Hold()
+        self._receive: Receive | None = None
 
     async def open(self, networks: int, receive: Receive, on_error: OnSendError) -> None:
         loop = asyncio.get_running_loop()
         host, port = self.listen
+        self._receive = receive
         try:
             for k in range(networks):
                 sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
@@ -101,7 +145,7 @@ class UdpTransport:
                 grow_receive_buffer(sock)
                 sock.bind((host, port + k))
                 transport, _ = await loop.create_datagram_endpoint(
-                    functools.partial(_Protocol, receive, on_error, k), sock=sock
+                    functools.partial(_Protocol, receive, on_error, k, self._hold), sock=sock
                 )
                 self._transports.append(transport)
         except OSError as exc:
@@ -116,6 +160,17 @@ class UdpTransport:
             sock.close()  # bound but never handed to a transport
         self._transports = []
         self._socks = []
+        self._receive = None
+        self._hold.release(None)  # what was held goes with the sockets
+
+    def hold_from(self, when: float) -> None:
+        self._hold.at = when
+
+    def release(self) -> None:
+        self._hold.release(self._receive)
+        for transport in self._transports:
+            if isinstance(transport, asyncio.ReadTransport):
+                transport.resume_reading()  # a no-op for a socket that was not paused
 
     @property
     def ports(self) -> list[int]:
@@ -168,6 +223,7 @@ class MemoryTransport:
         self.sent: list[Datagram] = []
         self._receive: Receive | None = None
         self._networks = 0
+        self._hold = Hold()
 
     async def open(self, networks: int, receive: Receive, on_error: OnSendError) -> None:
         del on_error  # nothing is ever unreachable in memory
@@ -176,6 +232,13 @@ class MemoryTransport:
 
     def close(self) -> None:
         self._receive = None
+        self._hold.release(None)
+
+    def hold_from(self, when: float) -> None:
+        self._hold.at = when
+
+    def release(self) -> None:
+        self._hold.release(self._receive)
 
     @property
     def ports(self) -> list[int]:
@@ -197,6 +260,6 @@ class MemoryTransport:
 
     def inject(self, network: int, addr: Addr, data: bytes) -> None:
         """A datagram arriving at swarmd's port of `network` from `addr` (dropped when the
-        transport is not open, as a closed socket drops it)."""
-        if self._receive is not None:
+        transport is not open, as a closed socket drops it; held, in order, while held)."""
+        if self._receive is not None and not self._hold.keeps(network, data, addr):
             self._receive(network, [(data, addr)])

@@ -43,6 +43,9 @@ def test_an_operators_offboard_stream_is_not_a_hand_back_and_swarmd_does_not_fig
         # MAVSDK offboard.start(): a setpoint stream, then OFFBOARD, while the stream goes on.
         setpoint = mav.velocity_setpoint(2, 0, OPERATOR_SPEED, 0.0, 0.0)
         fleet.from_gcs(setpoint)
+        # From the moment swarmd has read it (a tick's hold before its deadline may keep it
+        # until the tick's setpoints are out, as one in flight would be).
+        await h.until(lambda: d.sortie.takeovers.streamed(d.clock.now())[1], "the stream read")
         mark = len(fleet.log)
         fleet.from_gcs(set_mode(2, protocol.OFFBOARD))
         for _ in range(60):  # 3 mission seconds at 20 Hz
@@ -87,6 +90,9 @@ def test_a_foreign_stream_to_a_vehicle_swarmd_flies_takes_it_over(
         await h.sleep(1.0)
         setpoint = mav.velocity_setpoint(3, 0, OPERATOR_SPEED, 0.0, 0.0)
         fleet.from_gcs(setpoint)  # straight into OFFBOARD control, no command first
+        # From the moment swarmd has read it (a tick's hold before its deadline may keep it
+        # until the tick's setpoints are out, as one in flight would be).
+        await h.until(lambda: d.sortie.takeovers.state[2] != HELD_NONE, "the stream read")
         mark = len(fleet.log)
         for _ in range(20):
             fleet.from_gcs(setpoint)

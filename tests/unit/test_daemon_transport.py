@@ -198,3 +198,39 @@ def test_pymavlink_parses_every_setpoint_of_a_packed_datagram(key: bytes | None)
     assert [m.target_system for m in got] == list(range(1, 81))
     assert all(abs(m.vx - 3.0) < 1e-6 for m in got)
     assert all(m.get_signed() == (key is not None) for m in got)
+
+
+@pytest.mark.integration
+def test_a_held_udp_transport_reads_nothing_until_released_then_all_in_order() -> None:
+    """What comes once a hold has started waits in the socket's buffer (loop.py's hold before a
+    tick's deadline), and is read, every datagram in its order, once released."""
+    got: list[bytes] = []
+
+    async def main() -> None:
+        tx = UdpTransport(("127.0.0.1", 0))
+        await tx.open(1, lambda net, d: got.extend(x for x, _ in d), lambda: None)
+        port = tx.ports[0]
+        try:
+            with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as out:
+
+                async def turns(until: int) -> None:  # loop turns, bounded, until `until` read
+                    for _ in range(200):
+                        await asyncio.sleep(0.005)
+                        if len(got) >= until:
+                            return
+
+                tx.hold_from(time.monotonic() + 3600.0)
+                out.sendto(b"0", ("127.0.0.1", port))  # before the hold starts: read
+                await turns(1)
+                tx.hold_from(time.monotonic())
+                for k in range(1, 6):
+                    out.sendto(b"%d" % k, ("127.0.0.1", port))
+                await turns(6)  # time enough to have read them, were it reading
+                assert got == [b"0"]
+                tx.release()
+                await turns(6)
+        finally:
+            tx.close()
+
+    asyncio.run(main())
+    assert got == [b"%d" % k for k in range(6)]
