@@ -32,7 +32,10 @@ Receive = Callable[[int, list[tuple[bytes, Addr]]], None]  # (network, [(datagra
 datagram from UdpTransport, which hands each over as asyncio reads it. Reading a socket in
 bursts instead (recvfrom until EAGAIN on readiness, up to 1024) was tried: in single runs of
 benchmarks/live.py at N = 254 it cut swarmd's CPU but showed many late ticks (27-48 %, against
-0-18 % without, on a shared machine), for a reason not found, so it was left out."""
+0-18 % without, on a shared machine), so it was left out. The reason was found later: a tick's
+timer waits behind the reads ready when it fires, and a burst is a longer wait. The hold
+before each deadline (`hold_from`, loop.py) now takes the reads off the deadline; bursts have
+not been measured again since."""
 OnSendError = Callable[[], None]
 
 
