@@ -13,6 +13,7 @@ __all__ = [
     "HEADER_V2",
     "MAX_DATAGRAM",
     "RECEIVE_BUFFER",
+    "SIGNATURE",
     "SIGNED",
     "V1",
     "V2",
@@ -27,18 +28,19 @@ RECEIVE_BUFFER = 4 << 20  # bytes: a whole network's burst of one physics tick, 
 
 V2, V1 = 0xFD, 0xFE  # MAVLink 2 and 1 frame markers
 HEADER_V2, HEADER_V1 = 10, 6  # bytes of header, the marker included
-SIGNED = 0x01  # MAVLink 2 incompat flag: 13 bytes of signature follow the CRC
+SIGNED = 0x01  # MAVLink 2 incompat flag: SIGNATURE bytes follow the CRC
+SIGNATURE = 13  # link id, 6-byte timestamp, 6 bytes of signature
 
 
 def frame_end(data: bytes, pos: int) -> int:
     """Where the MAVLink frame starting at `data[pos]` ends by its header: the header, the
-    payload, 2 bytes of CRC and, for a signed MAVLink 2 frame, 13 of signature (as pymavlink
+    payload, 2 bytes of CRC and, for a signed MAVLink 2 frame, the signature (as pymavlink
     counts it: it consumes that many bytes whatever is wrong inside); 0 if `data[pos]` is no
     frame marker or the header is cut. It may lie past the end of `data` (a cut frame)."""
     left = len(data) - pos
     marker = data[pos]
     if marker == V2 and left >= HEADER_V2 + 2:
-        return pos + HEADER_V2 + data[pos + 1] + 2 + (13 if data[pos + 2] & SIGNED else 0)
+        return pos + HEADER_V2 + data[pos + 1] + 2 + (SIGNATURE if data[pos + 2] & SIGNED else 0)
     if marker == V1 and left >= HEADER_V1 + 2:
         return pos + HEADER_V1 + data[pos + 1] + 2
     return 0

@@ -38,15 +38,11 @@ import numpy as np
 from fastcrc.crc16 import mcrf4xx
 
 from swarmd import mavlink as mav
-from swarmd.datagrams import frame_end
+from swarmd.datagrams import HEADER_V2, SIGNATURE, SIGNED, V2, frame_end
 
 __all__ = ["HOT", "BulkDecoder", "HotMessage", "payload_dtype", "runs", "sender"]
 
 HOT = ("HEARTBEAT", "ATTITUDE", "GLOBAL_POSITION_INT", "ADSB_VEHICLE")
-_STX = 0xFD  # MAVLink 2
-_SIGNED = 0x01  # MAVLINK_IFLAG_SIGNED
-_HEADER = 10
-_SIGNATURE = 13  # link id, 6-byte timestamp, 6-byte signature
 _NEW_STREAM_SLACK = 6000 * 1000  # pymavlink: a new stream may be a minute behind, 10 us units
 
 _NUMPY = {"B": "u1", "b": "i1", "H": "<u2", "h": "<i2", "I": "<u4", "i": "<i4", "Q": "<u8",
@@ -113,8 +109,8 @@ def runs(data: bytes, sysids: Container[int], compid: int) -> list[tuple[bytes, 
         if not stop or stop > end:
             return None
         may = (
-            data[pos] == _STX
-            and not data[pos + 2] & ~_SIGNED
+            data[pos] == V2
+            and not data[pos + 2] & ~SIGNED
             and (data[pos + 7] | data[pos + 8] << 8 | data[pos + 9] << 16) in kinds
             and data[pos + 5] in sysids
             and data[pos + 6] == compid
@@ -155,18 +151,18 @@ class BulkDecoder:
         out: list[Frame] = []
         pos, end = 0, len(data)
         while pos < end:
-            if end - pos < _HEADER + 2 or data[pos] != _STX:
+            if end - pos < HEADER_V2 + 2 or data[pos] != V2:
                 return None
             plen, incompat = data[pos + 1], data[pos + 2]
             sysid = data[pos + 5]
-            if incompat & ~_SIGNED or sysid not in sysids or data[pos + 6] != compid:
+            if incompat & ~SIGNED or sysid not in sysids or data[pos + 6] != compid:
                 return None
             msgid = data[pos + 7] | data[pos + 8] << 8 | data[pos + 9] << 16
             kind = kinds.get(msgid)
             if kind is None:
                 return None
-            body = pos + _HEADER + plen
-            stop = body + 2 + (_SIGNATURE if incompat else 0)
+            body = pos + HEADER_V2 + plen
+            stop = body + 2 + (SIGNATURE if incompat else 0)
             if stop > end:
                 return None
             crc = mcrf4xx(kind.crc_extra, mcrf4xx(data[pos + 1 : body]))
@@ -193,7 +189,7 @@ class BulkDecoder:
                     signed = True
                 elif not kind.unsigned_ok:
                     return None
-            payload = data[pos + _HEADER : body]
+            payload = data[pos + HEADER_V2 : body]
             if plen < kind.size:
                 payload += bytes(kind.size - plen)
             elif plen > kind.size:
