@@ -40,8 +40,12 @@ def test_no_datagram_is_read_between_a_ticks_hold_and_its_setpoints(
         await opened(networks, delivered, on_error)
 
     def arrived(network: int, addr: Addr, data: bytes) -> None:
-        events.append(("arrive", now(), data))
+        # Whether the transport kept it, as it decided: its clock is read after this one, so
+        # a datagram stamped here just before a hold's start may still be kept.
+        held = len(transport._hold.held)
+        at = now()
         inject(network, addr, data)
+        events.append(("arrive", at, (data, len(transport._hold.held) > held)))
 
     def held(when: float) -> None:
         events.append(("hold", now(), when))
@@ -73,8 +77,12 @@ def test_no_datagram_is_read_between_a_ticks_hold_and_its_setpoints(
             when, kept = what, []
         elif kind == "arrive":
             arrived_at = t
-            if when is not None and t >= when:
-                kept.append(what)
+            data, was_kept = what
+            if was_kept:
+                assert when is not None, f"event {i}: kept with no hold"
+                kept.append(data)
+            else:
+                assert when is None or t < when, f"event {i}: read {t - when:.4f} s into a hold"
         elif kind == "in" and when is not None:
             assert arrived_at < when, f"event {i}: read {arrived_at - when:.4f} s into a hold"
         elif kind == "out" and i > 0:
