@@ -42,8 +42,8 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))  # tests.integration.browser, the browser and the sign-in
 
-from swarmd.daemon.geo import Geodesy  # noqa: E402
 from swarmd.daemon.outlet import FleetView, SwarmFrame  # noqa: E402
+from swarmd.geodesy import Geodesy  # noqa: E402
 from swarmd.mission import load_mission  # noqa: E402
 from swarmd.mqtt.payloads import Event, Summary, VehicleState  # noqa: E402
 from swarmd.web.app import Console  # noqa: E402

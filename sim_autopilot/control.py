@@ -11,9 +11,10 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from sim_autopilot.frames import Pose, heading_of, wrap
+from sim_autopilot.frames import Pose
 from sim_autopilot.px4 import Frame, LandedState, Mode
 from sim_autopilot.state import VehicleState, param
+from swarmd.geodesy import heading_of, wrap
 
 K_HEADING = 2.0  # 1/s: yaw rate per radian of heading error (LOCAL_NED velocity, RTL)
 K_ALT = 1.0  # 1/s: climb rate per metre of altitude error (takeoff)

@@ -1,15 +1,16 @@
 """World frame <-> MAVLink frames. World: x east, y north, heading counter-clockwise from east
 (swarmd.core); MAVLink: local NED (north = y, east = x, down = -alt), yaw clockwise from north,
-and WGS-84 lat/lon/alt through pymap3d from the mission's geodetic origin."""
+and WGS-84 lat/lon/alt from the mission's geodetic origin (swarmd.geodesy, which swarmd reads
+them back with)."""
 
 from __future__ import annotations
 
 import functools
-import math
 from dataclasses import dataclass
 
 import numpy as np
-import pymap3d  # type: ignore[import-untyped]
+
+from swarmd.geodesy import Geodesy
 
 
 @dataclass(frozen=True, slots=True)
@@ -40,31 +41,11 @@ def with_geodetic(origin: Origin, poses: list[Pose]) -> list[Pose]:
         return []
     x = np.array([p.x for p in poses])
     y = np.array([p.y for p in poses])
-    lat, lon, _ = pymap3d.ned2geodetic(y, x, np.zeros_like(x), origin.lat, origin.lon, origin.alt)
+    lat, lon = Geodesy(origin.lat, origin.lon, origin.alt).geodetic(x, y)
     return [
         Pose(p.x, p.y, p.heading, p.alt, (float(a), float(o), origin.alt + p.alt))
         for p, a, o in zip(poses, np.atleast_1d(lat), np.atleast_1d(lon), strict=True)
     ]
-
-
-def wrap(a: float) -> float:
-    """An angle wrapped to (-pi, pi]."""
-    out = math.pi - math.fmod(math.pi - a, 2.0 * math.pi)
-    if out > math.pi:
-        out -= 2.0 * math.pi
-    elif out <= -math.pi:
-        out += 2.0 * math.pi
-    return out
-
-
-def yaw_of(heading: float) -> float:
-    """NED yaw (clockwise from north) of a world heading (counter-clockwise from east)."""
-    return wrap(math.pi / 2.0 - heading)
-
-
-def heading_of(yaw: float) -> float:
-    """World heading of a NED yaw; the inverse of yaw_of."""
-    return wrap(math.pi / 2.0 - yaw)
 
 
 def ned(x: float, y: float, alt: float) -> tuple[float, float, float]:
@@ -81,7 +62,7 @@ def geodetic_of(origin: Origin, pose: Pose) -> tuple[float, float, float]:
 def geodetic(origin: Origin, x: float, y: float, alt: float) -> tuple[float, float, float]:
     """(lat deg, lon deg, alt m AMSL) of a world point: its latitude and longitude those of
     (x, y) on the origin's level, its altitude `alt` above that level. The model is planar:
-    where a vehicle is must not depend on how high it flies (swarmd.daemon.geo reads it the
+    where a vehicle is must not depend on how high it flies (swarmd.geodesy reads it the
     same way)."""
-    lat, lon, _ = pymap3d.ned2geodetic(y, x, 0.0, origin.lat, origin.lon, origin.alt)
-    return float(lat), float(lon), origin.alt + alt
+    lat, lon = Geodesy(origin.lat, origin.lon, origin.alt).geodetic(np.array([x]), np.array([y]))
+    return float(lat[0]), float(lon[0]), origin.alt + alt

@@ -33,7 +33,7 @@ The protocol, all in standard MAVLink:
 
 The same every run: besides the above, each vehicle's ATTITUDE goes after the step's threat
 reports (so a tick that has every position and attitude of a step has what was sensed at it),
-a position on the wire does not depend on the altitude (frames.geodetic, daemon.geo), and
+a position on the wire does not depend on the altitude (frames.geodetic, swarmd.geodesy), and
 swarmd's ages count whole milliseconds (swarmd.clock.whole_ms). The bring-up still varies
 (swarmd's commands land on whatever step they land on), but moves nothing the mission reads.
 tests/integration/test_lockstep_flight.py flies the attack mission twice, bit for bit, and

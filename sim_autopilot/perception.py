@@ -11,8 +11,9 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from sim_autopilot.frames import Origin, geodetic, yaw_of
+from sim_autopilot.frames import Origin, geodetic
 from swarmd import mavlink as mav
+from swarmd.geodesy import to_e7, yaw_of
 
 ICAO_PREDATOR = 0xFA0000  # + predator index: addresses in a block no real aircraft holds
 ICAO_TARGET = 0xFB0000
@@ -72,8 +73,8 @@ def adsb_vehicle(origin: Origin, c: Contact) -> mav.Message:
     return mav.build(
         "ADSB_VEHICLE",
         ICAO_address=c.icao,
-        lat=round(lat * 1e7),
-        lon=round(lon * 1e7),
+        lat=to_e7(lat),
+        lon=to_e7(lon),
         altitude_type=ALTITUDE_GEOMETRIC,
         altitude=round(alt * 1000.0),
         heading=cdeg,

@@ -15,10 +15,11 @@ from types import MappingProxyType
 
 from sim_autopilot import px4
 from sim_autopilot.control import Command, command
-from sim_autopilot.frames import Pose, geodetic, geodetic_of, ned, yaw_of
+from sim_autopilot.frames import Pose, geodetic, geodetic_of, ned
 from sim_autopilot.state import VehicleState, param, with_mapping
 from swarmd import mavlink as mav
 from swarmd.clock import SAME_INSTANT
+from swarmd.geodesy import to_e7, yaw_of
 
 HEARTBEAT = 0
 SYS_STATUS = 1
@@ -166,8 +167,8 @@ def global_position_int(state: VehicleState, pose: Pose, now: float) -> mav.Mess
     return mav.build(
         "GLOBAL_POSITION_INT",
         time_boot_ms=_boot_ms(state, now),
-        lat=round(lat * 1e7),
-        lon=round(lon * 1e7),
+        lat=to_e7(lat),
+        lon=to_e7(lon),
         alt=round(amsl * 1000),
         relative_alt=round((pose.alt - state.home.alt) * 1000),
         vx=round(vn * 100),
@@ -184,8 +185,8 @@ def gps_raw_int(state: VehicleState, pose: Pose, now: float) -> mav.Message:
         "GPS_RAW_INT",
         time_usec=int((now - state.boot_time) * 1e6),
         fix_type=3,  # GPS_FIX_TYPE_3D_FIX
-        lat=round(lat * 1e7),
-        lon=round(lon * 1e7),
+        lat=to_e7(lat),
+        lon=to_e7(lon),
         alt=round(amsl * 1000),
         eph=80,  # HDOP 0.8
         epv=120,
@@ -250,8 +251,8 @@ def home_position(state: VehicleState, pose: Pose, now: float) -> mav.Message:
     n, e, d = ned(home.x, home.y, home.alt)
     return mav.build(
         "HOME_POSITION",
-        latitude=round(lat * 1e7),
-        longitude=round(lon * 1e7),
+        latitude=to_e7(lat),
+        longitude=to_e7(lon),
         altitude=round(amsl * 1000),
         x=n,
         y=e,

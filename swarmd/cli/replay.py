@@ -14,7 +14,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 from swarmd.cli.web import DEMO_ADDRESS, add_web_options, announce, console_gate, free_web_port
-from swarmd.daemon.geo import Geodesy
+from swarmd.geodesy import Geodesy
 from swarmd.web.app import Console
 from swarmd.web.replay import Replay, load
 from swarmd.web.server import serve

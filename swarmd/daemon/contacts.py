@@ -40,7 +40,7 @@ import numpy as np
 
 from swarmd.clock import whole_ms
 from swarmd.core.geometry import BoolArray, FloatArray
-from swarmd.daemon.geo import Geodesy
+from swarmd.geodesy import Geodesy, from_e7
 
 ICAO_PREDATOR = 0xFA0000
 ICAO_TARGET = 0xFB0000
@@ -177,7 +177,7 @@ class Contacts:
         if row is None:
             self.unknown += 1
             return False
-        lat, lon = lat_e7 * 1e-7, lon_e7 * 1e-7
+        lat, lon = from_e7(lat_e7), from_e7(lon_e7)
         if not flags & VALID_COORDS or not (-90.0 <= lat <= 90.0 and -180.0 <= lon <= 180.0):
             self.invalid += 1
             return False

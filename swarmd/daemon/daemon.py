@@ -48,7 +48,6 @@ from swarmd.daemon.contacts import Contacts
 from swarmd.daemon.dispatch import Dispatch
 from swarmd.daemon.finish import Finish
 from swarmd.daemon.flight import Pilot
-from swarmd.daemon.geo import Geodesy
 from swarmd.daemon.journal import Journal, log
 from swarmd.daemon.link import COMPID, SYSID, MavlinkLink
 from swarmd.daemon.loop import GuidanceLoop
@@ -65,6 +64,7 @@ from swarmd.daemon.supervisor import Supervisor
 from swarmd.daemon.tick import prepare
 from swarmd.daemon.transport import Transport, UdpTransport
 from swarmd.errors import LinkError
+from swarmd.geodesy import Geodesy
 from swarmd.mission import Mission
 from swarmd.mqtt.bridge import MqttBridge, OnCommand, OnUpload
 from swarmd.mqtt.payloads import Outbound

@@ -26,11 +26,11 @@ import numpy as np
 
 from swarmd.core.fleet import FleetInfo
 from swarmd.daemon.flightlog import Recorder, Timing, accumulate, survivors
-from swarmd.daemon.geo import Geodesy, heading_of_yaw
 from swarmd.daemon.link import SYSID
 from swarmd.daemon.tick import BODY_HORIZON
 from swarmd.daemon.ticklog import Journal
 from swarmd.errors import ConfigError
+from swarmd.geodesy import Geodesy, from_e7, heading_of_yaw
 from swarmd.mavlink import mavutil
 from swarmd.mission import Mission
 from swarmd.record.estimation import EstimationAccumulator
@@ -144,7 +144,7 @@ def from_tlog(path: Path, mission: Mission) -> tuple[dict[str, Any], Trajectory]
                 recorder.put(stamp - t0, pose, mode, cluster, no_pred, no_target)
         elif kind == "GLOBAL_POSITION_INT" and src in column:
             k = column[src]
-            xy = geodesy.world(np.array([f.lat / 1e7]), np.array([f.lon / 1e7]))
+            xy = geodesy.world(np.array([from_e7(f.lat)]), np.array([from_e7(f.lon)]))
             pose[k, :2] = xy[0]
         elif kind == "ATTITUDE" and src in column:
             pose[column[src], 2] = heading_of_yaw(np.array([f.yaw]))[0]

@@ -43,7 +43,7 @@ from swarmd import mavlink as mav
 from swarmd.core.geometry import BoolArray, FloatArray
 from swarmd.daemon import protocol
 from swarmd.daemon.contacts import Contacts
-from swarmd.daemon.geo import Geodesy, heading_of_yaw
+from swarmd.geodesy import Geodesy, from_e7, heading_of_yaw
 
 Addr = tuple[str, int]
 Key = tuple[int, int]  # (MAVLink network, system id): a system id is unique per network only
@@ -302,7 +302,7 @@ class Roster:
         return True
 
     def _position(self, i: int, msg: mav.Message, now: float) -> None:
-        lat, lon = mav.integer(msg, "lat") * 1e-7, mav.integer(msg, "lon") * 1e-7
+        lat, lon = from_e7(mav.integer(msg, "lat")), from_e7(mav.integer(msg, "lon"))
         if not (-90.0 <= lat <= 90.0 and -180.0 <= lon <= 180.0) or (lat, lon) == (0.0, 0.0):
             self.counts.bad_values += 1  # (0, 0) is what a vehicle without a fix sends
             return

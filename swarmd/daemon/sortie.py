@@ -17,11 +17,11 @@ from swarmd.core.geometry import BoolArray, IntArray
 from swarmd.daemon.contacts import Contacts, speed_bound
 from swarmd.daemon.flightlog import Recorder, Timing
 from swarmd.daemon.gcs import GcsReporter
-from swarmd.daemon.geo import Geodesy
 from swarmd.daemon.publish import Publisher
 from swarmd.daemon.takeover import Takeovers
 from swarmd.daemon.tick import Carry, Tick
 from swarmd.daemon.ticklog import TickWriter
+from swarmd.geodesy import Geodesy
 from swarmd.mission import Mission, target_pose, world_params
 from swarmd.mqtt.payloads import MissionPhase
 from swarmd.record.estimation import EstimationAccumulator

@@ -62,7 +62,7 @@ def prepare() -> None:
     warm_up()
     warm_metrics()
     warm_estimation()
-    wrap_angle(np.zeros(1))  # daemon.geo's yaw -> heading, from the first ATTITUDE on
+    wrap_angle(np.zeros(1))  # swarmd.geodesy's yaw -> heading, from the first ATTITUDE on
 
 
 @dataclass(frozen=True, slots=True)

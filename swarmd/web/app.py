@@ -32,8 +32,8 @@ from starlette.routing import Mount, Route, WebSocketRoute
 from starlette.staticfiles import StaticFiles
 from starlette.websockets import WebSocket, WebSocketDisconnect
 
-from swarmd.daemon.geo import Geodesy
 from swarmd.daemon.outlet import Control, SwarmFrame
+from swarmd.geodesy import Geodesy
 from swarmd.web.auth import Gate, Session
 from swarmd.web.hub import Page, message
 from swarmd.web.orders import command, upload, validate

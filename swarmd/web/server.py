@@ -16,9 +16,9 @@ from typing import Any
 
 import uvicorn
 
-from swarmd.daemon.geo import Geodesy
 from swarmd.daemon.outlet import Control, View
 from swarmd.errors import ConfigError
+from swarmd.geodesy import Geodesy
 from swarmd.mission import Mission
 from swarmd.web.app import Console, Feed
 from swarmd.web.auth import Gate

@@ -16,8 +16,8 @@ import numpy as np
 import pytest
 
 from swarmd.daemon.demo import free_ports
-from swarmd.daemon.geo import Geodesy
 from swarmd.daemon.ticklog import read
+from swarmd.geodesy import Geodesy
 from swarmd.mavlink import mavutil
 from swarmd.mission import load_mission
 from tests.integration.live import wait_for_line

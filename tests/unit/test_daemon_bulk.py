@@ -24,10 +24,10 @@ from swarmd import mavlink as mav
 from swarmd.clock import Clock
 from swarmd.daemon import protocol
 from swarmd.daemon.contacts import ICAO_PREDATOR, ICAO_TARGET, Contacts
-from swarmd.daemon.geo import Geodesy
 from swarmd.daemon.link import MavlinkLink
 from swarmd.daemon.roster import _STATE, Roster
 from swarmd.daemon.transport import Addr, MemoryTransport
+from swarmd.geodesy import Geodesy
 from swarmd.mavlink_bulk import HotMessage
 
 GEO = Geodesy(47.397742, 8.545594, 488.0)

@@ -13,7 +13,7 @@ from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from sim_autopilot import perception
-from sim_autopilot.frames import Origin, geodetic, heading_of
+from sim_autopilot.frames import Origin, geodetic
 from swarmd import mavlink as mav
 from swarmd.daemon.contacts import (
     ICAO_PREDATOR,
@@ -23,8 +23,8 @@ from swarmd.daemon.contacts import (
     Contacts,
     speed_bound,
 )
-from swarmd.daemon.geo import Geodesy
 from swarmd.daemon.roster import Roster
+from swarmd.geodesy import Geodesy, heading_of
 
 ORIGIN = Origin(47.397742, 8.545594, 488.0)
 GEO = Geodesy(ORIGIN.lat, ORIGIN.lon, ORIGIN.alt)

@@ -14,12 +14,12 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from sim_autopilot import telemetry
-from sim_autopilot.frames import Origin, Pose, wrap
+from sim_autopilot.frames import Origin, Pose
 from sim_autopilot.state import initial
 from swarmd import mavlink as mav
 from swarmd.daemon.contacts import Contacts
-from swarmd.daemon.geo import Geodesy
 from swarmd.daemon.roster import HEARTBEAT_LOSS, REBOOT_JUMP_MS, Roster
+from swarmd.geodesy import Geodesy, wrap
 
 ORIGIN = Origin(47.397742, 8.545594, 488.0)
 GEO = Geodesy(ORIGIN.lat, ORIGIN.lon, ORIGIN.alt)

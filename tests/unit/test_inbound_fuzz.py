@@ -29,10 +29,10 @@ from swarmd import mavlink as mav
 from swarmd.daemon import protocol
 from swarmd.daemon.contacts import Contacts, speed_bound
 from swarmd.daemon.daemon import Daemon
-from swarmd.daemon.geo import Geodesy
 from swarmd.daemon.roster import Roster
 from swarmd.daemon.settings import Settings
 from swarmd.daemon.transport import Addr, MemoryTransport
+from swarmd.geodesy import Geodesy
 from tests.integration.small import small_mission
 
 GEO = Geodesy(47.397742, 8.545594, 488.0)

@@ -28,8 +28,8 @@ from swarmd import mavlink as mav
 from swarmd.cli.main import main as swarmd_main
 from swarmd.clock import HALF_MS, StepClock, WorldClock, settle
 from swarmd.daemon import protocol
-from swarmd.daemon.geo import Geodesy
 from swarmd.errors import LinkError
+from swarmd.geodesy import Geodesy
 from swarmd.mission import mission_from_data
 from swarmd.sim.runner import simulate
 from tests.unit.test_daemon_roster import ADDR, attitude, fleet, position, wire

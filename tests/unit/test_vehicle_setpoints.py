@@ -11,8 +11,8 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from sim_autopilot.control import VELOCITY_YAW_RATE, Limits, Target, decode
-from sim_autopilot.frames import wrap
 from swarmd.core.plant import unicycle_step
+from swarmd.geodesy import wrap
 
 LIM = Limits(speed=12.0, yaw_rate=math.radians(200.0), up=3.0, down=1.5)
 

@@ -11,11 +11,12 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from sim_autopilot import telemetry
-from sim_autopilot.frames import Origin, Pose, heading_of, wrap, yaw_of
+from sim_autopilot.frames import Origin, Pose
 from sim_autopilot.px4 import SENSORS, LandedState, Mode, Sensor
 from sim_autopilot.state import Setpoint, initial
 from swarmd import mavlink as mav
 from swarmd.core.geometry import wrap_angle
+from swarmd.geodesy import heading_of, wrap, yaw_of
 
 ORIGIN = Origin(47.397742, 8.545594, 488.0)
 

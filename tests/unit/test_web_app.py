@@ -15,9 +15,9 @@ import pytest
 from starlette.testclient import TestClient
 from starlette.websockets import WebSocketDisconnect
 
-from swarmd.daemon.geo import Geodesy
 from swarmd.daemon.outlet import Control, FleetView, SwarmFrame
 from swarmd.errors import CommandError, MissionError
+from swarmd.geodesy import Geodesy
 from swarmd.mission import Mission, load_mission
 from swarmd.mqtt.payloads import Command, Event, Outbound, Summary
 from swarmd.web.app import COOKIE, CSRF_HEADER, WRONG, Console
