@@ -106,6 +106,11 @@ def _velocity(state: VehicleState, pose: Pose) -> tuple[Command, float, float]:
 
 def heartbeat(state: VehicleState, pose: Pose, now: float) -> mav.Message:
     del pose, now
+    return heartbeat_of(state)
+
+
+def heartbeat_of(state: VehicleState) -> mav.Message:
+    """The vehicle's HEARTBEAT: its type, mode, arming and status."""
     if state.terminated is not None:
         status = px4.MavState.FLIGHT_TERMINATION
     else:

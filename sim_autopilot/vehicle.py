@@ -277,11 +277,13 @@ def count_parse_errors(state: VehicleState, n: int, bad_signatures: int = 0) -> 
 
 def terminate(state: VehicleState, reason: str) -> Step:
     """Inactivated for good (e.g. caught by a predator): flight termination is reported in
-    every HEARTBEAT from now on, announced once by a CRITICAL STATUSTEXT; setpoints ignored."""
+    every HEARTBEAT from now on, the first at once, announced once by a CRITICAL STATUSTEXT;
+    setpoints ignored."""
     if state.terminated is not None:
         return state, []
     text = telemetry.statustext(Severity.CRITICAL, f"Flight termination: {reason}")
-    return replace(state, terminated=reason, setpoint=None), [Out(text, to_sender=False)]
+    out = replace(state, terminated=reason, setpoint=None)
+    return out, [Out(text, to_sender=False), Out(telemetry.heartbeat_of(out), to_sender=False)]
 
 
 _FAILSAFE_MODE: Mapping[int, Mode] = MappingProxyType(

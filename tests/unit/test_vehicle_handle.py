@@ -522,10 +522,15 @@ def test_a_terminated_vehicle_reports_it_and_ignores_setpoints() -> None:
     state, _, _ = command(state, Cmd.DO_SET_MODE, 1, 6, 0, now=1.05, pose=pose)
     reason = "caught by predator 2 at 3.4 m, the long reason to be cut"
     state, outs = terminate(state, reason)
-    (text,) = [mav.fields(o.msg) for o in outs]
+    text, now = (mav.fields(o.msg) for o in outs)
     assert text["severity"] == Severity.CRITICAL
     assert len(str(text["text"])) <= 50
     assert "predator 2" in str(text["text"])
+    # A HEARTBEAT says it at once, not up to a second later with the next of the 1 Hz
+    # stream: a controller takes the vehicle out on the step it was lost, as the model does.
+    assert now["mavpackettype"] == "HEARTBEAT"
+    assert now["system_status"] == MavState.FLIGHT_TERMINATION
+    assert not any(o.to_sender for o in outs)
     hb = mav.fields(telemetry.heartbeat(state, pose, 2.0))
     assert hb["system_status"] == MavState.FLIGHT_TERMINATION
     state, _ = send(state, setpoint(vx=5.0), now=1.1)
