@@ -76,7 +76,9 @@ Rows = npt.NDArray[np.float64]  # threats as rows (icao, x, y, vx, vy): sim_auto
 
 # A vehicle reports the predators it senses once per mission dt, the rate at which the paper's
 # fleet senses them (with 0.5 s between reports, live evasions started late enough to differ
-# from the model's), and the target, known to all anyway, every TARGET_PERIOD.
+# from the model's), and the target, known to all anyway, every TARGET_PERIOD; under lockstep
+# every step, since swarmd then counts a report as a measurement only at its own step
+# (swarmd.daemon.contacts), as the model's fleet measures the target at every tick.
 TARGET_PERIOD = 0.5  # s
 LAST_STREAMS = frozenset({telemetry.ATTITUDE})  # sent after the threat reports of a tick
 MAX_CATCH_UP = 5  # physics ticks run back to back after a stall before skipping ahead
@@ -146,6 +148,7 @@ class FleetHost:
         self.ports: Ports = VehiclePorts() if ports is None else ports
         # The only source of time, simulated seconds: under lockstep, the physics steps taken.
         self.lockstep = lockstep
+        self._target_period = mission.dt if lockstep else TARGET_PERIOD
         self.clock: Timekeeper = StepClock(mission.dt) if lockstep else Clock(time_scale)
         self.time_scale = time_scale  # the pace of the steps nobody waits for, under lockstep
         self.gate = Gate()
@@ -474,7 +477,7 @@ class FleetHost:
             self._next_perception = now + self.mission.dt
             with_target = now >= self._next_target - SAME_INSTANT
             if with_target:
-                self._next_target = now + TARGET_PERIOD
+                self._next_target = now + self._target_period
             contacts = self.threats(dt, with_target)
         rows = None if contacts is None else contacts_array(contacts)
         if publish is not None:

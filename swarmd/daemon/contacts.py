@@ -21,6 +21,14 @@ and the metrics; a predator no vehicle has reported for `timeout` is not seen th
 target's position is known a priori (Section II): the mission's until reported, then the last
 report's.
 
+Under lockstep (`stepped`) no report is late or lost: a tick reads its step once every
+vehicle's reports of it are in, and the vehicles report every contact they sense, the target
+too, at every step (sim_autopilot.fleet). There a vehicle measures a contact at a tick exactly
+when it reported it at that step, as the model's sensors do (swarmd.core.estimates.sense): the
+real-time window would keep measuring, for a period and the jitter, a predator the vehicle has
+just lost, and a lockstep flight would part from the model at the first predator leaving a
+vehicle's range.
+
 ADSB_VEHICLE is accepted unsigned (as PX4 does for traffic), so a report must be plausible
 to count: its reported speed at most `speed` (the mission's fastest contact, with slack), and
 its position within what a contact at that speed covers since the previous report counted
@@ -105,8 +113,13 @@ class _Reports:
         """Every report brought to `now` (NaN where none), and which are within the timeout."""
         return self.brought(geodesy, now, timeout, np.full(self.t.shape, timeout))
 
-    def current(self, geodesy: Geodesy, now: float, timeout: float) -> tuple[FloatArray, BoolArray]:
-        """`positions`, and which are at most one report period (plus JITTER_S) old."""
+    def current(
+        self, geodesy: Geodesy, now: float, timeout: float, stepped: bool = False
+    ) -> tuple[FloatArray, BoolArray]:
+        """`positions`, and which are at most one report period (plus JITTER_S) old; on a
+        stepped clock, which were reported at `now` (see the module's docstring)."""
+        if stepped:
+            return self.brought(geodesy, now, timeout, np.zeros(self.t.shape))
         window = np.minimum(self.period + JITTER_S, timeout)
         return self.brought(geodesy, now, timeout, window)
 
@@ -136,6 +149,7 @@ class Contacts:
         geodesy: Geodesy,
         timeout: float = 2.0,
         speed: float = math.inf,
+        stepped: bool = False,  # lockstep: measured only at the step reported
     ) -> None:
         if not speed >= 0.0:
             raise ValueError(f"The 'speed' of Contacts must be >= 0. Got {speed!r} instead.")
@@ -144,6 +158,7 @@ class Contacts:
         self.n_predators = n_predators
         self.geodesy = geodesy
         self.timeout = timeout
+        self.stepped = stepped
         self.target_prior = np.asarray(target, dtype=np.float64).copy()
         self.newest = _Reports((rows,))
         self.own = _Reports((0, rows))  # per vehicle, grown as vehicles report
@@ -226,7 +241,7 @@ class Contacts:
         target = pos[p] if np.isfinite(self.newest.t[p]) else self.target_prior
         if self.own.t.shape[0] < vehicles:
             self.own = self.own.grown(vehicles)
-        meas, measured = self.own.current(self.geodesy, now, self.timeout)
+        meas, measured = self.own.current(self.geodesy, now, self.timeout, self.stepped)
         meas, measured = meas[:vehicles], measured[:vehicles]
         return Picture(
             pos[:p], seen[:p], heading[:p], target.copy(), bool(seen[p]),

@@ -188,7 +188,7 @@ class Daemon:
 
     def _begin(self, mission: Mission, mission_id: str) -> None:
         """A new mission: its Sortie, fresh."""
-        self.sortie = Sortie.of(mission, mission_id)
+        self.sortie = Sortie.of(mission, mission_id, self.s.lockstep)
         if self.s.ticklog is not None:
             self.sortie.ticklog = self.s.ticklog(mission_id, mission)
         self.roster.geodesy, self.roster.contacts = self.sortie.geodesy, self.sortie.contacts

@@ -84,7 +84,7 @@ class Sortie:
     publisher: Publisher | None = None
 
     @staticmethod
-    def of(mission: Mission, mission_id: str) -> Sortie:
+    def of(mission: Mission, mission_id: str, stepped: bool = False) -> Sortie:
         p = world_params(mission)
         geodesy = Geodesy.of(mission)
         n_pred = len(mission.predators.agents)
@@ -95,7 +95,11 @@ class Sortie:
             tick=Tick(p, mission.fleet.altitude, mission.duration, mission.dt),
             geodesy=geodesy,
             contacts=Contacts(
-                n_pred, target_pose(mission)[:2], geodesy, speed=speed_bound(fastest)
+                n_pred,
+                target_pose(mission)[:2],
+                geodesy,
+                speed=speed_bound(fastest),
+                stepped=stepped,
             ),
             n_pred=n_pred,
         )

@@ -184,6 +184,23 @@ def test_a_first_report_is_measured_for_the_jitter_allowance() -> None:
     assert not c.picture(10.0 + JITTER_S + 0.01, vehicles=1).meas_seen[0, N_PRED]
 
 
+def test_under_lockstep_a_report_is_a_measurement_at_its_own_step_only() -> None:
+    """On a stepped clock no report is late: a vehicle measures a contact at a tick when it
+    reported it at that step, as the model's sensors measure what is in range at the tick, and
+    not one step later (the real-time window would keep a predator just lost for 0.6 s)."""
+    c = Contacts(N_PRED, PRIOR, GEO, timeout=TIMEOUT, stepped=True)
+    east = {"heading_cdeg": 9000, "speed_cms": 200}
+    for k in range(3):  # every step, then vehicle 0 loses it
+        report(c, ICAO_PREDATOR, 0.2 * k, 0.0, 10.0 + 0.1 * k, vehicle=0, **east)
+    report(c, ICAO_PREDATOR, 0.4, 0.0, 10.2, vehicle=1, **east)  # a first report
+    at = c.picture(10.2, vehicles=2)
+    assert at.meas_seen[:, 0].tolist() == [True, True]
+    assert at.meas_pos[0, 0] == pytest.approx([0.4, 0.0], abs=0.01)  # not moved on: age 0
+    after = c.picture(10.3, vehicles=2)
+    assert not after.meas_seen.any()
+    assert after.pred_seen[0]  # the fleet's picture keeps it for the timeout, as in real time
+
+
 def test_the_newest_report_wins_and_an_older_one_does_not_overwrite() -> None:
     c = contacts()
     report(c, ICAO_PREDATOR + 1, 100.0, 100.0, 10.0)

@@ -15,7 +15,8 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from sim_autopilot.fleet import FleetHost
+from sim_autopilot import perception
+from sim_autopilot.fleet import TARGET_PERIOD, FleetHost
 from sim_autopilot.frames import Origin, Pose, geodetic
 from sim_autopilot.lockstep import Gate, locked, ready
 from sim_autopilot.px4 import Mode
@@ -263,6 +264,35 @@ def test_from_swarmds_first_tick_the_world_flies_as_offline_draw_for_draw() -> N
     offline = simulate(mission_from_data(data)).trajectory
     assert offline is not None
     np.testing.assert_allclose(np.array(live), offline.predator_pose[1:51], atol=1e-9)
+
+
+def target_reports(host: FleetHost, steps: int, t0: float) -> list[int]:
+    """How many ADSB_VEHICLE reports of the target vehicle 0 sent at each of `steps` steps."""
+    port = host.vehicles[0].transport
+    assert isinstance(port, MemoryTransport)
+    codec = mav.Codec(255, 190)
+    out = []
+    for k in range(steps):
+        port.sent.clear()
+        host.step(t0 + 0.1 * (k + 1))
+        msgs = [m for data, _ in port.sent for m in codec.parse(data).messages]
+        out.append(sum(m.get_type() == "ADSB_VEHICLE" and mav.integer(m, "ICAO_address")
+                       == perception.ICAO_TARGET for m in msgs))  # fmt: skip
+    return out
+
+
+def test_under_lockstep_every_vehicle_reports_the_target_at_every_step() -> None:
+    """swarmd under lockstep counts a report as a measurement only at its own step (as the
+    model measures the target at every tick), so the target is reported every step there; in
+    real time every TARGET_PERIOD."""
+    host = lockstep_host(fig10())
+    host.receive(0, swarmd_heartbeat(True), GCS, 0.0)  # the mission flies from the next step
+    assert target_reports(host, 12, 0.0)[1:] == [1] * 11
+    free = FleetHost(mission_from_data(fig10()), ("127.0.0.1", 14540))
+    free.populate([MemoryTransport() for _ in free.slots])
+    enter_offboard(free, 0, 0.0)
+    every = round(TARGET_PERIOD / 0.1)
+    assert target_reports(free, 12, 0.0) == [int(k % every == 0) for k in range(12)]
 
 
 def test_an_unsigned_heartbeat_does_not_start_a_signed_world() -> None:
