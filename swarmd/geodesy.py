@@ -2,8 +2,8 @@
 vectorised with pymap3d, and a world heading <-> a NED yaw. Vehicles report WGS-84 positions;
 each real flight controller has its own local (EKF) origin, so swarmd never trusts
 LOCAL_POSITION_NED across vehicles. One definition for the simulated vehicles, which write
-positions and yaws with it (sim_autopilot.frames), and for swarmd, which reads them back with
-it: what a position becomes on the wire is decided in one place."""
+positions and yaws with it (sim_autopilot.frames), for swarmd, which reads them back with it,
+and for the offline run through the wire (swarmd.sim.wire), which does both."""
 
 from __future__ import annotations
 

@@ -63,7 +63,7 @@ def run_simulate(args: argparse.Namespace) -> int:
     if not args.quiet and cache.cold():  # else the bar stands still with no word for 40 s
         print(cache.COMPILING, file=sys.stderr, flush=True)
     with _progress_bar(mission.name, not args.quiet) as bar:
-        result = simulate(mission, args.seed, progress=_callback(bar))
+        result = simulate(mission, args.seed, progress=_callback(bar), wire=args.wire)
     traj = result.trajectory
     assert traj is not None
     written = [out / "metrics.json", out / "trajectory.npz", out / "mission.json"]
@@ -85,7 +85,7 @@ def _uncompiled(args: argparse.Namespace) -> int:
     NUMBA_DISABLE_JIT once, when it is first imported, so this process cannot switch."""
     argv = [sys.executable, "-m", "swarmd.cli", "simulate", args.mission, "--out", args.out]
     argv += [] if args.seed is None else ["--seed", str(args.seed)]
-    argv += ["--no-figures"] * args.no_figures + ["--quiet"] * args.quiet
+    argv += ["--no-figures"] * args.no_figures + ["--quiet"] * args.quiet + ["--wire"] * args.wire
     return subprocess.call(argv, env={**os.environ, "NUMBA_DISABLE_JIT": "1"})
 
 
@@ -106,6 +106,12 @@ def add_simulate_command(commands: argparse._SubParsersAction[argparse.ArgumentP
         action="store_true",
         help="run the laws as plain Python (NUMBA_DISABLE_JIT=1), to step through them with a "
         "debugger: the same laws and results, a hundred times slower",
+    )
+    parser.add_argument(
+        "--wire",
+        action="store_true",
+        help="fly through MAVLink's wire as a lockstep live flight does: positions read at "
+        "1e-7 degree, yaws and setpoints at float32 (swarmd.sim.wire); tick by tick, slower",
     )
     parser.add_argument("--no-figures", action="store_true", help="skip the two PNG figures")
     parser.add_argument("--quiet", action="store_true", help="no progress bar")

@@ -5,7 +5,7 @@ guidance (`advance`)."""
 
 from __future__ import annotations
 
-from typing import Any, NamedTuple
+from typing import Any, NamedTuple, Protocol
 
 import numpy as np
 
@@ -15,9 +15,8 @@ from swarmd.core.fleet import (
     FleetInfo,
     FleetMemory,
     FleetObservation,
-    fleet_network,
+    fleet_guidance,
     guidance_step,
-    guidance_tick,
 )
 from swarmd.core.geometry import BoolArray, FloatArray, IntArray
 from swarmd.core.jit import njit
@@ -244,30 +243,50 @@ def advance(
     return new_world._replace(fleet_memory=memory), caught
 
 
+class Link(Protocol):
+    """What carries the fleet's sensing to its guidance and its commands to the vehicles: on a
+    live flight MAVLink, which keeps only so much of each (swarmd.sim.wire models it); the
+    model's own step has none."""
+
+    def seen(self, obs: FleetObservation) -> FleetObservation:
+        """The observation as the guidance receives it."""
+        ...
+
+    def flown(self, u1: FloatArray, u2: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """The commands as the vehicles fly them."""
+        ...
+
+
 def step(
     world: World,
     params: WorldParams,
     dt: float,
     disturbance: FloatArray | None = None,
     noise: FloatArray | None = None,
+    link: Link | None = None,
 ) -> tuple[World, StepInfo]:
     """One tick of the whole model: `world_step`, or with DBSCAN's min_samples > 1 the same
     laws with the clusters relabelled by scikit-learn in between. `noise`: the sensors' draw
-    (`observe`), None for exact sensors."""
+    (`observe`), None for exact sensors; `link`: what the observation and the commands go
+    through between the world and the guidance, None for nothing."""
     prm = record_of(params)[0]
     v_max = np.ascontiguousarray(params.predators.v_max, dtype=np.float64)
     dist = _disturbance(disturbance)
     nz = NO_NOISE if noise is None else np.ascontiguousarray(noise, dtype=np.float64)
-    if params.spacing.min_samples <= 1:
+    if params.spacing.min_samples <= 1 and link is None:
         out: tuple[World, StepInfo] = world_step(world, prm, v_max, dt, dist, nz)
         return out
     obs = observe(world, prm, nz)
-    net = fleet_network(obs, params.spacing.comm_range, params.spacing.min_samples)
-    u1, u2, memory, info = guidance_tick(obs, world.fleet_memory, net, dt, prm)
+    if link is not None:
+        obs = link.seen(obs)
+    u1, u2, memory, info = fleet_guidance(obs, world.fleet_memory, dt, params)
+    if link is not None:
+        u1, u2 = link.flown(u1, u2)
     new_world, caught = advance_world(world, u1, u2, prm, v_max, dt, dist, memory)
     return new_world, StepInfo(info, caught)
 
 
 __all__ = [
-    "Adversaries", "StepInfo", "World", "advance", "contacts", "observe", "step", "world_step",
+    "Adversaries", "Link", "StepInfo", "World", "advance", "contacts", "observe", "step",
+    "world_step",
 ]  # fmt: skip

@@ -26,8 +26,8 @@ vehicle's reports of it are in, and the vehicles report every contact they sense
 too, at every step (sim_autopilot.fleet). There a vehicle measures a contact at a tick exactly
 when it reported it at that step, as the model's sensors do (swarmd.core.estimates.sense): the
 real-time window would keep measuring, for a period and the jitter, a predator the vehicle has
-just lost, and a lockstep flight would part from the model at the first predator leaving a
-vehicle's range.
+just lost, and the lockstep flight would part from the offline run through the wire
+(swarmd.sim.wire) at the first predator leaving a vehicle's range.
 
 ADSB_VEHICLE is accepted unsigned (as PX4 does for traffic), so a report must be plausible
 to count: its reported speed at most `speed` (the mission's fastest contact, with slack), and

@@ -5,7 +5,9 @@ Ticks are flown in blocks of DRAW_TICKS by one compiled call (swarmd.sim.loop.fl
 clusters are the communication graph's components (DBSCAN min_samples = 1), else tick by tick
 with `swarmd.core.world.step` (scikit-learn relabels the clusters between the compiled laws);
 `stepwise=True` flies tick by tick always. Both fly the same laws: the same numbers, bit for
-bit. Under NUMBA_DISABLE_JIT=1 the same code runs uncompiled (`metrics.json`'s "engine")."""
+bit. Under NUMBA_DISABLE_JIT=1 the same code runs uncompiled (`metrics.json`'s "engine").
+`wire=True` flies tick by tick through MAVLink's wire (swarmd.sim.wire): the lockstep live
+flight's numbers (`metrics.json`'s "wire")."""
 
 from __future__ import annotations
 
@@ -21,13 +23,14 @@ from swarmd.core.geometry import FloatArray
 from swarmd.core.jit import COMPILED
 from swarmd.core.params import WorldParams, record_of
 from swarmd.core.plant import disc_disturbances
-from swarmd.core.world import World, contacts, step
+from swarmd.core.world import Link, World, contacts, step
 from swarmd.mission import Mission, fleet_poses, predator_poses, target_pose, world_params
 from swarmd.record.estimation import EstimationAccumulator
 from swarmd.record.metrics import MetricsAccumulator
 from swarmd.record.sums import SUMS
 from swarmd.record.trajectory import Recorder, Trajectory
 from swarmd.sim.loop import Recording, fly
+from swarmd.sim.wire import Wire
 
 Progress = Callable[[int, int], None]  # (ticks done, ticks in all)
 DRAW_TICKS = 128  # ticks flown (and disturbance drawn) per block
@@ -53,14 +56,18 @@ def simulate(
     record: bool = True,
     progress: Progress | None = None,
     stepwise: bool = False,
+    wire: bool = False,
 ) -> SimResult:
-    """Run the mission; the same mission and seed give bit-identical trajectory and metrics
-    (except wall_time_s)."""
+    """Run the mission (through MAVLink's wire if `wire`); the same mission and seed give
+    bit-identical trajectory and metrics (except wall_time_s)."""
     seed = mission.seed if seed is None else seed
     params = world_params(mission)
     dt = mission.dt
     n_steps = steps_of(mission)
     world = World.initial(fleet_poses(mission), predator_poses(mission), target_pose(mission))
+    link = Wire.of(mission) if wire else None
+    if link is not None:
+        world = link.start(world)
     n = world.fleet_pose.shape[0]
     n_pred = world.adversaries.pred_pose.shape[0]
     rng = np.random.default_rng(seed)
@@ -81,7 +88,7 @@ def simulate(
         memory_ticks=memory_ticks(params.estimation.memory, dt),
     )
     rec = Recorder(n_steps if record else 0, n, n_pred)
-    blocks = not stepwise and params.spacing.min_samples <= 1
+    blocks = not stepwise and not wire and params.spacing.min_samples <= 1
     prm = record_of(params)[0]
     v_max = np.ascontiguousarray(params.predators.v_max, dtype=np.float64)
     sums = np.zeros(DRAW_TICKS, dtype=SUMS)
@@ -110,8 +117,9 @@ def simulate(
             for i in range(m):
                 nz = noise[i] if noisy else None
                 world = _tick(
-                    world, params, dt, draws[i], nz, k0 + i, acc, est, rec if record else None
-                )
+                    world, params, dt, draws[i], nz, k0 + i, acc, est, rec if record else None,
+                    link,
+                )  # fmt: skip
         if progress is not None:
             for k in range(k0, k0 + m):
                 if k % every == 0 or k == n_steps - 1:
@@ -121,6 +129,7 @@ def simulate(
         "mission": mission.name,
         "seed": seed,
         "engine": "compiled" if COMPILED else "uncompiled",
+        "wire": wire,
         **acc.result(),
         **est.result(),
         "wall_time_s": wall,
@@ -139,10 +148,11 @@ def _tick(
     acc: MetricsAccumulator,
     est: EstimationAccumulator,
     rec: Recorder | None,
+    link: Link | None = None,
 ) -> World:
-    """Tick k flown by `step`, folded into the metrics and the recording."""
+    """Tick k flown by `step` (through `link`), folded into the metrics and the recording."""
     before = world
-    world, info = step(world, params, dt, draw, noise)
+    world, info = step(world, params, dt, draw, noise, link)
     mode = world.fleet_memory.mode
     adv, old = world.adversaries, before.adversaries
     t = k * dt

@@ -24,6 +24,7 @@ import pytest
 from swarmd.daemon.demo import free_ports
 from swarmd.mission import mission_from_data
 from swarmd.sim.runner import simulate
+from swarmd.sim.wire import Wire
 
 pytestmark = [pytest.mark.integration, pytest.mark.scenario]
 
@@ -134,6 +135,28 @@ def test_a_lockstep_flight_is_the_offline_flight_to_the_wires_resolution(
         traj["predator_pose"][:101, :, :2] - offline.predator_pose[:101, :, :2], axis=2
     )
     assert pred_dev[seen].max() <= 2.5 * WIRE  # they chase a fleet that is a wire's width off
+
+
+def test_a_lockstep_flight_is_the_offline_flight_through_the_wire_for_the_whole_mission(
+    attack: dict[str, Any], flights: list[Flight]
+) -> None:
+    """`swarmd simulate --wire` models what MAVLink keeps between the vehicles and swarmd
+    (swarmd.sim.wire): the live flight is it at every tick to the end, the poses swarmd read
+    within 1e-6 m (measured: equal), the same decisions and the same losses."""
+    live = flights[0]
+    ticks = live.traj["t"].size
+    mission = mission_from_data(attack).model_copy(update={"duration": ticks * 0.1})
+    offline = simulate(mission, wire=True)
+    traj = offline.trajectory
+    assert traj is not None
+    wire = Wire.of(mission)
+    read = np.stack([wire.poses(pose) for pose in traj.fleet_pose])  # what swarmd reads of it
+    assert np.abs(live.traj["fleet_pose"] - read).max() <= 1e-6
+    assert np.array_equal(live.traj["fleet_mode"], traj.fleet_mode)
+    assert np.array_equal(live.traj["fleet_cluster"], traj.fleet_cluster)
+    for key in ("survivors", "inactivated", "max_clusters", "final_clusters", "time_to_target_s"):
+        assert live.metrics[key] == offline.metrics[key], key
+    assert live.metrics["inactivated"] > 0  # the attack caught some: each on the same tick
 
 
 def test_over_two_processes_a_lockstep_flight_is_the_one_process_flight_to_the_bit(

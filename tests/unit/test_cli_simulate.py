@@ -76,6 +76,23 @@ def test_seed_flag_overrides_the_mission_seed(tmp_path: Path) -> None:
     assert not (tmp_path / "s3" / "trajectories.png").exists()
 
 
+def test_wire_flag_flies_through_mavlinks_wire_and_says_so(tmp_path: Path) -> None:
+    mission = short_mission(tmp_path, 3.0)
+    argv = ["simulate", str(mission), "--no-figures", "--quiet", "--out"]
+    assert main([*argv, str(tmp_path / "model")]) == 0
+    assert main([*argv, str(tmp_path / "wire"), "--wire"]) == 0
+    model, wire = (
+        json.loads((tmp_path / d / "metrics.json").read_text()) for d in ("model", "wire")
+    )
+    assert (model["wire"], wire["wire"]) == (False, True)
+    with (
+        np.load(tmp_path / "model" / "trajectory.npz") as a,
+        np.load(tmp_path / "wire" / "trajectory.npz") as b,
+    ):
+        dev = np.abs(a["fleet_pose"][:, :, :2] - b["fleet_pose"][:, :, :2]).max()
+    assert 0.0 < dev < 0.02  # the same flight, but for what the wire rounds
+
+
 @pytest.mark.parametrize("seed", ["-1", "x", "1.5"])
 def test_bad_seed_is_a_usage_error(
     tmp_path: Path, capsys: pytest.CaptureFixture[str], seed: str
