@@ -14,7 +14,10 @@ run --lockstep) tick for tick, and shows what the wire alone does to a result.
 - The fleet's memory starts from the poses read (swarmd starts it from its roster's).
 
 What a real-time flight adds besides (reports late, bunched or lost, the altitude, the
-bring-up) is not modelled: lockstep takes it away, and this is the lockstep flight's run."""
+bring-up) is not modelled: lockstep takes it away, and this is the lockstep flight's run. The
+sensors' noise (the mission's estimation.range_sd and bearing_sd_deg) is the model's and is
+flown: the simulated vehicles report contacts exactly, so a noisy mission's run through the wire
+is not its live flight."""
 
 from __future__ import annotations
 
