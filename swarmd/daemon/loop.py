@@ -134,7 +134,11 @@ class GuidanceLoop:
         step_ms = s.mission.dt * 1000.0
         due_ms = due * 1000.0
         last = np.minimum(r.position_ms, r.attitude_ms)
-        expected = s.streaming & ~r.terminated & (last >= due_ms - 1.5 * step_ms)
+        # Terminated or not: a vehicle lost at this step says so in a HEARTBEAT ahead of its
+        # position and attitude of the step (sim_autopilot.vehicle.terminate), which the tick
+        # must read too, or its pose at the loss is the step before's by chance of arrival.
+        # One that stopped reporting is not expected: it did not report the step before.
+        expected = s.streaming & (last >= due_ms - 1.5 * step_ms)
         if not expected.any():
             return
         since = due_ms - 0.5 * step_ms

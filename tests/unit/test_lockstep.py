@@ -8,6 +8,7 @@ from __future__ import annotations
 import asyncio
 from dataclasses import replace
 from pathlib import Path
+from types import SimpleNamespace
 from typing import Any
 
 import numpy as np
@@ -29,6 +30,7 @@ from swarmd import mavlink as mav
 from swarmd.cli.main import main as swarmd_main
 from swarmd.clock import HALF_MS, StepClock, WorldClock, settle
 from swarmd.daemon import protocol
+from swarmd.daemon.loop import GuidanceLoop
 from swarmd.errors import LinkError
 from swarmd.geodesy import Geodesy
 from swarmd.mission import mission_from_data
@@ -181,6 +183,38 @@ def test_a_vehicle_is_waited_for_while_armed_in_a_stream() -> None:
     assert not ready(armed, 0.1)
     assert not locked(armed, 0.2 + 1e-3, 0.1)  # no setpoint at the last step: left the stream
     assert not locked(replace(armed, terminated="caught"), 0.1, 0.1)
+
+
+def test_a_vehicle_terminated_at_a_step_is_waited_for_its_report_of_that_step() -> None:
+    """A caught vehicle says so in a HEARTBEAT ahead of its position and attitude of the step
+    (sim_autopilot.vehicle.terminate): swarmd's tick still waits for them, or the lost
+    vehicle's pose at its loss would be the step before's or this one's by chance of arrival
+    (a random mission's lockstep flight recorded one such heading 3.8e-4 rad off the model's)."""
+    roster = SimpleNamespace(
+        size=2, position_ms=np.full(2, 100.0), attitude_ms=np.full(2, 100.0),
+        terminated=np.array([False, True]),
+    )  # fmt: skip
+    sortie = SimpleNamespace(
+        streaming=np.ones(2, dtype=bool), mission=SimpleNamespace(dt=0.1),
+        timing=SimpleNamespace(step_waits=0),
+    )  # fmt: skip
+    clock = WorldClock()
+
+    async def run() -> tuple[bool, bool, int]:
+        loop = SimpleNamespace(roster=roster)
+        task = asyncio.create_task(GuidanceLoop.step_reported(loop, clock, sortie, 0.2))  # type: ignore[arg-type]
+        await asyncio.sleep(0.01)
+        roster.position_ms[:] = 200.0
+        roster.attitude_ms[0] = 200.0  # vehicle 1's attitude of the step not in yet
+        clock.changed.set()
+        await asyncio.sleep(0.05)
+        waited = not task.done()
+        roster.attitude_ms[1] = 200.0
+        clock.changed.set()
+        await asyncio.wait_for(task, 1.0)
+        return waited, task.done(), sortie.timing.step_waits
+
+    assert asyncio.run(run()) == (True, True, 0)
 
 
 def test_the_gate_waits_for_every_locked_vehicles_setpoint_or_its_timeout() -> None:
