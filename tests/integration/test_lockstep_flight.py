@@ -3,7 +3,9 @@ processes on loopback fly the paper's attack mission twice. Each tick reads the 
 step, the world steps on swarmd's setpoints, and its mission clock starts with swarmd's first
 tick: the two flights are the same to the last bit, and the same as the offline simulator's
 to MAVLink's resolution (GLOBAL_POSITION_INT's 1e-7 degree is 1.1 cm) until the attack's own
-sensitivity takes over. Flown with the fleet over two processes (sim-autopilot --processes 2:
+sensitivity takes over; the offline run through the wire (`swarmd simulate --wire`) is the
+flight itself, tick for tick to its end, on the attack mission and on random missions nobody
+tuned. Flown with the fleet over two processes (sim-autopilot --processes 2:
 the world and vehicles 0-11 in one, 12-24 in a link process), it is the one-process flight to
 the last bit, twice: the physics is split-invariant and lockstep makes the setpoints so. How
 fast it flies is in benchmarks/live.py --lockstep, never asserted here."""
@@ -25,6 +27,7 @@ from swarmd.daemon.demo import free_ports
 from swarmd.mission import mission_from_data
 from swarmd.sim.runner import simulate
 from swarmd.sim.wire import Wire
+from tests.scenario.random_missions import draw
 
 pytestmark = [pytest.mark.integration, pytest.mark.scenario]
 
@@ -157,6 +160,41 @@ def test_a_lockstep_flight_is_the_offline_flight_through_the_wire_for_the_whole_
     for key in ("survivors", "inactivated", "max_clusters", "final_clusters", "time_to_target_s"):
         assert live.metrics[key] == offline.metrics[key], key
     assert live.metrics["inactivated"] > 0  # the attack caught some: each on the same tick
+
+
+def untuned(count: int) -> list[int]:
+    """The first `count` random missions (tests/scenario/random_missions.py, from seed 0) of at
+    most 40 UAVs with at least one predator: chosen by that rule, which keeps a live flight to
+    tens of seconds, never by how they fly."""
+    seeds: list[int] = []
+    seed = 0
+    while len(seeds) < count:
+        m = draw(seed)
+        if m.fleet.count <= 40 and m.predators.agents:
+            seeds.append(seed)
+        seed += 1
+    return seeds
+
+
+@pytest.mark.parametrize("seed", untuned(3))
+def test_a_lockstep_flight_of_a_random_mission_is_its_run_through_the_wire(
+    seed: int, tmp_path: Path
+) -> None:
+    """The same on missions nobody tuned (fleets, layouts, bearings, predators and seeds
+    drawn): the flight is the offline run through the wire at every tick to its end."""
+    mission = draw(seed)
+    live = fly(json.loads(mission.model_dump_json()), tmp_path)
+    assert live.metrics["lockstep_timeouts"] == 0
+    ticks = live.traj["t"].size
+    offline = simulate(mission.model_copy(update={"duration": ticks * mission.dt}), wire=True)
+    traj = offline.trajectory
+    assert traj is not None
+    wire = Wire.of(mission)
+    read = np.stack([wire.poses(pose) for pose in traj.fleet_pose])
+    assert np.abs(live.traj["fleet_pose"] - read).max() <= 1e-6
+    assert np.array_equal(live.traj["fleet_mode"], traj.fleet_mode)
+    assert np.array_equal(live.traj["fleet_cluster"], traj.fleet_cluster)
+    assert live.metrics["survivors"] == offline.metrics["survivors"]
 
 
 def test_over_two_processes_a_lockstep_flight_is_the_one_process_flight_to_the_bit(
