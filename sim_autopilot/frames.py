@@ -44,7 +44,7 @@ def with_geodetic(origin: Origin, poses: list[Pose]) -> list[Pose]:
     lat, lon = Geodesy(origin.lat, origin.lon, origin.alt).geodetic(x, y)
     return [
         Pose(p.x, p.y, p.heading, p.alt, (float(a), float(o), origin.alt + p.alt))
-        for p, a, o in zip(poses, np.atleast_1d(lat), np.atleast_1d(lon), strict=True)
+        for p, a, o in zip(poses, lat, lon, strict=True)
     ]
 
 

@@ -90,7 +90,7 @@ class Hold:
 
     def keeps(self, network: int, data: bytes, sender: Addr) -> bool:
         """Whether the hold has started, and keeps this datagram."""
-        if self.at > time.monotonic():
+        if self.at == math.inf or self.at > time.monotonic():  # no clock read when not held
             return False
         self.held.append((network, data, sender))
         return True

@@ -38,7 +38,7 @@ from tests.unit.test_fleet_host import fig10
 
 MISSIONS = Path(__file__).resolve().parents[2] / "missions"
 WIRE = Wire.of(mission_from_data(fig10()))
-ORIGIN = WIRE.geodesy
+GEODESY = WIRE.geodesy
 coord = st.floats(-3000.0, 3000.0, allow_nan=False)
 heading = st.floats(-math.pi, math.pi, allow_nan=False)
 
@@ -54,7 +54,7 @@ def test_a_pose_through_the_wire_is_what_swarmd_reads_of_the_vehicles_report(
     state = host._vehicle(host.slots[0], MemoryTransport(), 0.0).state
     sysids = list(range(1, len(poses) + 1))
     roster = fleet(*sysids)
-    roster.geodesy = ORIGIN
+    roster.geodesy = GEODESY
     located = with_geodetic(host.origin, [Pose(x, y, h, 20.0) for x, y, h in poses])
     for sysid, pose in zip(sysids, located, strict=True):
         s = replace(state, sysid=sysid)
@@ -79,7 +79,7 @@ def test_a_contact_through_the_wire_is_what_swarmd_measures_of_its_report(
     x, y = points[-1]
     raw.append(perception.Contact(perception.ICAO_TARGET, "TARGET", x, y, 0.0, 0.0, 20.0))
     located = with_geodetic(host.origin, [Pose(c.x, c.y, 0.0, c.alt) for c in raw])
-    c = Contacts(n_pred, np.zeros(2), ORIGIN, stepped=True)
+    c = Contacts(n_pred, np.zeros(2), GEODESY, stepped=True)
     for contact, p in zip(raw, located, strict=True):
         msg = wire(perception.adsb_vehicle(host.origin, replace(contact, geo=p.geo)), 1)
         c.report(
